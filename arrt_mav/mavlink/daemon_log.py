@@ -1,0 +1,125 @@
+"""The daemon's logging (one JSON object a line, or text) and systemd's sd_notify(3)."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import socket
+import sys
+from typing import Any
+
+import numpy as np
+
+log = logging.getLogger("arrt_mav.daemon")
+
+
+class JsonFormatter(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        doc = {"ts": round(record.created, 3), "level": record.levelname.lower(), "logger": record.name,
+               "event": getattr(record, "event", None) or record.getMessage()}
+        extra = getattr(record, "fields", None)
+        if extra:
+            doc.update(extra)
+        elif getattr(record, "event", None) is None:
+            doc["event"] = "message"
+            doc["message"] = record.getMessage()
+        if record.exc_info:
+            doc["exception"] = self.formatException(record.exc_info)
+        return json.dumps(doc, default=json_default)
+
+
+def finite_or_none(value: Any) -> Any:
+    """NaN / inf (e.g. a mission item's "keep the current yaw" param4) as None, for strict JSON."""
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def json_default(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+class TextFormatter(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        extra = getattr(record, "fields", None) or {}
+        kv = " ".join(f"{k}={json.dumps(v, default=json_default)}" for k, v in extra.items())
+        return f"{self.formatTime(record, '%H:%M:%S')} {record.levelname:<7} {record.getMessage()} {kv}".rstrip()
+
+
+def setup_logging(fmt: str, level: str) -> None:
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(JsonFormatter() if fmt == "json" else TextFormatter())
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(getattr(logging, level.upper()))
+
+
+def event(level: str, name: str, **fields_: Any) -> None:
+    log.log(getattr(logging, level.upper()), name, extra={"event": name, "fields": fields_})
+
+
+def route_mavsdk_logs() -> None:
+    from mavsdk import LogLevel, log_subscribe
+
+    levels = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.INFO, LogLevel.WARN: logging.WARNING,
+              LogLevel.ERROR: logging.ERROR}
+    mlog = logging.getLogger("mavsdk")
+
+    def on_log(level: Any, message: str, file: str | None, line: int) -> bool:
+        py_level = levels.get(level, logging.INFO)
+        if py_level == logging.INFO:
+            py_level = logging.DEBUG  # MAVSDK's info is chatty (every PING, every component)
+        if mlog.isEnabledFor(py_level):
+            mlog.log(py_level, "mavsdk", extra={"event": "mavsdk", "fields": {"message": message, "where": f"{file}:{line}"}})
+        return True  # never print to stdout
+
+    log_subscribe(on_log)
+
+
+# ------------------------------------------------------------------ systemd
+
+
+class SdNotify:
+    """sd_notify(3) over $NOTIFY_SOCKET; a no-op outside systemd."""
+
+    def __init__(self) -> None:
+        self._addr = os.environ.get("NOTIFY_SOCKET")
+        self._sock: socket.socket | None = None
+        if self._addr:
+            if self._addr.startswith("@"):
+                self._addr = "\0" + self._addr[1:]
+            self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+            self._sock.setblocking(False)  # a manager not reading must never stall the event loop
+        usec = os.environ.get("WATCHDOG_USEC")
+        pid = os.environ.get("WATCHDOG_PID")
+        self.watchdog_s: float | None = None
+        if usec and (pid is None or pid == str(os.getpid())):
+            try:
+                self.watchdog_s = int(usec) / 1e6
+            except ValueError:
+                self.watchdog_s = None
+
+    @property
+    def enabled(self) -> bool:
+        return self._sock is not None
+
+    def notify(self, *lines: str) -> None:
+        if self._sock is None:
+            return
+        try:
+            self._sock.sendto("\n".join(lines).encode(), self._addr)
+        except BlockingIOError:
+            log.debug("sd_notify queue full", extra={"event": "sd_notify_dropped", "fields": {"lines": list(lines)}})
+        except OSError as exc:
+            event("warning", "sd_notify_failed", error=str(exc))
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+
+

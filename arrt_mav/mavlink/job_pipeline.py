@@ -1,0 +1,337 @@
+"""The job pipeline: one validated request (:class:`~arrt_mav.mavlink.requests.PlanJob`) ->
+planned legs -> mission items -> upload and verify -> a :class:`JobOutcome`.
+
+It knows nothing of links or loops: the daemon hands it a :class:`JobContext` (the map, the
+autopilot's kind, a mission transport, a "link lost" event and a progress callback), so tests
+drive it with a thread worker and the scripted transport of tests/test_uploader.py.
+
+Planning runs in a worker (a process by default, one leg per call; ``worker: thread`` for
+debugging) so the caller's event loop never waits on it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import json
+import logging
+import math
+import multiprocessing
+import os
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from arrt_mav.mavlink.daemon_config import DaemonConfig
+from arrt_mav.mavlink.daemon_log import event, finite_or_none, json_default
+from arrt_mav.mavlink.requests import JobOutcome, PlanJob, Reason, format_point
+from arrt_mav.mavlink.uploader import (
+    MissionTransport,
+    ReadbackMismatchError,
+    Tolerance,
+    UploadError,
+    UploadPolicy,
+    UploadPrecheckError,
+    UploadTimeoutError,
+    VehicleNackError,
+)
+from arrt_mav.world import Mission, World
+
+log = logging.getLogger("arrt_mav.daemon")
+
+BOUNDS_TOLERANCE_M = 0.05
+
+
+# ------------------------------------------------------------------ planning (runs in the worker)
+
+
+@dataclass(frozen=True)
+class LegResult:
+    ok: bool
+    path_m: list[list[float]]
+    cost_m: float
+    time_s: float
+    error: str = ""
+
+
+def plan_leg(world: World, start_m: tuple, goal_m: tuple, planner_name: str, settings: Any, seed: int) -> LegResult:
+    """One leg with a registered planner. A top-level function: it runs in a worker process."""
+    from arrt_mav.collision import path_collision_free
+    from arrt_mav.planners import registry
+    from arrt_mav.planners.base import Problem
+
+    t0 = time.perf_counter()
+    try:
+        result = registry.get(planner_name).solve(Problem(world, start_m, goal_m), settings, np.random.default_rng(seed))
+    except Exception as exc:  # a planner bug must not kill the worker
+        return LegResult(False, [], math.inf, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
+    path = np.asarray(result.path_m, dtype=float)
+    if result.status != "ok" or len(path) < 2:
+        return LegResult(False, [], math.inf, time.perf_counter() - t0, "no_path")
+    if not path_collision_free(world, path):
+        return LegResult(False, [], math.inf, time.perf_counter() - t0, "planner returned a colliding path")
+    return LegResult(True, path.tolist(), float(result.cost_m), time.perf_counter() - t0)
+
+
+def warm_up(planner_name: str) -> bool:
+    """Import the planners (and compile what they compile) in the worker before the first request."""
+    from arrt_mav.planners import registry
+
+    registry.get(planner_name)
+    return True
+
+
+class JobFailed(Exception):
+    def __init__(self, reason: Reason, text: str) -> None:
+        super().__init__(text)
+        self.reason = reason
+        self.text = text
+
+
+def close_pool(pool: concurrent.futures.Executor | None) -> None:
+    """Shut a planner pool down without waiting for the leg it may be running.
+
+    A process worker is terminated (only our own worker, found through the pool), else the
+    interpreter's exit would wait for the leg to finish (up to ``plan_timeout_s``, past
+    systemd's TimeoutStopSec). A thread worker cannot be stopped; it is left to finish.
+    """
+    if pool is None:
+        return
+    if isinstance(pool, concurrent.futures.ProcessPoolExecutor):
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            proc.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def make_pool(worker: str) -> concurrent.futures.Executor:
+    if worker == "thread":
+        return concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner")
+    return concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+
+
+def upload_failure(exc: UploadError) -> JobFailed:
+    """The uploader's typed failure -> the request's reason code and text."""
+    if isinstance(exc, VehicleNackError):
+        return JobFailed(Reason.UPLOAD_FAILED, f"upload failed: {exc.message}")
+    if isinstance(exc, UploadTimeoutError):
+        return JobFailed(Reason.UPLOAD_TIMEOUT, f"upload: {exc.message}")
+    if isinstance(exc, ReadbackMismatchError):
+        return JobFailed(Reason.VERIFY_MISMATCH, f"read-back: {exc.message}")
+    if isinstance(exc, UploadPrecheckError):
+        return JobFailed(Reason.TOO_MANY_ITEMS if exc.too_many else Reason.INTERNAL_ERROR, exc.message)
+    return JobFailed(Reason.UPLOAD_FAILED, exc.message)
+
+
+# ------------------------------------------------------------------ the pipeline
+
+
+@dataclass
+class JobContext:
+    """What one job needs of the daemon's state, taken when the job starts."""
+
+    mission: Mission
+    autopilot_kind: str | None  # px4 | ardupilot; None = not detected yet (built as PX4)
+    transport: MissionTransport | None  # None = autopilot not discovered yet
+    link_lost: asyncio.Event  # set while the autopilot's heartbeats are missing
+    progress: Callable[[float, str], None]  # (percent, note)
+    link_timeout_s: float = 3.0
+
+
+class JobPipeline:
+    """Plans, builds, uploads and verifies jobs with one planner worker pool."""
+
+    def __init__(self, config: DaemonConfig, planner_name: str) -> None:
+        self.config = config
+        self.planner_name = planner_name
+        self._pool: concurrent.futures.Executor | None = None
+
+    # ------------------------------------------------------------ pool
+
+    def open(self) -> asyncio.Future:
+        """Start the worker; returns the warm-up's future (imports and compiles the planner)."""
+        self._pool = make_pool(self.config.worker)
+        return asyncio.get_running_loop().run_in_executor(self._pool, warm_up, self.planner_name)
+
+    def close(self) -> None:
+        close_pool(self._pool)  # a leg still being planned must not hold up the exit
+        self._pool = None
+
+    def _reset_pool(self) -> None:
+        pool = self._pool
+        self._pool = make_pool(self.config.worker)
+        close_pool(pool)
+        self._pool.submit(warm_up, self.planner_name)  # the next request need not import and compile
+        event("warning", "planner_worker_restarted")
+
+    def budget_s(self, job: PlanJob) -> float:
+        """Past this the watchdog counts the job stuck: every leg may take plan_timeout_s (a
+        sparse mission has up to max_sparse_items legs), then the upload."""
+        return self.config.plan_timeout_s * len(job.goals_m) + self.config.upload_deadline_s + 30.0
+
+    # ------------------------------------------------------------ run
+
+    async def run(self, job: PlanJob, ctx: JobContext) -> JobOutcome:
+        """The job's outcome; never raises except CancelledError."""
+        try:
+            return await self.execute(job, ctx)
+        except JobFailed as exc:
+            return JobOutcome(exc.reason, exc.text)
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:
+            log.exception("job failed", extra={"event": "job_crashed", "fields": {"job_id": job.job_id}})
+            return JobOutcome(Reason.INTERNAL_ERROR, f"internal error: {type(exc).__name__}")
+
+    def settings(self, mission: Mission) -> Any:
+        from arrt_mav.planners.base import PlannerSettings
+
+        p = mission.planner
+        c = self.config
+        return PlannerSettings(population=c.population or p.population, iterations=c.iterations or p.iterations,
+                               stations=c.stations or p.stations, time_limit_s=c.planner_time_limit_s)
+
+    async def execute(self, job: PlanJob, ctx: JobContext) -> JobOutcome:
+        """Plan, build, upload and verify `job`; raises JobFailed with the reason."""
+        from arrt_mav.collision import path_collision_free
+        from arrt_mav.mission import EndAction, ItemOptions, MissionItemsError, items_to_stations, stations_to_items
+
+        mission = ctx.mission
+        world, origin = mission.world, mission.origin
+        start = np.asarray(job.start_m, dtype=float)
+        first = start
+        climb = None
+        if job.takeoff:
+            first, climb = self.takeoff_point(world, start)
+        # plan every leg (0-60 %)
+        points = [first] + [np.asarray(g, dtype=float) for g in job.goals_m]
+        route: list[np.ndarray] = [first]
+        for i, (a, b) in enumerate(zip(points[:-1], points[1:])):
+            ctx.progress(5 + 55 * i / len(job.goals_m), f"planning leg {i + 1}")
+            leg = await self.plan(self.planning_world(world, a, b), a, b, self.config.seed + job.job_id * 101 + i, mission)
+            if not leg.ok:
+                if leg.error == "no_path":
+                    raise JobFailed(Reason.NO_PATH, f"no collision-free path for leg {i + 1} to {format_point(b)}")
+                raise JobFailed(Reason.INTERNAL_ERROR, f"leg {i + 1}: {leg.error}")
+            route.extend(np.asarray(p, dtype=float) for p in leg.path_m[1:])
+            event("info", "leg_planned", job_id=job.job_id, leg=i + 1, cost_m=round(leg.cost_m, 3),
+                  stations=len(leg.path_m), time_s=round(leg.time_s, 3), planner=self.planner_name)
+        ctx.progress(60, "building mission")
+        stations = np.array([start] + route[1:]) if job.takeoff else np.array(route)
+        ardupilot = (ctx.autopilot_kind or "px4") == "ardupilot"
+        options = ItemOptions(takeoff=job.takeoff, takeoff_alt_m=climb, ground_z_m=float(world.bounds_min_m[2]),
+                              end_action=EndAction(self.config.end_action), ardupilot_home=ardupilot,
+                              acceptance_radius_m=self.config.acceptance_radius_m)
+        try:
+            items = stations_to_items(stations, origin, options)
+        except (ValueError, MissionItemsError) as exc:
+            raise JobFailed(Reason.INTERNAL_ERROR, f"mission items: {exc}") from None
+        flown = np.vstack([start[None, :], items_to_stations(items, origin)])
+        # The map edge is no obstacle: allow the ~1 cm that lat/lon x 1e7 rounding moves a point out.
+        check_world = replace(world, bounds_min_m=tuple(np.subtract(world.bounds_min_m, BOUNDS_TOLERANCE_M)),
+                              bounds_max_m=tuple(np.add(world.bounds_max_m, BOUNDS_TOLERANCE_M)))
+        if not path_collision_free(check_world, flown):
+            raise JobFailed(Reason.NO_PATH, "the flown mission (takeoff/landing included) is not collision-free")
+        self.write_state(job, mission, ctx.autopilot_kind, stations, items)
+        if len(items) > self.config.max_items:
+            raise JobFailed(Reason.TOO_MANY_ITEMS, f"{len(items)} items exceed the limit of {self.config.max_items}")
+        # upload and verify (60-100 %)
+        report = await self.upload(job, ctx, items, Tolerance(ignore_home=ardupilot))
+        event("info", "mission_verified", job_id=job.job_id, items=report.item_count, attempts=report.attempts,
+              upload_s=round(report.upload_s, 3), verify_s=round(report.verify_s, 3),
+              recovered_by_readback=report.recovered_by_readback)
+        return JobOutcome(Reason.OK, f"{report.item_count} items uploaded and verified", report.item_count)
+
+    async def upload(self, job: PlanJob, ctx: JobContext, items: list[Any], tolerance: Tolerance) -> Any:
+        """Upload and verify `items`; the uploader's report, or JobFailed. The autopilot's link
+        lost meanwhile ends the transfer (UPLOAD_TIMEOUT)."""
+        from arrt_mav.mavlink.uploader import upload_verified
+
+        transport = ctx.transport
+        if transport is None:
+            raise JobFailed(Reason.NO_VEHICLE, "autopilot not discovered yet")
+        policy = UploadPolicy(deadline_s=self.config.upload_deadline_s, attempts=self.config.upload_attempts,
+                              max_items=self.config.max_items, tolerance=tolerance)
+        ctx.progress(62, "uploading")
+        upload = asyncio.ensure_future(upload_verified(
+            transport, items, policy, progress=lambda f: ctx.progress(62 + 36 * f, "uploading")))
+        lost = asyncio.ensure_future(ctx.link_lost.wait())
+        try:
+            done, _ = await asyncio.wait({upload, lost}, return_when=asyncio.FIRST_COMPLETED)
+        except asyncio.CancelledError:  # SIGTERM: the transfer goes with the job
+            upload.cancel()
+            await asyncio.gather(upload, return_exceptions=True)
+            await transport.cancel()  # MAVSDK tells the vehicle, which drops the partial list
+            raise
+        finally:
+            lost.cancel()
+        if upload not in done:
+            upload.cancel()
+            await asyncio.gather(upload, return_exceptions=True)
+            await transport.cancel()
+            raise JobFailed(Reason.UPLOAD_TIMEOUT, f"vehicle silent for {ctx.link_timeout_s:g} s during the upload")
+        try:
+            return upload.result()
+        except UploadError as exc:
+            raise upload_failure(exc) from None
+
+    async def plan(self, world: World, a: np.ndarray, b: np.ndarray, seed: int, mission: Mission) -> LegResult:
+        if self._pool is None:
+            self._pool = make_pool(self.config.worker)
+        loop = asyncio.get_running_loop()
+        fut = loop.run_in_executor(self._pool, plan_leg, world, tuple(map(float, a)), tuple(map(float, b)),
+                                   self.planner_name, self.settings(mission), seed)
+        try:
+            return await asyncio.wait_for(fut, self.config.plan_timeout_s)
+        except asyncio.TimeoutError:
+            self._reset_pool()
+            raise JobFailed(Reason.INTERNAL_ERROR, f"planner took over {self.config.plan_timeout_s:g} s") from None
+        except concurrent.futures.process.BrokenProcessPool:
+            self._reset_pool()
+            raise JobFailed(Reason.INTERNAL_ERROR, "planner worker died") from None
+
+    def planning_world(self, world: World, a: np.ndarray, b: np.ndarray) -> World:
+        """The world with the planning margin added to its clearance, unless that swallows an end of the leg."""
+        margin = self.config.planning_margin_m
+        if margin <= 0:
+            return world
+        wider = world.with_clearance(world.clearance_m + margin)
+        if wider.boxes_containing(a) or wider.boxes_containing(b):
+            return world
+        return wider
+
+    def takeoff_point(self, world: World, start: np.ndarray) -> tuple[np.ndarray, float]:
+        from arrt_mav.collision import path_collision_free
+        from arrt_mav.mission import MIN_TAKEOFF_ALT_M
+
+        top = float(world.bounds_max_m[2])
+        for climb in (self.config.takeoff_alt_m, MIN_TAKEOFF_ALT_M):
+            climb = min(climb, top - float(start[2]))
+            if climb < MIN_TAKEOFF_ALT_M * 0.999:
+                break
+            point = start + np.array([0.0, 0.0, climb])
+            if path_collision_free(world, np.array([start, point])):
+                return point, climb
+        raise JobFailed(Reason.START_INVALID, "no room to take off above the vehicle")
+
+    def write_state(self, job: PlanJob, mission: Mission, autopilot_kind: str | None, stations: np.ndarray,
+                    items: list[Any]) -> None:
+        """last-mission.json / .plan in state_dir ($STATE_DIRECTORY); a failure is only logged."""
+        directory = self.config.state_dir or os.environ.get("STATE_DIRECTORY", "").split(":")[0] or None
+        if not directory:
+            return
+        from arrt_mav.mission import plan_document, write_plan
+
+        try:
+            d = Path(directory)
+            d.mkdir(parents=True, exist_ok=True)
+            doc = {"job": asdict(job), "map": mission.name, "planner": self.planner_name,
+                   "stations_m": stations.tolist(), "items": [[finite_or_none(v) for v in i.values()] for i in items]}
+            tmp = d / "last-mission.json.tmp"
+            tmp.write_text(json.dumps(doc, default=json_default, allow_nan=False))  # strict JSON: NaN as null
+            tmp.replace(d / "last-mission.json")
+            write_plan(d / "last-mission.plan", plan_document(items, mission.origin, firmware=autopilot_kind or "px4"))
+        except Exception as exc:  # a full disk must not fail the request
+            event("warning", "state_write_failed", error=str(exc))

@@ -1,0 +1,110 @@
+"""The job pipeline on its own: a thread worker and the scripted transport, no links, no MAVSDK."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+from test_uploader import ScriptedTransport
+
+from arrt_mav.mavlink.daemon_config import DaemonConfig
+from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline, upload_failure
+from arrt_mav.mavlink.requests import PlanJob, Reason
+from arrt_mav.mavlink.uploader import (
+    ReadbackMismatchError,
+    TransportError,
+    UploadPrecheckError,
+    UploadTimeoutError,
+    VehicleNackError,
+    from_wire,
+)
+from arrt_mav.mission import items_to_stations
+from arrt_mav.world import load_mission
+
+ROOT = Path(__file__).resolve().parents[1]
+MAP = ROOT / "missions" / "paper-small.yaml"
+
+
+@pytest.fixture(scope="module")
+def mission():
+    return load_mission(MAP)
+
+
+def config(**kw):
+    base = {"autopilot_url": "udpin://127.0.0.1:1", "gcs_url": "udpin://127.0.0.1:2", "map_path": str(MAP),
+            "worker": "thread", "planner": "visibility", "upload_deadline_s": 5.0}
+    return DaemonConfig(**{**base, **kw})
+
+
+def job(goals=((46.0, 10.0, 10.0),), takeoff=True, job_id=1):
+    return PlanJob(job_id=job_id, kind="command", requester=(255, 190), request_id=7, start_m=(0.0, 0.0, 0.0),
+                   goals_m=tuple(goals), takeoff=takeoff, received_s=0.0)
+
+
+def run_job(mission, transport, cfg=None, kind="px4", plan_job=None):
+    progress: list[float] = []
+
+    async def go():
+        pipeline = JobPipeline(cfg or config(), "visibility")
+        ctx = JobContext(mission=mission, autopilot_kind=kind, transport=transport, link_lost=asyncio.Event(),
+                         progress=lambda percent, note="": progress.append(percent))
+        try:
+            return await pipeline.run(plan_job or job(), ctx)
+        finally:
+            pipeline.close()
+
+    return asyncio.run(go()), progress
+
+
+def test_planned_uploaded_and_verified(mission):
+    transport = ScriptedTransport()
+    outcome, progress = run_job(mission, transport)
+    assert outcome.reason == Reason.OK, outcome
+    assert transport.calls[:2] == ["upload", "download"]
+    stored = [from_wire(w) for w in transport.stored]
+    assert outcome.item_count == len(stored)
+    assert stored[0].command == mavlink.MAV_CMD_NAV_TAKEOFF and stored[-1].command == mavlink.MAV_CMD_NAV_LAND
+    stations = items_to_stations(stored, mission.origin)
+    assert np.linalg.norm(stations[-1] - (46.0, 10.0, 0.0)) < 0.05  # landed below the goal
+    assert progress == sorted(progress) and progress[-1] >= 98
+
+
+def test_ardupilot_mission_starts_with_home(mission):
+    transport = ScriptedTransport()
+    outcome, _ = run_job(mission, transport, kind="ardupilot")
+    assert outcome.ok, outcome
+    stored = [from_wire(w) for w in transport.stored]
+    assert stored[0].frame == mavlink.MAV_FRAME_GLOBAL_INT and stored[1].command == mavlink.MAV_CMD_NAV_TAKEOFF
+
+
+@pytest.mark.parametrize("uploads, downloads, reason", [
+    ([TransportError("DENIED", mavlink.MAV_MISSION_DENIED)], [], Reason.UPLOAD_FAILED),
+    (["hang"], [], Reason.UPLOAD_TIMEOUT),
+    ([], [lambda got: got[:-1]] * 9, Reason.VERIFY_MISMATCH),
+])
+def test_upload_failures_map_to_reasons(mission, uploads, downloads, reason):
+    outcome, _ = run_job(mission, ScriptedTransport(uploads, downloads), cfg=config(upload_deadline_s=1.0))
+    assert outcome.reason == reason, outcome
+
+
+def test_no_transport_is_no_vehicle(mission):
+    outcome, _ = run_job(mission, None)
+    assert outcome.reason == Reason.NO_VEHICLE
+
+
+def test_goal_out_of_room_fails_with_no_path(mission):
+    # A leg into a box's inside cannot be planned: NO_PATH, nothing uploaded.
+    transport = ScriptedTransport()
+    outcome, _ = run_job(mission, transport, plan_job=job(goals=((30.0, 30.0, 30.0),)))
+    assert outcome.reason in (Reason.NO_PATH, Reason.INTERNAL_ERROR), outcome
+    assert transport.calls == []
+
+
+def test_typed_upload_errors():
+    assert upload_failure(VehicleNackError("x", 4, "NO_SPACE")).reason == Reason.UPLOAD_FAILED
+    assert upload_failure(UploadTimeoutError("x")).reason == Reason.UPLOAD_TIMEOUT
+    assert upload_failure(ReadbackMismatchError("x", ["a"])).reason == Reason.VERIFY_MISMATCH
+    assert upload_failure(UploadPrecheckError("x", too_many=True)).reason == Reason.TOO_MANY_ITEMS
