@@ -61,9 +61,8 @@ _ARDUPILOT_AUTO = {"copter": 3, "plane": 10}
 
 #: MAV_TYPEs flown with ArduPlane's mode numbers (fixed wing and the VTOL types it runs).
 _PLANE_TYPES = frozenset({
-    mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_TYPE_VTOL_TAILSITTER_DUOROTOR, mavlink.MAV_TYPE_VTOL_TAILSITTER_QUADROTOR,
-    mavlink.MAV_TYPE_VTOL_TILTROTOR, mavlink.MAV_TYPE_VTOL_FIXEDROTOR, mavlink.MAV_TYPE_VTOL_TAILSITTER,
-    mavlink.MAV_TYPE_VTOL_TILTWING,
+    mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_TYPE_VTOL_DUOROTOR, mavlink.MAV_TYPE_VTOL_QUADROTOR,
+    mavlink.MAV_TYPE_VTOL_TILTROTOR,
 })
 
 
