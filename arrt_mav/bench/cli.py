@@ -29,8 +29,9 @@ def paper_mission_paths() -> list[Path]:
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--maps", nargs="+", default=["paper"], metavar="paper|FILE",
-        help="mission files, or 'paper' for the paper's four maps (default: paper)",
+        "--maps", nargs="+", default=["paper"], metavar="paper|hard|hard-small|FILE",
+        help="mission files, 'paper' for the paper's four maps (default), 'hard' for the hard-map suite "
+        "(arrt_mav/maps/hard.py; the big cities are generated under OUT/maps), 'hard-small' for its small cases",
     )
     parser.add_argument(
         "--algorithms", default="paper", metavar="A,B,...",
@@ -89,10 +90,19 @@ def resolve_algorithms(text: str) -> list[str]:
     return out
 
 
-def resolve_maps(items: list[str]) -> list[Mission]:
+def resolve_maps(items: list[str], out_dir: Path = Path("bench-out")) -> list[Mission]:
+    """Mission files of --maps; the hard suite's generated cases go under out_dir/maps."""
+    from arrt_mav.maps import hard
+
     paths: list[Path] = []
     for item in items:
-        paths += paper_mission_paths() if item == "paper" else [Path(item)]
+        if item == "paper":
+            paths += paper_mission_paths()
+        elif item in ("hard", "hard-small"):
+            names = [c.name for c in hard.hard_cases(small_only=True)] if item == "hard-small" else list(hard.CASE_NAMES)
+            paths += hard.ensure_mission_files(names, Path(out_dir) / "maps")
+        else:
+            paths.append(Path(item))
     return [load_mission(p) for p in paths]
 
 
@@ -115,7 +125,7 @@ def bench_main(args: argparse.Namespace) -> int:
         configs = resolve_configs(args.configs)
         import_planner_modules(tuple(args.plugin))
         algorithms = resolve_algorithms(args.algorithms)
-        missions = resolve_maps(args.maps)
+        missions = resolve_maps(args.maps, args.out)
         result = run_bench(
             missions, algorithms, configs, runs=args.runs, jobs=args.jobs, out_dir=args.out,
             refine=False if args.paper else None, time_limit_s=args.time_limit,

@@ -1,0 +1,1 @@
+"""Generated benchmark maps (the hard-map suite: `hard.py`)."""
