@@ -194,14 +194,30 @@ def test_final_is_replayed_while_another_request_runs(mission):
     assert ack.result == mavlink.MAV_RESULT_FAILED and ack.result_param2 == Reason.NO_PATH
 
 
-def test_home_altitude_must_match_the_map_origin(mission):
+def test_home_off_the_origin_altitude_is_placed_not_refused(mission):
     srv = server(mission)
     lat, lon, alt = geo(mission, (0, 0, 0))
-    srv.on_vehicle(VehicleState(lat, lon, alt, time_s=0.0, home_alt_amsl_m=mission.origin.alt_amsl_m + 12.0))
+    # landed on the floor, GPS home 2 m above the origin: home is the floor, goals keep their height
+    srv.on_vehicle(VehicleState(lat, lon, alt, time_s=0.0, home_alt_amsl_m=mission.origin.alt_amsl_m + 2.0))
+    (job,) = jobs(feed(srv, cmd_int(mission, (46, 10, 10))))
+    assert job.home_z_m == pytest.approx(0.0, abs=1e-6) and job.start_m[2] == pytest.approx(0.0, abs=1e-6)
+    np.testing.assert_allclose(job.goals_m[0], (46, 10, 10), atol=0.01)
+    srv.on_job_done(job.job_id, JobOutcome(Reason.NO_PATH), 0.6)
+    # airborne 20 m above a home 25 m above the origin: the vehicle is at map z 45, a goal
+    # "10 m above home" is at map z 35
+    srv.on_vehicle(VehicleState(*geo(mission, (2, 2, 20)), time_s=0.7, on_ground=False,
+                                home_alt_amsl_m=mission.origin.alt_amsl_m + 25.0))
+    (job,) = jobs(feed(srv, cmd_int(mission, (46, 10, 10), request_id=8), now=0.8))
+    assert job.home_z_m == pytest.approx(25.0) and job.start_m[2] == pytest.approx(45.0, abs=1e-3)
+    np.testing.assert_allclose(job.goals_m[0], (46, 10, 35), atol=0.01)
+
+
+def test_landed_home_the_map_cannot_hold_is_refused(mission):
+    srv = server(mission)
+    lat, lon, alt = geo(mission, (0, 0, 0))
+    srv.on_vehicle(VehicleState(lat, lon, alt, time_s=0.0, home_alt_amsl_m=mission.origin.alt_amsl_m + 25.0))
     out = feed(srv, cmd_int(mission, (50, 50, 50)))
-    assert acks(out)[0].result_param2 == Reason.START_INVALID and "+12.0 m off" in texts(out)
-    srv.on_vehicle(VehicleState(lat, lon, alt, time_s=0.0, home_alt_amsl_m=mission.origin.alt_amsl_m + 0.5))
-    assert jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=8)))
+    assert acks(out)[0].result_param2 == Reason.START_INVALID and "nearest surface under it is floor" in texts(out)
 
 
 def test_frame_3_is_global_relative_alt_too(mission):

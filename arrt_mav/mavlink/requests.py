@@ -49,6 +49,8 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.frames import geodetic_to_enu, ned_to_enu
+from arrt_mav.home_placement import HomeImplausible, HomePlacement, pad_under, place_home
+from arrt_mav.mavlink.flight_mode import FlightMode
 from arrt_mav.mavlink.mission_protocol import MISSION, MissionItemInt, MissionProtocol, MissionProtocolConfig
 from arrt_mav.world import Mission, Origin, World
 
@@ -66,7 +68,7 @@ class Reason(IntEnum):
     INVALID_VALUE = 3  # NaN / infinite / out-of-range number, or goal = current position
     OUT_OF_BOUNDS = 4  # goal outside the map bounds
     GOAL_IN_OBSTACLE = 5  # goal inside an obstacle (with the clearance)
-    START_INVALID = 6  # the vehicle is outside the map or in an obstacle, or its home is not at the origin's altitude
+    START_INVALID = 6  # the vehicle is outside the map or in an obstacle, or its home cannot be placed in the map
     NO_POSITION = 7  # no recent vehicle position yet
     NO_PATH = 8  # the planner found no collision-free path
     UPLOAD_FAILED = 9  # the vehicle refused the upload (MISSION_ACK error)
@@ -79,6 +81,7 @@ class Reason(IntEnum):
     SHUTTING_DOWN = 16  # the daemon is stopping
     UNSUPPORTED_COMMAND = 17  # a sparse mission item that is not a waypoint
     EMPTY_MISSION = 18  # a sparse mission without any waypoint
+    MISSION_RUNNING = 19  # the vehicle is flying a mission; replacing it needs param2 = 1 (see replace_in_flight)
 
 
 #: MAV_RESULT of the final COMMAND_ACK for each reason.
@@ -102,6 +105,7 @@ REASON_RESULT: dict[Reason, int] = {
     Reason.SHUTTING_DOWN: mavlink.MAV_RESULT_FAILED,
     Reason.UNSUPPORTED_COMMAND: mavlink.MAV_RESULT_DENIED,
     Reason.EMPTY_MISSION: mavlink.MAV_RESULT_DENIED,
+    Reason.MISSION_RUNNING: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
 }
 
 #: MAV_MISSION_RESULT put in the final MISSION_ACK of a sparse upload that is refused.
@@ -117,6 +121,7 @@ REASON_MISSION_RESULT: dict[Reason, int] = {
     Reason.UNSUPPORTED_COMMAND: mavlink.MAV_MISSION_UNSUPPORTED,
     Reason.EMPTY_MISSION: mavlink.MAV_MISSION_INVALID,
     Reason.SHUTTING_DOWN: mavlink.MAV_MISSION_DENIED,
+    Reason.MISSION_RUNNING: mavlink.MAV_MISSION_DENIED,
 }
 
 RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_RESULT"].items()}
@@ -150,7 +155,13 @@ class RequestConfig:
     progress_interval_s: float = 1.0  # IN_PROGRESS is repeated at least this often
     replay_window_s: float = 5.0  # a repeated request id gets the same final reply this long
     max_position_age_s: float = 3.0  # an older vehicle position counts as none
-    home_alt_tolerance_m: float = 1.0  # the vehicle's home may differ this much from the map origin's altitude
+    # Landed: how far the AMSL-based height (home altitude - origin's + relative altitude) may be
+    # from a surface under the vehicle (GPS altitude error); see arrt_mav.home_placement.
+    home_alt_tolerance_m: float = 10.0
+    max_home_offset_m: float = 1000.0  # a home further than this above or below the origin is implausible
+    # A mission is being flown (PX4 AUTO.MISSION, ArduPilot AUTO): "on_request" = replace it only
+    # when the request's param2 is 1; "never"; "always" (also for sparse missions, which carry no param2).
+    replace_in_flight: str = "on_request"
     on_ground_alt_m: float = 0.5  # below this relative altitude (without a landed state) = on the ground
     start_snap_m: float = 1.0  # a vehicle this close outside the map is moved onto its boundary
     goal_snap_m: float = 0.05  # a goal this close outside the map (1e-7 deg rounding) is moved onto it
@@ -170,6 +181,8 @@ class RequestConfig:
                 raise ValueError(f"{name} must be a positive number of {unit}, got {value}")
         if self.max_sparse_items < 1:
             raise ValueError(f"max_sparse_items must be >= 1, got {self.max_sparse_items}")
+        if self.replace_in_flight not in ("on_request", "never", "always"):
+            raise ValueError(f"replace_in_flight must be on_request, never or always, got {self.replace_in_flight!r}")
 
 
 @dataclass(frozen=True)
@@ -199,6 +212,8 @@ class PlanJob:
     goals_m: tuple[tuple[float, float, float], ...]  # map frame, one leg to each in turn
     takeoff: bool  # the vehicle is on the ground: the mission starts with a takeoff
     received_s: float
+    home_z_m: float = 0.0  # map z of the vehicle's home: item altitudes are map z - home_z_m
+    replaces_flown_mission: bool = False  # a mission is being flown: start it at the new route (MISSION_SET_CURRENT)
 
 
 @dataclass(frozen=True)
@@ -344,6 +359,7 @@ class RequestServer:
         )
         self._sparse_verdict: dict[tuple[int, int], int] = {}  # partner -> final MISSION_ACK type
         self._vehicle: VehicleState | None = None
+        self._flight_mode: FlightMode | None = None  # from the autopilot's HEARTBEAT; None = not known
         self._link_up = False
         self._running: _Running | None = None
         self._finals: dict[tuple[int, int, int], _Final] = {}  # (sys, comp, request id)
@@ -382,6 +398,14 @@ class RequestServer:
 
     def on_vehicle(self, state: VehicleState) -> None:
         self._vehicle = state
+
+    def on_flight_mode(self, mode: FlightMode) -> list[Action]:
+        """The armed state and mode the autopilot's HEARTBEAT reports (decoded per autopilot)."""
+        before, self._flight_mode = self._flight_mode, mode
+        if before is not None and (before.armed, before.name) == (mode.armed, mode.name):
+            return []
+        return [Log("info", "flight_mode", {"armed": mode.armed, "mode": mode.name,
+                                            "executing_mission": mode.executing_mission})]
 
     def on_vehicle_link(self, connected: bool, now_s: float) -> list[Action]:
         changed = connected != self._link_up
@@ -500,13 +524,14 @@ class RequestServer:
                 raise RequestRefused(Reason.UNSUPPORTED_FRAME, "COMMAND_LONG has no frame; send COMMAND_INT (frame 6, 3 or 1)")
             self._check_available()
             goal = goal_to_map(int(msg.frame), msg.x, msg.y, float(msg.z), self._mission.origin)
-            goal = check_goal(self._mission.world, goal, snap_m=self._config.goal_snap_m)
-            start, on_ground = self._vehicle_start(now_s)
+            start, on_ground, home = self._vehicle_start(now_s)
+            goal = check_goal(self._mission.world, _above_home(int(msg.frame), goal, home), snap_m=self._config.goal_snap_m)
             self._check_leg(start, goal)
+            in_flight = self._check_replace(asked=_asks_replace(getattr(msg, "param2", 0.0)))
         except RequestRefused as exc:
             return self._refuse(src, request_id if request_id is not None else 0, exc.reason, exc.text, now_s,
                                 fingerprint=fingerprint)
-        return self._start(src, "command", request_id, start, (goal,), on_ground, now_s, fingerprint)
+        return self._start(src, "command", request_id, start, (goal,), on_ground, now_s, fingerprint, home, in_flight)
 
     def _check_available(self) -> None:
         if self._shutting_down:
@@ -516,32 +541,46 @@ class RequestServer:
         if not self._link_up:
             raise RequestRefused(Reason.NO_VEHICLE, "no autopilot heartbeat; retry later")
 
-    def _vehicle_start(self, now_s: float) -> tuple[np.ndarray, bool]:
+    def _vehicle_start(self, now_s: float) -> tuple[np.ndarray, bool, HomePlacement]:
+        """The vehicle's map position, whether it is on the ground, and where its home is in the map."""
         cfg = self._config
         v = self._vehicle
         if v is None or now_s - v.time_s > cfg.max_position_age_s:
             raise RequestRefused(Reason.NO_POSITION, "no recent vehicle position; retry later")
         try:
-            start = np.asarray(geodetic_to_enu(v.lat_deg, v.lon_deg, v.alt_rel_m, self._mission.origin), dtype=float).reshape(3)
+            level = np.asarray(geodetic_to_enu(v.lat_deg, v.lon_deg, 0.0, self._mission.origin), dtype=float).reshape(3)
         except ValueError as exc:
             raise RequestRefused(Reason.START_INVALID, f"vehicle position unusable: {exc}") from None
-        if v.home_alt_amsl_m is not None:
-            origin_alt = self._mission.origin.alt_amsl_m
-            offset = v.home_alt_amsl_m - origin_alt
-            if not abs(offset) <= cfg.home_alt_tolerance_m:
-                raise RequestRefused(
-                    Reason.START_INVALID,
-                    f"vehicle home at {v.home_alt_amsl_m:.1f} m AMSL but map origin at {origin_alt:.1f} m: altitudes "
-                    f"above home would be {offset:+.1f} m off; set the map origin's alt to the home's")
+        on_ground = bool(v.on_ground if v.on_ground is not None else v.alt_rel_m < cfg.on_ground_alt_m)
+        offset = None if v.home_alt_amsl_m is None else v.home_alt_amsl_m - self._mission.origin.alt_amsl_m
         world = self._mission.world
+        try:
+            home = place_home(world, home_amsl_offset_m=offset, vehicle_xy_m=level[:2], vehicle_alt_rel_m=v.alt_rel_m,
+                              landed=on_ground, surface_tolerance_m=cfg.home_alt_tolerance_m,
+                              max_home_offset_m=cfg.max_home_offset_m)
+        except HomeImplausible as exc:
+            raise RequestRefused(Reason.START_INVALID, f"vehicle home: {exc}") from None
+        start = level + np.array([0.0, 0.0, home.z_from_alt_rel(v.alt_rel_m)])
         snapped = world.clamp(start)
         if float(np.max(np.abs(snapped - start))) > cfg.start_snap_m:
             raise RequestRefused(Reason.START_INVALID, f"vehicle at {format_point(start)} is outside the map")
-        hits = world.boxes_containing(snapped)
+        pad = pad_under(world, snapped) if on_ground else None  # standing on a roof is not being in it
+        hits = [b for b in world.boxes_containing(snapped) if b is not pad]
         if hits:
             raise RequestRefused(Reason.START_INVALID, f"vehicle at {format_point(snapped)} is inside obstacle {hits[0].name}")
-        on_ground = v.on_ground if v.on_ground is not None else v.alt_rel_m < cfg.on_ground_alt_m
-        return snapped, bool(on_ground)
+        return snapped, on_ground, home
+
+    def _check_replace(self, asked: bool) -> bool:
+        """True when this request replaces a mission being flown (allowed); RequestRefused when not allowed."""
+        mode = self._flight_mode
+        if mode is None or not mode.executing_mission:
+            return False
+        policy = self._config.replace_in_flight
+        if policy == "always" or (policy == "on_request" and asked):
+            return True
+        how = "send param2 = 1 to replace it" if policy == "on_request" else "replace_in_flight is never"
+        raise RequestRefused(Reason.MISSION_RUNNING,
+                             f"vehicle is flying its mission ({mode.describe()}); {how}, or switch to hold first")
 
     def _check_leg(self, a: np.ndarray, b: np.ndarray) -> None:
         if float(np.linalg.norm(np.asarray(b) - np.asarray(a))) < self._config.min_leg_m:
@@ -549,7 +588,8 @@ class RequestServer:
 
     def _start(self, src: tuple[int, int], kind: RequestKind, request_id: int, start: np.ndarray,
                goals: tuple[np.ndarray, ...], on_ground: bool, now_s: float,
-               fingerprint: tuple | None = None) -> list[Action]:
+               fingerprint: tuple | None = None, home: HomePlacement | None = None,
+               in_flight: bool = False) -> list[Action]:
         job = PlanJob(
             job_id=self._next_job_id,
             kind=kind,
@@ -559,6 +599,8 @@ class RequestServer:
             goals_m=tuple(tuple(float(v) for v in g) for g in goals),
             takeoff=on_ground,
             received_s=now_s,
+            home_z_m=home.home_z_m if home is not None else 0.0,
+            replaces_flown_mission=in_flight,
         )
         self._next_job_id += 1
         run = _Running(job, fingerprint)
@@ -572,7 +614,9 @@ class RequestServer:
             Log("info", "request_accepted", {"job_id": job.job_id, "kind": kind, "src": list(src), "request_id": request_id,
                                              "start_m": [round(v, 3) for v in job.start_m],
                                              "goals_m": [[round(v, 3) for v in g] for g in job.goals_m],
-                                             "takeoff": on_ground}),
+                                             "takeoff": on_ground, "home_z_m": round(job.home_z_m, 3),
+                                             "home": home.method if home is not None else "origin",
+                                             "replaces_flown_mission": in_flight}),
         ]
 
     def _progress_ack(self, run: _Running, now_s: float) -> Send:
@@ -636,9 +680,10 @@ class RequestServer:
             return [Send(r) for r in replies] + [Log("info", "sparse_mission_cleared", {"src": list(src)})]
         try:
             self._check_available()
-            goals = self._sparse_goals(items)
-            start, on_ground = self._vehicle_start(now_s)
+            start, on_ground, home = self._vehicle_start(now_s)
+            goals = self._sparse_goals(items, home)
             self._check_leg(start, goals[0])
+            in_flight = self._check_replace(asked=False)
         except RequestRefused as exc:
             self._sparse.set_stored_items(MISSION, previous)
             verdict = REASON_MISSION_RESULT.get(exc.reason, mavlink.MAV_MISSION_DENIED)
@@ -650,9 +695,9 @@ class RequestServer:
             return out + self._refuse(src, 0, exc.reason, f"mission: {exc.text}", now_s)
         self._sparse_verdict[src] = mavlink.MAV_MISSION_ACCEPTED
         out.extend(Send(r) for r in replies)
-        return out + self._start(src, "mission", 0, start, goals, on_ground, now_s)
+        return out + self._start(src, "mission", 0, start, goals, on_ground, now_s, home=home, in_flight=in_flight)
 
-    def _sparse_goals(self, items: tuple[MissionItemInt, ...]) -> tuple[np.ndarray, ...]:
+    def _sparse_goals(self, items: tuple[MissionItemInt, ...], home: HomePlacement) -> tuple[np.ndarray, ...]:
         goals: list[np.ndarray] = []
         world = self._mission.world
         for item in items:
@@ -663,7 +708,7 @@ class RequestServer:
             if item.frame not in (*_GLOBAL_REL_FRAMES, mavlink.MAV_FRAME_LOCAL_NED):
                 raise RequestRefused(Reason.UNSUPPORTED_FRAME, f"item {item.seq}: frame {item.frame} unsupported; use 6, 3 or 1")
             try:
-                goal = goal_to_map(item.frame, item.x, item.y, item.z, self._mission.origin)
+                goal = _above_home(item.frame, goal_to_map(item.frame, item.x, item.y, item.z, self._mission.origin), home)
                 goal = check_goal(world, goal, f"item {item.seq}", self._config.goal_snap_m)
             except RequestRefused as exc:
                 raise RequestRefused(exc.reason, exc.text if exc.text.startswith("item") else f"item {item.seq}: {exc.text}") from None
@@ -673,6 +718,22 @@ class RequestServer:
         if not goals:
             raise RequestRefused(Reason.EMPTY_MISSION, "no waypoint in the mission")
         return tuple(goals)
+
+
+def _above_home(frame: int, goal_m: np.ndarray, home: HomePlacement) -> np.ndarray:
+    """A goal from goal_to_map in the map: frames 6 / 3 count altitude from home (goal_to_map took
+    home to be at the origin), so home's map z is added; LOCAL_NED is about the map origin already."""
+    if frame in _GLOBAL_REL_FRAMES:
+        return np.asarray(goal_m, dtype=float) + np.array([0.0, 0.0, home.home_z_m])
+    return np.asarray(goal_m, dtype=float)
+
+
+def _asks_replace(param2: Any) -> bool:
+    """param2 = 1 in a request: replace the mission even while it is being flown."""
+    try:
+        return float(param2) == 1.0
+    except (TypeError, ValueError):
+        return False
 
 
 def _final_ack(target: tuple[int, int], reason: Reason) -> Any:

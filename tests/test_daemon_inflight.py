@@ -1,0 +1,88 @@
+"""Never swap a mission under a flying vehicle by surprise: the request state machine's side."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from arrt_mav.frames import enu_to_geodetic
+from arrt_mav.mavlink.flight_mode import decode_heartbeat, px4_custom_mode
+from arrt_mav.mavlink.requests import Reason, RequestConfig, RequestServer, Send, StartJob, VehicleState
+from arrt_mav.world import load_mission
+
+ROOT = Path(__file__).resolve().parents[1]
+GCS = (255, 190)
+MISSION = load_mission(ROOT / "missions" / "paper-small.yaml")
+ARMED_CUSTOM = mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+FLYING_MISSION = {
+    "px4": decode_heartbeat("px4", ARMED_CUSTOM, px4_custom_mode(4, 4)),
+    "ardupilot": decode_heartbeat("ardupilot", ARMED_CUSTOM, 3, mavlink.MAV_TYPE_QUADROTOR),
+}
+HOLDING = decode_heartbeat("px4", ARMED_CUSTOM, px4_custom_mode(4, 3))  # AUTO.LOITER
+
+
+def request(goal, request_id=7, replace=False):
+    lat, lon, alt = enu_to_geodetic(np.asarray(goal, dtype=float), MISSION.origin)
+    return mavlink.MAVLink_command_int_message(1, 191, 6, mavlink.MAV_CMD_USER_1, 0, 0, float(request_id),
+                                               1.0 if replace else 0.0, 0, 0, int(round(float(lat) * 1e7)),
+                                               int(round(float(lon) * 1e7)), float(alt))
+
+
+def airborne_server(mode, **cfg):
+    srv = RequestServer(MISSION, RequestConfig(**cfg))
+    srv.on_vehicle_link(True, 0.0)
+    lat, lon, alt = enu_to_geodetic(np.array([2.0, 2.0, 20.0]), MISSION.origin)
+    srv.on_vehicle(VehicleState(float(lat), float(lon), float(alt), time_s=0.0, on_ground=False))
+    srv.on_flight_mode(mode)
+    return srv
+
+
+def outcome(actions):
+    acks = [a.message for a in actions if isinstance(a, Send) and a.message.get_type() == "COMMAND_ACK"]
+    jobs = [a.job for a in actions if isinstance(a, StartJob)]
+    words = "".join(a.message.text for a in actions if isinstance(a, Send) and a.message.get_type() == "STATUSTEXT")
+    return acks[-1], jobs, words
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_replacing_a_flown_mission_is_refused_unless_asked(autopilot):
+    srv = airborne_server(FLYING_MISSION[autopilot])
+    ack, jobs, words = outcome(srv.on_message(request((46, 10, 10)), 0.5, src_system=GCS[0], src_component=GCS[1]))
+    assert ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and ack.result_param2 == Reason.MISSION_RUNNING
+    assert not jobs and "param2 = 1" in words and "armed, AUTO" in words
+    ack, jobs, _ = outcome(srv.on_message(request((46, 10, 10), request_id=8, replace=True), 0.6,
+                                          src_system=GCS[0], src_component=GCS[1]))
+    assert ack.result == mavlink.MAV_RESULT_IN_PROGRESS
+    (job,) = jobs
+    assert job.replaces_flown_mission and not job.takeoff
+    np.testing.assert_allclose(job.start_m, (2, 2, 20), atol=0.01)  # the new route starts where the vehicle is
+
+
+def test_a_vehicle_holding_or_on_the_ground_is_not_flying_a_mission():
+    srv = airborne_server(HOLDING)
+    _, (job,), _ = outcome(srv.on_message(request((46, 10, 10)), 0.5, src_system=GCS[0], src_component=GCS[1]))
+    assert not job.replaces_flown_mission
+    disarmed = decode_heartbeat("px4", mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, px4_custom_mode(4, 4))
+    assert not disarmed.executing_mission
+
+
+def test_policy_never_and_always():
+    never = airborne_server(FLYING_MISSION["px4"], replace_in_flight="never")
+    ack, _, words = outcome(never.on_message(request((46, 10, 10), replace=True), 0.5,
+                                             src_system=GCS[0], src_component=GCS[1]))
+    assert ack.result_param2 == Reason.MISSION_RUNNING and "replace_in_flight is never" in words
+    always = airborne_server(FLYING_MISSION["px4"], replace_in_flight="always")
+    _, (job,), _ = outcome(always.on_message(request((46, 10, 10)), 0.5, src_system=GCS[0], src_component=GCS[1]))
+    assert job.replaces_flown_mission
+    with pytest.raises(ValueError, match="replace_in_flight"):
+        RequestConfig(replace_in_flight="sometimes")
+
+
+def test_flight_mode_changes_are_logged_once():
+    srv = airborne_server(HOLDING)
+    assert srv.on_flight_mode(HOLDING) == []
+    (log,) = srv.on_flight_mode(FLYING_MISSION["px4"])
+    assert log.event == "flight_mode" and log.fields["executing_mission"] is True
