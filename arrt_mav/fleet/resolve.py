@@ -1,0 +1,326 @@
+"""Prioritised planning: each vehicle in turn is made conflict-free against those before it.
+
+Order: the highest `priority` first (default 0), ties in file order. Vehicles not planned yet are
+taken to stand at their start for ever (they have not left), so a route planned earlier never
+runs over a start the later vehicle cannot leave in time.
+
+For each vehicle, on its own (independent) route:
+1. Delay. Repeatedly take the earliest conflict with a fixed vehicle and add the smallest hold
+   that clears it: at the point where the conflicting leg begins (at the start: a later
+   departure), or, when the conflict is with the vehicle's arrival, before its last leg. A
+   vehicle hit while it waits at a point moves that wait one point earlier.
+2. Re-plan. When holds cannot resolve it (the other vehicle stands there for ever, e.g. at its
+   goal; the total delay would pass `max_delay_s`; or too many rounds), the fixed vehicles'
+   pieces that conflict become boxes (grown by the separation) in the map, the route is planned
+   again with the leg planner, and step 1 runs on the new route. Up to `max_replans` times.
+3. Fail with `FleetConflictError` naming the pair and the place when neither works.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Callable, Literal, Sequence
+
+import numpy as np
+
+from arrt_mav.fleet.conflicts import DEFAULT_PIECE_M, Approach, FleetChecker, Hits, find_conflicts, min_separation
+from arrt_mav.fleet.closest_approach import closest_approach
+from arrt_mav.fleet.segments import HOLD, LEG, POST, PRE, Pieces, concat, route_pieces
+from arrt_mav.fleet.timing import SpeedModel, TimedRoute, distinct_points, schedule
+from arrt_mav.world import Box, World
+
+RoutePlanner = Callable[[World, np.ndarray, np.ndarray], np.ndarray]
+"""plan_route(world, start_m, goal_m) -> the flown route (N, 3), first = start, last = goal.
+
+Raise NoRouteError (with a one-line reason) when the world has no route."""
+
+Method = Literal["none", "delay", "replan"]
+
+
+class NoRouteError(Exception):
+    """The leg planner found no route; the message says why."""
+
+
+class FleetConflictError(Exception):
+    """Two vehicles cannot be kept apart within the map: the pair, the place and the time."""
+
+    def __init__(self, vehicle_a: str, vehicle_b: str, point_m: Sequence[float], time_s: float | None, reason: str) -> None:
+        self.vehicle_a, self.vehicle_b = vehicle_a, vehicle_b
+        self.point_m = tuple(float(v) for v in point_m)
+        self.time_s = time_s
+        self.reason = reason
+        x, y, z = self.point_m
+        when = f" at t = {time_s:.1f} s" if time_s is not None and np.isfinite(time_s) else ""
+        super().__init__(f"{vehicle_a} and {vehicle_b} cannot be kept apart near ({x:.1f}, {y:.1f}, {z:.1f}) m{when}: {reason}")
+
+
+@dataclass(frozen=True)
+class FleetVehicle:
+    id: str
+    start_m: tuple[float, float, float]
+    goal_m: tuple[float, float, float]
+    speed: SpeedModel = field(default_factory=SpeedModel)
+    start_time_s: float = 0.0
+    priority: float = 0.0
+
+
+@dataclass(frozen=True)
+class FleetSettings:
+    separation_m: float = 5.0
+    time_margin_s: float = 2.0
+    max_delay_s: float = 600.0  # per vehicle: beyond it, re-plan instead of waiting longer
+    max_replans: int = 3
+    max_rounds: int = 300  # delay rounds per route before giving up on holds
+    piece_m: float = DEFAULT_PIECE_M
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.separation_m) and self.separation_m > 0):
+            raise ValueError(f"separation_m must be > 0 m, got {self.separation_m}")
+        if not (np.isfinite(self.time_margin_s) and self.time_margin_s >= 0):
+            raise ValueError(f"time_margin_s must be >= 0 s, got {self.time_margin_s}")
+        if not self.max_delay_s > 0:
+            raise ValueError(f"max_delay_s must be > 0 s, got {self.max_delay_s}")
+        if self.max_replans < 0 or self.max_rounds < 1:
+            raise ValueError("max_replans must be >= 0 and max_rounds >= 1")
+
+
+@dataclass(frozen=True)
+class VehicleOutcome:
+    vehicle_id: str
+    route: TimedRoute  # what it flies, holds included
+    independent: TimedRoute  # its own route at its own start time, as planned alone
+    method: Method  # what resolved its conflicts ("none": it had none)
+    delay_s: float  # holds added (a later start included)
+    conflicts: int  # vehicles planned before it that its independent schedule came too close to
+    replans: int
+
+    @property
+    def arrival_delay_s(self) -> float:
+        return self.route.end_time_s - self.independent.end_time_s
+
+
+@dataclass(frozen=True)
+class FleetPlan:
+    outcomes: tuple[VehicleOutcome, ...]  # in the order of the vehicles given
+    settings: FleetSettings
+    closest: Approach | None  # the closest approach of any two vehicles, margin applied
+
+    @property
+    def min_separation_m(self) -> float:
+        return self.closest.distance_m if self.closest else float("inf")
+
+    @property
+    def makespan_s(self) -> float:
+        return max(o.route.end_time_s for o in self.outcomes)
+
+    @property
+    def independent_makespan_s(self) -> float:
+        return max(o.independent.end_time_s for o in self.outcomes)
+
+    @property
+    def total_delay_s(self) -> float:
+        return float(sum(o.delay_s for o in self.outcomes))
+
+    def resolved_by(self) -> dict[str, int]:
+        """Conflicts resolved per method (a vehicle's conflicts count for the method that resolved it)."""
+        counts = {"delay": 0, "replan": 0}
+        for o in self.outcomes:
+            if o.method != "none":
+                counts[o.method] += o.conflicts
+        return counts
+
+
+def priority_order(vehicles: Sequence[FleetVehicle]) -> list[int]:
+    """Indices, highest priority first, ties in the given order."""
+    return sorted(range(len(vehicles)), key=lambda i: (-vehicles[i].priority, i))
+
+
+def check_endpoints(vehicles: Sequence[FleetVehicle], separation_m: float) -> None:
+    """Vehicles stand at their starts before leaving and at their goals after arriving, so no two
+    of those points (and no goal and another's start) may be closer than the separation."""
+    for i, a in enumerate(vehicles):
+        for b in vehicles[i + 1 :]:
+            for name_a, pa, name_b, pb in (
+                ("start", a.start_m, "start", b.start_m),
+                ("goal", a.goal_m, "goal", b.goal_m),
+                ("goal", a.goal_m, "start", b.start_m),
+                ("start", a.start_m, "goal", b.goal_m),
+            ):
+                gap = float(np.linalg.norm(np.subtract(pa, pb)))
+                if gap < separation_m:
+                    where = (np.asarray(pa) + np.asarray(pb)) / 2
+                    raise FleetConflictError(
+                        a.id, b.id, where, None,
+                        f"{a.id}'s {name_a} and {b.id}'s {name_b} are {gap:.2f} m apart, less than "
+                        f"separation_m = {separation_m} m, and a vehicle stands at both; move one",
+                    )
+
+
+def _placeholder(vehicle: FleetVehicle, index: int) -> Pieces:
+    """A vehicle not planned yet: standing at its start for all time."""
+    p = np.asarray(vehicle.start_m, dtype=float).reshape(1, 3)
+    return Pieces(np.array([index]), np.array([PRE]), np.array([0]), p, p.copy(), np.array([-np.inf]), np.array([np.inf]))
+
+
+def _clearing_delay_s(q: Pieces, f: Pieces, settings: FleetSettings) -> float:
+    """The smallest shift later of the single piece q that keeps it separated from the single piece f.
+
+    For two linear motions the shifts that conflict form one interval (the image of a convex set
+    under a linear map), so on [0, inf) conflicting is monotone and a bracketing search is exact
+    to its last step.
+    """
+    window_s = 2 * settings.time_margin_s
+    upper_s = float(f.t1_s[0] + window_s - q.t0_s[0]) + 1e-3  # beyond: their times no longer meet
+    lo_s, hi_s = 0.0, max(upper_s, 1e-3)
+    for _ in range(4):
+        shifts = np.linspace(lo_s, hi_s, 33)
+        qq = q.take(np.zeros(len(shifts), int)).shifted(shifts)
+        ff = f.take(np.zeros(len(shifts), int))
+        dist, _, _ = closest_approach(qq, ff, window_s)
+        clear = np.flatnonzero(dist >= settings.separation_m)
+        first = int(clear[0]) if len(clear) else len(shifts) - 1
+        if first == 0:
+            return float(shifts[0])
+        lo_s, hi_s = float(shifts[first - 1]), float(shifts[first])
+    return hi_s + 1e-6
+
+
+@dataclass(frozen=True)
+class _Blocked:
+    timed: TimedRoute
+    pieces: Pieces
+    hits: Hits
+    why: str
+
+
+def _delay_search(
+    vehicle: FleetVehicle, index: int, route_m: np.ndarray, checker: FleetChecker, settings: FleetSettings
+) -> tuple[TimedRoute, float] | _Blocked:
+    holds = np.zeros(len(route_m))
+    for _ in range(settings.max_rounds):
+        timed = schedule(vehicle.id, route_m, vehicle.speed, vehicle.start_time_s, holds)
+        pieces = route_pieces(timed, index, settings.piece_m)
+        hits = checker.hits(pieces)
+        if len(hits) == 0:
+            return _hold_early(vehicle, index, route_m, holds, timed, checker, settings)
+        order = np.lexsort((hits.query_time_s, pieces.t0_s[hits.query]))
+        k = int(order[0])
+        qi, fi = int(hits.query[k]), int(hits.fixed[k])
+        kind, base = int(pieces.kind[qi]), int(pieces.base[qi])
+        if not np.isfinite(checker.pieces.t1_s[fi]):
+            return _Blocked(timed, pieces, hits, "the other vehicle stands there from then on")
+        if kind == PRE or (kind == HOLD and base == 0) or len(route_m) < 2:
+            return _Blocked(timed, pieces, hits, "it comes too close while this vehicle is still at its start")
+        if kind == HOLD:
+            holds[base - 1] += holds[base]
+            holds[base] = 0.0
+            continue
+        target = base if kind == LEG else len(route_m) - 2  # POST: arrive later
+        holds[target] += _clearing_delay_s(pieces.take(np.array([qi])), checker.pieces.take(np.array([fi])), settings)
+        if holds.sum() > settings.max_delay_s:
+            return _Blocked(timed, pieces, hits, f"waiting would take more than max_delay_s = {settings.max_delay_s} s")
+    return _Blocked(timed, pieces, hits, f"no schedule found in {settings.max_rounds} rounds of holds")
+
+
+def _hold_early(
+    vehicle: FleetVehicle, index: int, route_m: np.ndarray, holds: np.ndarray, timed: TimedRoute,
+    checker: FleetChecker, settings: FleetSettings,
+) -> tuple[TimedRoute, float]:
+    """Move each hold to the point before it while the schedule stays clear: waiting on the ground
+    (a later start) rather than hovering saves battery and keeps the air free."""
+    moved = True
+    while moved:
+        moved = False
+        for i in np.flatnonzero(holds[1:] > 0) + 1:
+            trial = holds.copy()
+            trial[i - 1] += trial[i]
+            trial[i] = 0.0
+            candidate = schedule(vehicle.id, route_m, vehicle.speed, vehicle.start_time_s, trial)
+            if len(checker.hits(route_pieces(candidate, index, settings.piece_m))) == 0:
+                holds, timed, moved = trial, candidate, True
+    return timed, float(holds.sum())
+
+
+def _error(blocked: _Blocked, checker: FleetChecker, ids: Sequence[str], vehicle: str, reason: str) -> FleetConflictError:
+    k = int(np.argmin(blocked.hits.distance_m))
+    qi, fi = int(blocked.hits.query[k]), int(blocked.hits.fixed[k])
+    point = blocked.pieces.take(np.array([qi])).positions_at(np.array([blocked.hits.query_time_s[k]]))[0]
+    other = ids[int(checker.pieces.vehicle[fi])]
+    return FleetConflictError(vehicle, other, point, float(blocked.hits.query_time_s[k]), reason)
+
+
+def _volume_boxes(pieces: Pieces, world: World, separation_m: float, tag: str) -> list[Box]:
+    """The pieces' space, grown so that with the map's clearance it keeps separation_m."""
+    grow_m = max(separation_m - world.clearance_m, 0.0) + 1e-3
+    return [
+        Box(f"{tag}-{i}", tuple((lo - grow_m).tolist()), tuple((hi + grow_m).tolist()))
+        for i, (lo, hi) in enumerate(zip(pieces.lo_m, pieces.hi_m))
+    ]
+
+
+def independent_routes(world: World, vehicles: Sequence[FleetVehicle], plan_route: RoutePlanner) -> list[np.ndarray]:
+    """Each vehicle's route planned alone (raises NoRouteError naming the vehicle)."""
+    routes = []
+    for v in vehicles:
+        try:
+            routes.append(distinct_points(plan_route(world, np.asarray(v.start_m, float), np.asarray(v.goal_m, float))))
+        except NoRouteError as exc:
+            raise NoRouteError(f"{v.id}: {exc}") from None
+    return routes
+
+
+def deconflict(
+    world: World,
+    vehicles: Sequence[FleetVehicle],
+    routes_m: Sequence[np.ndarray],
+    plan_route: RoutePlanner,
+    settings: FleetSettings = FleetSettings(),
+) -> FleetPlan:
+    """Schedule (and where needed re-plan) the vehicles' routes so no two come closer than the separation."""
+    if len(routes_m) != len(vehicles):
+        raise ValueError("one route per vehicle")
+    check_endpoints(vehicles, settings.separation_m)
+    ids = [v.id for v in vehicles]
+    fixed: dict[int, Pieces] = {i: _placeholder(v, i) for i, v in enumerate(vehicles)}
+    outcomes: dict[int, VehicleOutcome] = {}
+    for index in priority_order(vehicles):
+        vehicle = vehicles[index]
+        others = concat([p for i, p in fixed.items() if i != index])
+        checker = FleetChecker(others, settings.separation_m, settings.time_margin_s, settings.piece_m)
+        route = distinct_points(routes_m[index])
+        independent = schedule(vehicle.id, route, vehicle.speed, vehicle.start_time_s)
+        first_hits = checker.hits(route_pieces(independent, index, settings.piece_m))
+        conflicts = len(np.unique(others.vehicle[first_hits.fixed]))
+        replan_world = world
+        for replans in range(settings.max_replans + 1):
+            found = _delay_search(vehicle, index, route, checker, settings)
+            if not isinstance(found, _Blocked):
+                break
+            if replans == settings.max_replans:
+                raise _error(found, checker, ids, vehicle.id, f"{found.why}, and {settings.max_replans} re-plans around the others did not help")
+            boxes = _volume_boxes(others.take(np.unique(found.hits.fixed)), world, settings.separation_m, f"fleet{replans}")
+            replan_world = replace(replan_world, boxes=replan_world.boxes + tuple(boxes))
+            for name, point in (("start", vehicle.start_m), ("goal", vehicle.goal_m)):
+                if replan_world.boxes_containing(np.asarray(point)):
+                    raise _error(found, checker, ids, vehicle.id, f"{found.why}, and its {name} lies in the other's space")
+            try:
+                route = distinct_points(plan_route(replan_world, np.asarray(vehicle.start_m, float), np.asarray(vehicle.goal_m, float)))
+            except NoRouteError as exc:
+                raise _error(found, checker, ids, vehicle.id, f"{found.why}, and no route around the other: {exc}") from None
+        timed, delay_s = found
+        method: Method = "replan" if replans > 0 else ("delay" if conflicts else "none")
+        outcomes[index] = VehicleOutcome(vehicle.id, timed, independent, method, delay_s, conflicts, replans)
+        fixed[index] = route_pieces(timed, index, settings.piece_m)
+    final = [outcomes[i].route for i in range(len(vehicles))]
+    left = find_conflicts(final, settings.separation_m, settings.time_margin_s)
+    if left:  # the whole-fleet check disagrees with the per-vehicle one: a bug, never a result
+        raise RuntimeError(f"fleet deconfliction left a conflict: {left[0].describe()}")
+    return FleetPlan(tuple(outcomes[i] for i in range(len(vehicles))), settings, min_separation(final, settings.time_margin_s))
+
+
+def plan_fleet(
+    world: World, vehicles: Sequence[FleetVehicle], plan_route: RoutePlanner, settings: FleetSettings = FleetSettings()
+) -> FleetPlan:
+    """Plan each vehicle alone, then deconflict them."""
+    check_endpoints(vehicles, settings.separation_m)
+    return deconflict(world, vehicles, independent_routes(world, vehicles, plan_route), plan_route, settings)
