@@ -45,6 +45,18 @@ class DaemonConfig:
     takeoff_alt_m: float = 5.0  # climb above the start when on the ground (lowered to fit, min 2.5)
     acceptance_radius_m: float = 1.0
     planning_margin_m: float = 0.1  # extra clearance while planning, so 1e-7 deg rounding cannot graze a box
+    # the airframe (arrt_mav.airframe): every flown leg and corner cut keeps radius + uncertainty
+    # beyond the map's clearance; tight corners get a smaller acceptance radius, down to the minimum
+    vehicle_radius_m: float = 0.3  # half the span with propellers (a small quadcopter)
+    position_uncertainty_m: float = 1.0  # GNSS + tracking error off the commanded line
+    min_acceptance_radius_m: float = 0.2
+    # home (arrt_mav.home_placement): landed, the GPS height may be this far from a map surface under
+    # the vehicle; a home further than max_home_offset_m from the origin's altitude is refused
+    home_alt_tolerance_m: float = 10.0
+    max_home_offset_m: float = 1000.0
+    # a mission being flown (PX4 AUTO.MISSION, ArduPilot AUTO) is replaced only when the request asks
+    # (param2 = 1; "on_request"), "never", or "always" (also sparse missions, which carry no param2)
+    replace_in_flight: str = "on_request"
     # upload
     upload_deadline_s: float = 30.0
     upload_attempts: int = 3
@@ -79,6 +91,19 @@ class DaemonConfig:
                 raise DaemonConfigError(f"{name}: must be a positive number, got {value!r}")
         if not (isinstance(self.planning_margin_m, (int, float)) and 0 <= self.planning_margin_m < 10):
             raise DaemonConfigError(f"planning_margin_m: must be within [0, 10) m, got {self.planning_margin_m!r}")
+        for name, low, high in (("vehicle_radius_m", 0.0, 50.0), ("position_uncertainty_m", 0.0, 50.0),
+                                ("min_acceptance_radius_m", 0.01, 100.0), ("home_alt_tolerance_m", 0.1, 1000.0),
+                                ("max_home_offset_m", 1.0, 10000.0)):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+                    and low <= value <= high):
+                raise DaemonConfigError(f"{name}: must be a number of metres within [{low:g}, {high:g}], got {value!r}")
+        if self.min_acceptance_radius_m > self.acceptance_radius_m:
+            raise DaemonConfigError(f"min_acceptance_radius_m: {self.min_acceptance_radius_m!r} exceeds "
+                                    f"acceptance_radius_m {self.acceptance_radius_m!r}")
+        if self.replace_in_flight not in ("on_request", "never", "always"):
+            raise DaemonConfigError(f"replace_in_flight: expected one of on_request, never, always, "
+                                    f"got {self.replace_in_flight!r}")
         for name in ("upload_attempts", "max_items", "max_sparse_items"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise DaemonConfigError(f"{name}: must be a whole number >= 1, got {getattr(self, name)!r}")
