@@ -25,6 +25,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from arrt_mav.airframe import Airframe, NoRoom, check_corridor, corridor_world
+from arrt_mav.home_placement import pad_under
 from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.daemon_log import event, finite_or_none, json_default
 from arrt_mav.mavlink.requests import JobOutcome, PlanJob, Reason, format_point
@@ -43,6 +45,11 @@ from arrt_mav.world import Mission, World
 log = logging.getLogger("arrt_mav.daemon")
 
 BOUNDS_TOLERANCE_M = 0.05
+#: ArduCopter's WPNAV_RADIUS default (200 cm): its S-curve corners are cut at least this far, as
+#: it ignores NAV_WAYPOINT's param2, so corners are checked with max(acceptance_radius_m, this).
+ARDUPILOT_WPNAV_RADIUS_M = 2.0
+#: ArduCopter stops at a waypoint with a hold time (param1 > 0, seconds): no corner cut there.
+ARDUPILOT_STOP_HOLD_S = 1.0
 
 
 # ------------------------------------------------------------------ planning (runs in the worker)
@@ -112,6 +119,13 @@ def make_pool(worker: str) -> concurrent.futures.Executor:
     return concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
 
 
+def _without(world: World, box: Any) -> World:
+    """`world` without `box` (None: the world itself)."""
+    if box is None:
+        return world
+    return replace(world, boxes=tuple(b for b in world.boxes if b is not box))
+
+
 def upload_failure(exc: UploadError) -> JobFailed:
     """The uploader's typed failure -> the request's reason code and text."""
     if isinstance(exc, VehicleNackError):
@@ -147,6 +161,7 @@ class JobPipeline:
         self.config = config
         self.planner_name = planner_name
         self._pool: concurrent.futures.Executor | None = None
+        self.airframe = Airframe(config.vehicle_radius_m, config.position_uncertainty_m)
 
     # ------------------------------------------------------------ pool
 
@@ -195,22 +210,23 @@ class JobPipeline:
 
     async def execute(self, job: PlanJob, ctx: JobContext) -> JobOutcome:
         """Plan, build, upload and verify `job`; raises JobFailed with the reason."""
-        from arrt_mav.collision import path_collision_free
         from arrt_mav.mission import EndAction, ItemOptions, MissionItemsError, items_to_stations, stations_to_items
 
         mission = ctx.mission
         world, origin = mission.world, mission.origin
         start = np.asarray(job.start_m, dtype=float)
+        pad = pad_under(world, start) if job.takeoff else None  # a roof the vehicle stands on
         first = start
         climb = None
-        if job.takeoff:
-            first, climb = self.takeoff_point(world, start)
+        if job.takeoff:  # the climb off a roof goes up out of the roof's own clearance
+            first, climb = self.takeoff_point(_without(world, pad), start)
         # plan every leg (0-60 %)
         points = [first] + [np.asarray(g, dtype=float) for g in job.goals_m]
         route: list[np.ndarray] = [first]
         for i, (a, b) in enumerate(zip(points[:-1], points[1:])):
             ctx.progress(5 + 55 * i / len(job.goals_m), f"planning leg {i + 1}")
-            leg = await self.plan(self.planning_world(world, a, b), a, b, self.config.seed + job.job_id * 101 + i, mission)
+            leg = await self.plan(self.planning_world(world, a, b, first_leg=i == 0), a, b,
+                                  self.config.seed + job.job_id * 101 + i, mission)
             if not leg.ok:
                 if leg.error == "no_path":
                     raise JobFailed(Reason.NO_PATH, f"no collision-free path for leg {i + 1} to {format_point(b)}")
@@ -221,19 +237,21 @@ class JobPipeline:
         ctx.progress(60, "building mission")
         stations = np.array([start] + route[1:]) if job.takeoff else np.array(route)
         ardupilot = (ctx.autopilot_kind or "px4") == "ardupilot"
-        options = ItemOptions(takeoff=job.takeoff, takeoff_alt_m=climb, ground_z_m=float(world.bounds_min_m[2]),
+        # Item altitudes count from the vehicle's home, which is at map z job.home_z_m.
+        up = np.array([0.0, 0.0, job.home_z_m])
+        options = ItemOptions(takeoff=job.takeoff, takeoff_alt_m=climb,
+                              ground_z_m=float(world.bounds_min_m[2]) - job.home_z_m,
                               end_action=EndAction(self.config.end_action), ardupilot_home=ardupilot,
                               acceptance_radius_m=self.config.acceptance_radius_m)
         try:
-            items = stations_to_items(stations, origin, options)
+            items = stations_to_items(stations - up, origin, options)
         except (ValueError, MissionItemsError) as exc:
             raise JobFailed(Reason.INTERNAL_ERROR, f"mission items: {exc}") from None
-        flown = np.vstack([start[None, :], items_to_stations(items, origin)])
+        flown = np.vstack([start[None, :], items_to_stations(items, origin) + up])
         # The map edge is no obstacle: allow the ~1 cm that lat/lon x 1e7 rounding moves a point out.
         check_world = replace(world, bounds_min_m=tuple(np.subtract(world.bounds_min_m, BOUNDS_TOLERANCE_M)),
                               bounds_max_m=tuple(np.add(world.bounds_max_m, BOUNDS_TOLERANCE_M)))
-        if not path_collision_free(check_world, flown):
-            raise JobFailed(Reason.NO_PATH, "the flown mission (takeoff/landing included) is not collision-free")
+        items = self.fit_corners(job, check_world, flown, items, pad, ardupilot)
         self.write_state(job, mission, ctx.autopilot_kind, stations, items)
         if len(items) > self.config.max_items:
             raise JobFailed(Reason.TOO_MANY_ITEMS, f"{len(items)} items exceed the limit of {self.config.max_items}")
@@ -242,7 +260,61 @@ class JobPipeline:
         event("info", "mission_verified", job_id=job.job_id, items=report.item_count, attempts=report.attempts,
               upload_s=round(report.upload_s, 3), verify_s=round(report.verify_s, 3),
               recovered_by_readback=report.recovered_by_readback)
-        return JobOutcome(Reason.OK, f"{report.item_count} items uploaded and verified", report.item_count)
+        text = f"{report.item_count} items uploaded and verified"
+        if job.replaces_flown_mission:
+            text += await self.fly_new_route(job, ctx, ardupilot)
+        return JobOutcome(Reason.OK, text, report.item_count)
+
+    def fit_corners(self, job: PlanJob, check_world: World, flown: np.ndarray, items: list[Any], pad: Any,
+                    ardupilot: bool) -> list[Any]:
+        """Check the flown corridor (arrt_mav.airframe) and give tight corners what they need: a
+        smaller acceptance radius on PX4 (that waypoint's param2), a stop on ArduPilot (a hold,
+        param1), which ignores param2. Raises JobFailed NO_PATH when the map has no room."""
+        from arrt_mav.mission import CMD_NAV_WAYPOINT
+
+        radius = self.config.acceptance_radius_m
+        if ardupilot:
+            radius = max(radius, ARDUPILOT_WPNAV_RADIUS_M)
+        try:
+            cuts = check_corridor(check_world, flown, self.airframe, radius,
+                                  min_acceptance_radius_m=self.config.min_acceptance_radius_m, pad=pad)
+        except NoRoom as exc:
+            raise JobFailed(Reason.NO_PATH, f"no room for the airframe: {exc}") from None
+        positional = [k for k, item in enumerate(items) if item.is_positional][1 if ardupilot else 0:]
+        items = list(items)
+        tightened = []
+        for cut in cuts:
+            if not cut.reduced:
+                continue
+            k = positional[cut.index - 1]  # flown point i >= 1 is positional item i - 1
+            item = items[k]
+            if item.command != CMD_NAV_WAYPOINT:
+                raise JobFailed(Reason.NO_PATH, f"no room for the airframe: the turn at {format_point(flown[cut.index])} "
+                                                f"needs an acceptance radius of {cut.acceptance_radius_m:g} m, which "
+                                                f"item {item.seq} (command {item.command}) cannot carry")
+            items[k] = (replace(item, param1=ARDUPILOT_STOP_HOLD_S) if ardupilot
+                        else replace(item, param2=float(np.float32(cut.acceptance_radius_m))))
+            tightened.append({"seq": item.seq, "acceptance_radius_m": cut.acceptance_radius_m, "stop": ardupilot})
+        if tightened:
+            event("info", "corners_tightened", job_id=job.job_id, corners=tightened)
+        return items
+
+    async def fly_new_route(self, job: PlanJob, ctx: JobContext, ardupilot: bool) -> str:
+        """The mission replaced one being flown: make the vehicle fly the new route from its start
+        (MISSION_SET_CURRENT to the first waypoint; ArduPilot would otherwise finish the command it
+        had cached from the old mission, then go on at the next index of the new one)."""
+        seq = 1 if ardupilot else 0  # ArduPilot's seq 0 is home
+        set_current = getattr(ctx.transport, "set_current", None)
+        if set_current is None:
+            raise JobFailed(Reason.INTERNAL_ERROR, "mission verified, but this transport cannot set the current item")
+        try:
+            await asyncio.wait_for(set_current(seq), self.config.upload_deadline_s)
+        except Exception as exc:  # TransportError, a timeout
+            raise JobFailed(Reason.UPLOAD_FAILED, f"mission verified, but setting item {seq} current failed: "
+                                                  f"{getattr(exc, 'result', None) or type(exc).__name__}; the "
+                                                  f"vehicle may still fly toward its old target") from None
+        event("info", "mission_current_set", job_id=job.job_id, seq=seq)
+        return f"; flying it from item {seq}"
 
     async def upload(self, job: PlanJob, ctx: JobContext, items: list[Any], tolerance: Tolerance) -> Any:
         """Upload and verify `items`; the uploader's report, or JobFailed. The autopilot's link
@@ -292,14 +364,26 @@ class JobPipeline:
             self._reset_pool()
             raise JobFailed(Reason.INTERNAL_ERROR, "planner worker died") from None
 
-    def planning_world(self, world: World, a: np.ndarray, b: np.ndarray) -> World:
-        """The world with the planning margin added to its clearance, unless that swallows an end of the leg."""
+    def planning_world(self, world: World, a: np.ndarray, b: np.ndarray, first_leg: bool = True) -> World:
+        """The world the leg a -> b is planned in: boxes inflated by the map's clearance plus the
+        airframe's corridor (arrt_mav.airframe) plus the planning margin (dropped when it swallows
+        an end of the leg). JobFailed when an end is within the corridor of a box: no room."""
+        base = corridor_world(world, self.airframe)
+        for end, label, reason in ((a, "start", Reason.START_INVALID), (b, "goal", Reason.NO_PATH)):
+            if label == "start" and not first_leg:
+                continue  # an earlier leg's goal, checked as that
+            hits = base.boxes_containing(end)
+            if hits:
+                where = "inside" if world.boxes_containing(end) else f"within {base.clearance_m:.2f} m of"
+                raise JobFailed(reason, f"{label} {format_point(end)} is {where} obstacle {hits[0].name}: no room "
+                                        f"for the airframe (vehicle_radius_m + position_uncertainty_m = "
+                                        f"{self.airframe.corridor_m:g} m)")
         margin = self.config.planning_margin_m
         if margin <= 0:
-            return world
-        wider = world.with_clearance(world.clearance_m + margin)
+            return base
+        wider = base.with_clearance(base.clearance_m + margin)
         if wider.boxes_containing(a) or wider.boxes_containing(b):
-            return world
+            return base
         return wider
 
     def takeoff_point(self, world: World, start: np.ndarray) -> tuple[np.ndarray, float]:
