@@ -367,6 +367,22 @@ class MavsdkMissionTransport:
             raise TransportError(result.name)
         return items
 
+    async def set_current(self, seq: int) -> None:
+        """Make item `seq` the one the vehicle flies to (MAVSDK sends MISSION_SET_CURRENT and waits
+        for the vehicle's MISSION_CURRENT); raise TransportError on failure."""
+        from mavsdk.plugins.mission_raw import MissionRawResult
+
+        loop = asyncio.get_running_loop()
+        done: asyncio.Future = loop.create_future()
+
+        def on_result(result: Any, _user: Any = None) -> None:
+            loop.call_soon_threadsafe(_resolve, done, result)
+
+        self._plugin.set_current_mission_item_async(int(seq), on_result)
+        result = await done
+        if result != MissionRawResult.SUCCESS:
+            raise TransportError(result.name)
+
     async def cancel(self) -> None:
         for cancel in (self._plugin.cancel_mission_upload, self._plugin.cancel_mission_download):
             try:
