@@ -1,0 +1,31 @@
+"""Route planners for the fleet: adapters from the planner registry to `RoutePlanner`.
+
+The fleet needs a route from a start to a goal in a world that grows boxes (the others' space)
+as it re-plans; any registered planner does that. A seed per vehicle keeps every route the same
+for the same input.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from arrt_mav.fleet.resolve import NoRouteError, RoutePlanner
+from arrt_mav.planners import registry
+from arrt_mav.planners.base import PlannerSettings, Problem
+from arrt_mav.world import World
+
+
+def registry_planner(algorithm: str, settings: PlannerSettings, seed: int = 0) -> RoutePlanner:
+    """plan_route(world, start, goal) with a registered planner; the seed depends on the endpoints
+    only, so a re-plan of the same vehicle draws the same numbers as its first plan."""
+    planner = registry.get(algorithm)
+
+    def plan_route(world: World, start_m: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
+        entropy = [seed, *np.round(np.concatenate([start_m, goal_m]) * 1000).astype(np.int64).tolist()]
+        rng = np.random.default_rng(np.random.SeedSequence([abs(int(v)) for v in entropy]))
+        result = planner.solve(Problem(world, start_m, goal_m), settings, rng)
+        if result.status != "ok":
+            raise NoRouteError(f"{algorithm} found no path")
+        return result.path_m
+
+    return plan_route
