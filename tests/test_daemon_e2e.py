@@ -409,8 +409,9 @@ def test_daemon_config_file_and_errors(tmp_path):
     bad.write_text("colour: red\n")
     with pytest.raises(DaemonConfigError, match="unknown setting"):
         load_daemon_config(bad)
-    with pytest.raises(DaemonConfigError, match="gcs_url"):
-        load_daemon_config(None, autopilot_url="udpin://127.0.0.1:1", map_path=str(MAP))
+    assert load_daemon_config(None, autopilot_url="udpin://127.0.0.1:1", map_path=str(MAP)).gcs_url is None
+    with pytest.raises(DaemonConfigError, match="map_path"):
+        load_daemon_config(None, autopilot_url="udpin://127.0.0.1:1")
     with pytest.raises(DaemonConfigError, match="must differ from autopilot_url"):
         load_daemon_config(None, autopilot_url="udpin://127.0.0.1:1", gcs_url="udpin://127.0.0.1:1", map_path=str(MAP))
 

@@ -63,7 +63,7 @@ def test_planned_uploaded_and_verified(mission):
     transport = ScriptedTransport()
     outcome, progress = run_job(mission, transport)
     assert outcome.reason == Reason.OK, outcome
-    assert transport.calls[:2] == ["upload", "download"]
+    assert transport.calls.count("upload") == 1 and transport.calls[-1] == "download"  # read back after the upload
     stored = [from_wire(w) for w in transport.stored]
     assert outcome.item_count == len(stored)
     assert stored[0].command == mavlink.MAV_CMD_NAV_TAKEOFF and stored[-1].command == mavlink.MAV_CMD_NAV_LAND

@@ -163,9 +163,45 @@ def test_retransmitted_request_is_not_busy_and_final_is_replayed(mission):
     assert acks(failed)[0].result == mavlink.MAV_RESULT_FAILED
     again = feed(srv, cmd_int(mission, (50, 50, 50), request_id=3), now=1.5)
     assert not jobs(again) and acks(again)[0].result_param2 == Reason.NO_PATH
-    srv.tick(20.0)  # replay window over: the same id is a new request
-    srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=20.0))
-    assert jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=3), now=20.1))
+    srv.tick(31.0)  # a late retransmission (30 s after the final) is still replayed, not planned again
+    srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=31.0))
+    late = feed(srv, cmd_int(mission, (50, 50, 50), request_id=3), now=31.0)
+    assert not jobs(late) and acks(late)[0].result_param2 == Reason.NO_PATH
+    srv.tick(62.0)  # the 60 s replay window is over: the same id is a new request
+    srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=62.0))
+    assert jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=3), now=62.1))
+
+
+def test_replay_window_is_configurable(mission):
+    srv = server(mission, replay_window_s=5.0)
+    (job,) = jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=4)))
+    srv.on_job_done(job.job_id, JobOutcome(Reason.OK, item_count=9), 1.0)
+    srv.tick(7.0)
+    srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=7.0))
+    assert jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=4), now=7.1))
+
+
+def test_sender_with_the_vehicles_system_id_gets_a_reason(mission):
+    srv = server(mission)
+    out = feed(srv, cmd_int(mission, (46, 10, 10)), src=(1, 190))
+    assert not jobs(out)
+    (ack,) = acks(out)
+    assert ack.result == mavlink.MAV_RESULT_DENIED and ack.result_param2 == Reason.SENDER_NOT_ALLOWED
+    assert "vehicle's own" in texts(out)
+    count = mavlink.MAVLink_mission_count_message(SYS, COMP, 1, 0)
+    out = feed(srv, count, src=(1, 190))
+    assert [m.type for m in sent(out, "MISSION_ACK")] == [mavlink.MAV_MISSION_DENIED]
+    assert acks(out)[0].result_param2 == Reason.SENDER_NOT_ALLOWED
+
+
+def test_allow_list(mission):
+    srv = server(mission, allowed_system_ids=frozenset({255}))
+    out = feed(srv, cmd_int(mission, (46, 10, 10)), src=(42, 190))
+    assert not jobs(out) and acks(out)[0].result_param2 == Reason.SENDER_NOT_ALLOWED
+    assert "allowed_gcs_system_ids" in texts(out)
+    assert jobs(feed(srv, cmd_int(mission, (46, 10, 10)), src=(255, 190)))
+    with pytest.raises(ValueError, match="own system id"):
+        RequestConfig(allowed_system_ids=frozenset({1}))
 
 
 def test_same_id_with_another_goal_is_a_new_request(mission):

@@ -1,27 +1,40 @@
 """The daemon: the I/O edge around :class:`~arrt_mav.mavlink.requests.RequestServer`, and its loops.
 
-One MAVSDK instance is the companion computer (system id = the vehicle's, component 191,
-heartbeat MAV_TYPE_ONBOARD_CONTROLLER at 1 Hz, sent by MAVSDK's own thread) with two links,
-the autopilot's and the GCS's, both with forwarding on, so a GCS sees the daemon and, routed
-through it, the autopilot. MavlinkDirectServer gives every message received (requests,
-sparse-mission traffic for 191, the vehicle's position, heartbeats and MISSION_ACKs) and
-sends what the state machine returns; MissionRaw uploads to the autopilot
-(:mod:`arrt_mav.mavlink.uploader`).
+Links (:mod:`~arrt_mav.mavlink.links`), all owned by the daemon so it knows where each frame
+came from:
+
+* the **autopilot link** (``autopilot_url``): the only source of vehicle state (HEARTBEAT,
+  GLOBAL_POSITION_INT, HOME_POSITION, EXTENDED_SYS_STATE, the autopilot's MISSION_ACKs);
+* the **GCS link** (``gcs_url``, optional): the only source of planning requests; optionally
+  signed (``signing_key_path``: unsigned, wrongly signed and replayed frames are dropped and
+  counted, everything the daemon sends there is signed) and limited to
+  ``allowed_gcs_system_ids``;
+* a private loopback link to MAVSDK, which uploads and reads back missions (MissionRaw,
+  :mod:`arrt_mav.mavlink.uploader`) and heartbeats to the autopilot as (system id, 191).
+
+Routing: every autopilot frame goes to MAVSDK and to the GCS link (re-signed there when
+signing is on), except replies addressed to the daemon itself; GCS frames that passed the
+checks go to the autopilot, except those addressed to the daemon only. MAVSDK's frames go to
+the autopilot only. The daemon heartbeats on the GCS link itself (MAV_TYPE_ONBOARD_CONTROLLER,
+1 Hz). Without ``gcs_url`` (a router such as mavlink-router serving the GCS on the autopilot
+link), requests are taken from the autopilot link from system ids other than the vehicle's
+and answered there.
 
 The parts: settings in :mod:`~arrt_mav.mavlink.daemon_config`, logging and sd_notify in
-:mod:`~arrt_mav.mavlink.daemon_log`, link plumbing in :mod:`~arrt_mav.mavlink.links`, and
-plan -> items -> upload -> verify in :mod:`~arrt_mav.mavlink.job_pipeline`. This module holds
-the loops (receive, send, tick, watchdog) and the command line. One request at a time; the
-state machine refuses others with BUSY.
+:mod:`~arrt_mav.mavlink.daemon_log`, links in :mod:`~arrt_mav.mavlink.links` and
+:mod:`~arrt_mav.mavlink.signing`, and plan -> items -> upload -> verify in
+:mod:`~arrt_mav.mavlink.job_pipeline`. This module holds the loops (tick, watchdog, heartbeat)
+and the command line. One request at a time; the state machine refuses others with BUSY.
 
 Signals: SIGTERM / SIGINT stop cleanly (a running request gets FAILED SHUTTING_DOWN, MAVSDK is
 destroyed, exit 0); SIGHUP reloads the map file (a bad file is logged and the old map kept).
-systemd (Type=notify): READY=1 after the first autopilot heartbeat, WATCHDOG=1 from the loop
-while it is healthy (loop lag below half the watchdog interval and no job stuck past its
-time budget), STATUS= lines, STOPPING=1.
+systemd (Type=notify): READY=1 once the links are open, the map loaded and the planner
+warmed up; STATUS= says "waiting for autopilot" until the first autopilot heartbeat; WATCHDOG=1
+from the loop while it is healthy (loop lag below half the watchdog interval and no job stuck
+past its time budget); STOPPING=1.
 
 Logs are one JSON object a line on stderr (``log_format: text`` for humans), with an
-``event`` name and the fields of the event.
+``event`` name, the fields of the event and a syslog priority for journald.
 
 The last planned mission is written to ``state_dir`` (``last-mission.json``: request, stations,
 items; and ``last-mission.plan``) when the directory is set (systemd's StateDirectory).
@@ -32,7 +45,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import collections
-import json
 import math
 import os
 import signal
@@ -45,7 +57,16 @@ from pymavlink.dialects.v20 import common as mavlink
 from arrt_mav.mavlink.daemon_config import DaemonConfig, DaemonConfigError, load_daemon_config
 from arrt_mav.mavlink.daemon_log import SdNotify, event, log, route_mavsdk_logs, setup_logging
 from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline, close_pool
-from arrt_mav.mavlink.links import COMPONENT_ID, companion_configuration, to_json, to_pymavlink
+from arrt_mav.mavlink.links import (
+    COMPONENT_ID,
+    Frame,
+    Link,
+    LinkSpec,
+    Outgoing,
+    UdpInLink,
+    companion_configuration,
+    make_link,
+)
 from arrt_mav.mavlink.requests import (
     CancelJob,
     Log,
@@ -56,13 +77,23 @@ from arrt_mav.mavlink.requests import (
     StartJob,
     VehicleState,
 )
+from arrt_mav.mavlink.signing import Signer, SigningKeyError, load_key
 from arrt_mav.mavlink.uploader import MavsdkMissionTransport
 from arrt_mav.world import Mission, MissionError, load_mission
 
 _TICK_S = 0.1
+_DROP_LOG_INTERVAL_S = 5.0
+_REQUEST_TYPES = frozenset({"COMMAND_INT", "COMMAND_LONG"})
 
 __all__ = ["COMPONENT_ID", "Daemon", "DaemonConfig", "DaemonConfigError", "SdNotify", "add_arguments", "close_pool",
            "config_from_args", "load_daemon_config", "main", "run_daemon"]
+
+
+def _target(msg: Any) -> tuple[int, int] | None:
+    """(target system, target component) of a message that has them; None for one that has not."""
+    if msg is None or not hasattr(msg, "target_system"):
+        return None
+    return int(msg.target_system), int(getattr(msg, "target_component", 0))
 
 
 class Daemon:
@@ -71,11 +102,10 @@ class Daemon:
         self.mission = mission
         self.state = RequestServer(mission, RequestConfig(
             system_id=config.system_id, progress_interval_s=config.progress_interval_s,
-            max_sparse_items=config.max_sparse_items))
+            max_sparse_items=config.max_sparse_items, replay_window_s=config.replay_window_s,
+            allowed_system_ids=frozenset(config.allowed_gcs_system_ids) if config.allowed_gcs_system_ids else None))
         self.notify = SdNotify()
-        self._loop: asyncio.AbstractEventLoop | None = None
         self._sdk: Any = None
-        self._direct: Any = None
         self._transport: MavsdkMissionTransport | None = None
         self._job_task: asyncio.Task | None = None
         self._job_id: int | None = None
@@ -83,19 +113,29 @@ class Daemon:
         self._job_budget_s = math.inf
         self._stop = asyncio.Event()
         self._exit_code = 0
-        self._ready = False
         self._last_hb_s: float | None = None
         self._autopilot_kind: str | None = None if config.autopilot == "auto" else config.autopilot
         self._autopilot_comp = mavlink.MAV_COMP_ID_AUTOPILOT1
+        self.vehicle_heartbeat: Any = None  # the autopilot's last HEARTBEAT (armed state, flight mode)
         self._landed: bool | None = None
         self._home_alt_m: float | None = None  # the autopilot's HOME_POSITION altitude, m AMSL
         self._mission_acks: collections.deque[int] = collections.deque(maxlen=64)
         self._link_lost = asyncio.Event()
         self._tasks: list[asyncio.Task] = []
-        self._outbox: asyncio.Queue = asyncio.Queue()
         self.planner_name = config.planner or mission.planner.algorithm
         self.pipeline = JobPipeline(config, self.planner_name)
         self.requests_served = 0
+        # links
+        self.autopilot_link: Link | None = None
+        self.gcs_link: Link | None = None
+        self.mavsdk_link: UdpInLink | None = None
+        self._outgoing = Outgoing(config.system_id)
+        self.signer: Signer | None = None
+        if config.signing_key_path:
+            self.signer = Signer(load_key(config.signing_key_path))
+        self.dropped: collections.Counter[str] = collections.Counter()  # GCS-link frames not taken, by why
+        self._dropped_logged: dict[str, int] = {}
+        self._last_drop_log_s = -math.inf
 
     # ------------------------------------------------------------ helpers
 
@@ -105,7 +145,7 @@ class Daemon:
     def apply(self, actions: list[Any]) -> None:
         for action in actions:
             if isinstance(action, Send):
-                self._outbox.put_nowait(action.message)
+                self.send_to_gcs(action.message)
             elif isinstance(action, StartJob):
                 self._start_job(action.job)
             elif isinstance(action, CancelJob):
@@ -114,80 +154,124 @@ class Daemon:
             elif isinstance(action, Log):
                 event(action.level, action.event, **action.fields)
 
-    # ------------------------------------------------------------ MAVSDK side
+    @property
+    def request_link(self) -> Link | None:
+        """Where requests come from and replies go: the GCS link, or the autopilot link without one."""
+        return self.gcs_link if self.gcs_link is not None else self.autopilot_link
 
-    async def _send_loop(self) -> None:
-        from mavsdk.asyncio.plugins.mavlink_direct_server import MavlinkMessage
+    def send_to_gcs(self, msg: Any) -> None:
+        """One of the daemon's own messages, as (system id, 191), onto the request link."""
+        link = self.request_link
+        if link is None:
+            return
+        raw = self._outgoing.pack(msg)
+        self._send_raw_to_gcs(link, raw)
 
-        while True:
-            msg = await self._outbox.get()
-            target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
+    def _send_raw_to_gcs(self, link: Link, raw: bytes) -> None:
+        if self.signer is not None and link is self.gcs_link:
+            raw = self.signer.sign(raw)
+        link.send(raw)
+
+    # ------------------------------------------------------------ frames in
+
+    def on_autopilot_frame(self, link: Link, frame: Frame) -> None:
+        try:
+            if frame.msg is not None and frame.src[0] == self.config.system_id:
+                self._on_vehicle_message(frame.msg, frame.src, self.now())
+            elif self.gcs_link is None and frame.msg is not None and frame.src[0] != self.config.system_id:
+                self._on_request_frame(frame)  # single-link mode: a GCS behind a router
+        except Exception:
+            log.exception("message handling failed", extra={"event": "message_error", "fields": {
+                "link": "autopilot", "message": frame.name}})
+        if self.mavsdk_link is not None:
+            self.mavsdk_link.send(frame.raw)
+        if self.gcs_link is not None and _target(frame.msg) != (self.config.system_id, COMPONENT_ID):
+            self._send_raw_to_gcs(self.gcs_link, frame.raw)
+
+    def on_mavsdk_frame(self, link: Link, frame: Frame) -> None:
+        if self.autopilot_link is not None:
+            self.autopilot_link.send(frame.raw)
+
+    def on_gcs_frame(self, link: Link, frame: Frame) -> None:
+        if self.signer is not None:
+            verdict = self.signer.verify(frame.raw)
+            if verdict != "ok":
+                self._drop(verdict, frame)
+                return
+        allowed = self.config.allowed_gcs_system_ids
+        src_ok = not allowed or frame.src[0] in allowed
+        if frame.msg is not None and (frame.name in _REQUEST_TYPES or frame.name.startswith("MISSION_")):
             try:
-                await self._direct.send_message(MavlinkMessage(msg.get_type(), 0, 0, target[0], target[1], to_json(msg)))
-            except Exception as exc:
-                event("warning", "send_failed", message=msg.get_type(), error=str(exc))
-
-    async def _receive_loop(self) -> None:
-        async for m in self._direct.subscribe_message(""):
-            try:
-                self._on_mavsdk_message(m)
+                self._on_request_frame(frame)  # the state machine refuses a sender not allowed, with a reason
             except Exception:
-                log.exception("message handling failed", extra={"event": "message_error", "fields": {"message": m.message_name}})
+                log.exception("message handling failed", extra={"event": "message_error", "fields": {
+                    "link": "gcs", "message": frame.name}})
+        if not src_ok:
+            self._drop("not_allowed", frame)
+            return  # nor is it routed to the autopilot
+        if self.autopilot_link is not None and _target(frame.msg) != (self.config.system_id, COMPONENT_ID):
+            self.autopilot_link.send(frame.raw)
 
-    def _on_mavsdk_message(self, m: Any) -> None:
-        name = m.message_name
-        src = (int(m.system_id), int(m.component_id))
+    def _drop(self, why: str, frame: Frame) -> None:
+        self.dropped[why] += 1
         now = self.now()
-        sysid = self.config.system_id
-        if src[0] == sysid and src[1] != COMPONENT_ID:
-            self._on_vehicle_message(name, m, src, now)
-            return  # the vehicle's own components (and their replies to our uploads) are not requests
-        if name in ("COMMAND_INT", "COMMAND_LONG") or name.startswith("MISSION_"):
-            msg = to_pymavlink(name, m.fields_json)
-            if msg is None:
-                return
-            if name in ("COMMAND_INT", "COMMAND_LONG") and msg.command != mavlink.MAV_CMD_USER_1:
-                return  # other commands for 191 are MAVSDK's own business
-            self.apply(self.state.on_message(msg, now, src_system=src[0], src_component=src[1]))
+        if now - self._last_drop_log_s >= _DROP_LOG_INTERVAL_S:
+            self._log_drops(now, last=frame)
 
-    def _on_vehicle_message(self, name: str, m: Any, src: tuple[int, int], now: float) -> None:
+    def _log_drops(self, now: float, last: Frame | None = None) -> None:
+        counts = dict(self.dropped)
+        if counts == self._dropped_logged:
+            return
+        self._dropped_logged = counts
+        self._last_drop_log_s = now
+        extra = {"last_src": list(last.src), "last_message": last.name} if last is not None else {}
+        event("warning", "gcs_frames_dropped", **counts, **extra)
+
+    def _on_request_frame(self, frame: Frame) -> None:
+        msg = frame.msg
+        self.apply(self.state.on_message(msg, self.now(), src_system=frame.src[0], src_component=frame.src[1]))
+
+    def _on_vehicle_message(self, msg: Any, src: tuple[int, int], now: float) -> None:
+        name = msg.get_type()
         if name == "HEARTBEAT":
-            data = json.loads(m.fields_json)
-            if data.get("autopilot", mavlink.MAV_AUTOPILOT_INVALID) == mavlink.MAV_AUTOPILOT_INVALID:
-                return
+            if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+                return  # a camera, a gimbal, MAVSDK: not the autopilot
             self._autopilot_comp = src[1]
+            self.vehicle_heartbeat = msg
             if self._autopilot_kind is None:
-                self._autopilot_kind = "ardupilot" if data.get("autopilot") == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else "px4"
+                self._autopilot_kind = "ardupilot" if msg.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else "px4"
                 event("info", "autopilot_detected", kind=self._autopilot_kind, component=src[1])
             first = self._last_hb_s is None
             self._last_hb_s = now
-            self._link_lost.clear()
+            if self._link_lost.is_set() or first:
+                self._link_lost.clear()
+                self.notify.notify(f"STATUS=serving; autopilot {self._autopilot_kind} sysid {src[0]}")
+                if first:
+                    event("info", "autopilot_heard", autopilot=self._autopilot_kind, sysid=src[0], component=src[1])
             self.apply(self.state.on_vehicle_link(True, now))
-            if first and not self._ready:
-                self._ready = True
-                self.notify.notify("READY=1", f"STATUS=serving; autopilot {self._autopilot_kind} sysid {src[0]}")
-                event("info", "ready", autopilot=self._autopilot_kind)
-        elif name == "GLOBAL_POSITION_INT" and src[1] == self._autopilot_comp:
-            d = json.loads(m.fields_json)
-            self.state.on_vehicle(VehicleState(d["lat"] / 1e7, d["lon"] / 1e7, d["relative_alt"] / 1000.0, now, self._landed,
+        elif src[1] != self._autopilot_comp:
+            return
+        elif name == "GLOBAL_POSITION_INT":
+            self.state.on_vehicle(VehicleState(msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0, now, self._landed,
                                                self._home_alt_m))
-        elif name == "HOME_POSITION" and src[1] == self._autopilot_comp:
-            alt_m = json.loads(m.fields_json)["altitude"] / 1000.0
+        elif name == "HOME_POSITION":
+            alt_m = msg.altitude / 1000.0
             if alt_m != self._home_alt_m:
-                event("info", "vehicle_home", alt_amsl_m=alt_m,
-                      origin_alt_amsl_m=self.state.mission.origin.alt_amsl_m)
+                event("info", "vehicle_home", alt_amsl_m=alt_m, origin_alt_amsl_m=self.state.mission.origin.alt_amsl_m)
             self._home_alt_m = alt_m
-        elif name == "EXTENDED_SYS_STATE" and src[1] == self._autopilot_comp:
-            landed = json.loads(m.fields_json).get("landed_state", 0)
+        elif name == "EXTENDED_SYS_STATE":
             self._landed = {mavlink.MAV_LANDED_STATE_ON_GROUND: True, mavlink.MAV_LANDED_STATE_IN_AIR: False,
-                            mavlink.MAV_LANDED_STATE_TAKEOFF: False, mavlink.MAV_LANDED_STATE_LANDING: False}.get(landed)
-        elif name == "MISSION_ACK" and m.target_component_id == COMPONENT_ID:
-            self._mission_acks.append(int(json.loads(m.fields_json).get("type", 0)))
+                            mavlink.MAV_LANDED_STATE_TAKEOFF: False, mavlink.MAV_LANDED_STATE_LANDING: False
+                            }.get(int(msg.landed_state))
+        elif name == "MISSION_ACK" and _target(msg) == (self.config.system_id, COMPONENT_ID):
+            self._mission_acks.append(int(msg.type))
 
     def _take_mission_acks(self) -> list[int]:
         acks = list(self._mission_acks)
         self._mission_acks.clear()
         return acks
+
+    # ------------------------------------------------------------ loops
 
     async def _find_autopilot(self) -> None:
         system = None
@@ -197,10 +281,19 @@ class Daemon:
         sysid = await system.get_system_id()
         event("info", "autopilot_system", sysid=sysid)
         if sysid != self.config.system_id:
-            # Its heartbeats and position would never count: every request NO_VEHICLE, no READY=1.
+            # Its heartbeats and position would never count: every request NO_VEHICLE.
             event("error", "system_id_mismatch", autopilot_sysid=sysid, system_id=self.config.system_id,
                   fix=f"set system_id (--system-id) to {sysid}")
             self.notify.notify(f"STATUS=autopilot is system {sysid}, configured system_id {self.config.system_id}")
+
+    async def _heartbeat_loop(self) -> None:
+        """The daemon's heartbeat on the GCS link (MAVSDK's goes to the autopilot)."""
+        hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                               mavlink.MAV_STATE_ACTIVE, 3)
+        while True:
+            if self.gcs_link is not None:
+                self.send_to_gcs(hb)
+            await asyncio.sleep(1.0)
 
     async def _tick_loop(self) -> None:
         while True:
@@ -210,7 +303,9 @@ class Daemon:
                 if not self._link_lost.is_set():
                     self._link_lost.set()
                     self.apply(self.state.on_vehicle_link(False, now))
-                    self.notify.notify("STATUS=autopilot link lost")
+                    self.notify.notify("STATUS=autopilot link lost; waiting for autopilot")
+            if self.dropped and now - self._last_drop_log_s >= _DROP_LOG_INTERVAL_S:
+                self._log_drops(now)
             self.apply(self.state.tick(now))
 
     async def _watchdog_loop(self) -> None:
@@ -266,46 +361,61 @@ class Daemon:
         self.apply(self.state.set_mission(mission))
         self.notify.notify(f"STATUS=serving; map {mission.name} reloaded")
 
+    async def _open_links(self) -> str | None:
+        """Open every link; the first failure as one line, or None."""
+        links: list[tuple[str, str | None, Any]] = [("autopilot", self.config.autopilot_url, self.on_autopilot_frame),
+                                                   ("gcs", self.config.gcs_url, self.on_gcs_frame)]
+        for name, url, handler in links:
+            if url is None:
+                continue
+            link = make_link(name, url, handler)
+            try:
+                await link.open()
+            except OSError as exc:
+                event("error", "connection_failed", link=name, url=url, error=str(exc))
+                return f"cannot open the {name} link {url}: {exc.strerror or exc}"
+            setattr(self, f"{name}_link", link)
+        self.mavsdk_link = UdpInLink("mavsdk", LinkSpec("udpin", "127.0.0.1", 0), self.on_mavsdk_frame)
+        await self.mavsdk_link.open()
+        return None
+
     async def run(self) -> int:
         from mavsdk.asyncio import ForwardingOption, Mavsdk
-        from mavsdk.asyncio.plugins.mavlink_direct_server import MavlinkDirectServerAsync
 
         loop = asyncio.get_running_loop()
-        self._loop = loop
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, self._stop.set)
         loop.add_signal_handler(signal.SIGHUP, self.reload_map)
         warm = self.pipeline.open()
-        warm.add_done_callback(self._on_warm_up)
         route_mavsdk_logs()
         self._sdk = Mavsdk(companion_configuration(self.config.system_id))
         try:
-            for link, url in (("autopilot", self.config.autopilot_url), ("gcs", self.config.gcs_url)):
-                try:
-                    await self._sdk.add_any_connection(url, ForwardingOption.ON)
-                except Exception as exc:
-                    event("error", "connection_failed", link=link, url=url, error=str(exc))
-                    print(f"arrt-mav serve: cannot open the {link} link {url}: {exc}", file=sys.stderr)
-                    return 2
-            component = await self._sdk.server_component_by_id(COMPONENT_ID)
-            self._direct = MavlinkDirectServerAsync(component)
-            event("info", "started", autopilot_url=self.config.autopilot_url, gcs_url=self.config.gcs_url,
-                  map=self.state.mission.name, planner=self.planner_name, system_id=self.config.system_id,
-                  component_id=COMPONENT_ID, worker=self.config.worker, pid=os.getpid())
-            self.notify.notify("STATUS=waiting for the autopilot heartbeat")
+            failure = await self._open_links()
+            if failure is not None:
+                print(f"arrt-mav serve: {failure}", file=sys.stderr)
+                return 2
+            await self._sdk.add_any_connection(f"udpout://127.0.0.1:{self.mavsdk_link.local_port}", ForwardingOption.OFF)
             self._tasks = [asyncio.create_task(c) for c in (
-                self._send_loop(), self._receive_loop(), self._claim_commands(), self._tick_loop(),
-                self._watchdog_loop(), self._find_autopilot())]
+                self._tick_loop(), self._watchdog_loop(), self._heartbeat_loop(), self._find_autopilot())]
             for task in self._tasks:
                 task.add_done_callback(self._on_task_done)
+            if not await self._wait_warm_up(warm):
+                return self._exit_code
+            event("info", "started", autopilot_url=self.config.autopilot_url, gcs_url=self.config.gcs_url,
+                  map=self.state.mission.name, planner=self.planner_name, system_id=self.config.system_id,
+                  component_id=COMPONENT_ID, worker=self.config.worker, signing=self.signer is not None,
+                  allowed_gcs_system_ids=list(self.config.allowed_gcs_system_ids or []), pid=os.getpid())
+            status = "serving" if self._last_hb_s is not None else "waiting for autopilot"
+            self.notify.notify("READY=1", f"STATUS={status}")
+            event("info", "ready", status=status)
             await self._stop.wait()
-            event("info", "stopping", requests_served=self.requests_served)
+            event("info", "stopping", requests_served=self.requests_served, gcs_frames_dropped=dict(self.dropped))
             self.notify.notify("STOPPING=1", "STATUS=stopping")
             self.apply(self.state.shutdown(self.now()))
             if self._job_task is not None:
                 self._job_task.cancel()
                 await asyncio.gather(self._job_task, return_exceptions=True)
-            await self._flush_outbox()
+            await asyncio.sleep(0.1)  # the final replies leave
             return self._exit_code
         finally:
             warm.cancel()  # a warm-up cut short by the stop is no error
@@ -314,23 +424,34 @@ class Daemon:
             await asyncio.gather(*self._tasks, return_exceptions=True)
             if self._transport is not None:
                 self._transport.close()
-            if self._direct is not None:
-                self._direct.destroy()
             self._sdk.destroy()
+            for link in (self.autopilot_link, self.gcs_link, self.mavsdk_link):
+                if link is not None:
+                    link.close()
             self.pipeline.close()
             self.notify.close()
             event("info", "stopped")
 
-    def _on_warm_up(self, fut: asyncio.Future) -> None:
-        if fut.cancelled():
-            return
-        if fut.exception() is None:
-            event("info", "planner_ready", planner=self.planner_name)
-        elif not self._stop.is_set():
-            event("error", "planner_warmup_failed", error=str(fut.exception()))
+    async def _wait_warm_up(self, warm: asyncio.Future) -> bool:
+        """The planner imported and compiled before READY=1, so the first request pays no compile.
+        False when a stop came first."""
+        self.notify.notify("STATUS=loading the planner")
+        stop = asyncio.ensure_future(self._stop.wait())
+        try:
+            await asyncio.wait({warm, stop}, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            stop.cancel()
+        if not warm.done():
+            return False
+        if warm.cancelled() or warm.exception() is not None:
+            error = "cancelled" if warm.cancelled() else str(warm.exception())
+            event("error", "planner_warmup_failed", error=error)  # the first request will try again
+            return not self._stop.is_set()
+        event("info", "planner_ready", planner=self.planner_name, compile_s=round(warm.result(), 3))
+        return not self._stop.is_set()
 
     def _on_task_done(self, task: asyncio.Task) -> None:
-        """A loop of the daemon (receive, send, tick, watchdog ...) that dies stops the daemon with exit 1.
+        """A loop of the daemon (tick, watchdog, heartbeat ...) that dies stops the daemon with exit 1.
 
         Deaf or mute but still pinging the watchdog would be the worst state; exiting lets
         systemd's Restart=on-failure start it again.
@@ -342,18 +463,6 @@ class Daemon:
                   extra={"event": "task_failed", "fields": {"task": task.get_coro().__qualname__}})
         self._exit_code = 1
         self._stop.set()
-
-    async def _flush_outbox(self, timeout_s: float = 1.0) -> None:
-        end = self.now() + timeout_s
-        while not self._outbox.empty() and self.now() < end:
-            await asyncio.sleep(0.02)
-        await asyncio.sleep(0.05)
-
-    async def _claim_commands(self) -> None:
-        """Subscribing to MAV_CMD_USER_1 stops MAVSDK from answering it itself; the requests are
-        taken from the all-messages stream (which also sees broadcasts), so these are dropped."""
-        async for _ in self._direct.subscribe_command(mavlink.MAV_CMD_USER_1):
-            pass
 
 
 def run_daemon(config: DaemonConfig) -> int:
@@ -379,17 +488,22 @@ def run_daemon(config: DaemonConfig) -> int:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The `arrt-mav serve` arguments (for cli.py)."""
     parser.add_argument("--autopilot", metavar="URL", help="autopilot link, MAVSDK form, e.g. udpin://127.0.0.1:14540")
-    parser.add_argument("--gcs", metavar="URL", help="GCS link, MAVSDK form, e.g. udpin://127.0.0.1:14550")
+    parser.add_argument("--gcs", metavar="URL", help="GCS link, MAVSDK form, e.g. udpin://127.0.0.1:14550; without "
+                        "it requests are taken on the autopilot link (a router such as mavlink-router serves the GCS)")
     parser.add_argument("--map", metavar="MISSION.yaml", help="mission/map file whose world and origin are used")
     parser.add_argument("--config", metavar="FILE", help="daemon settings YAML (see systemd/arrt-mav.yaml)")
     parser.add_argument("--planner", metavar="NAME", help="planner name (default: the map file's planner.algorithm)")
     parser.add_argument("--system-id", type=int, help="the vehicle's MAVLink system id (default 1)")
     parser.add_argument("--log-format", choices=("json", "text"), help="log line format (default json)")
+    parser.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key for the GCS link: 64 hex "
+                        "characters on one line, file mode 0600 (see docs/daemon.md)")
+    parser.add_argument("--allow-gcs", metavar="SYSID[,SYSID...]", help="serve requests only from these GCS system ids")
 
 
 def config_from_args(args: argparse.Namespace) -> DaemonConfig:
     return load_daemon_config(args.config, autopilot_url=args.autopilot, gcs_url=args.gcs, map_path=args.map,
-                              planner=args.planner, system_id=args.system_id, log_format=args.log_format)
+                              planner=args.planner, system_id=args.system_id, log_format=args.log_format,
+                              signing_key_path=args.signing_key, allowed_gcs_system_ids=args.allow_gcs)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,11 +1,13 @@
 """The daemon's settings: :class:`DaemonConfig` and loading it from YAML plus the command line.
 
 Every setting is checked when the config is built, so `arrt-mav serve` refuses a bad one at
-start (exit 2, one line naming the setting) instead of failing each request later.
+start (exit 2, one line naming the setting) before it reports ready, instead of failing each
+request later. Unknown keys in the YAML are refused with the closest known name.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 from dataclasses import dataclass, fields
@@ -14,12 +16,23 @@ from typing import Any
 
 import yaml
 
+#: Upper bounds of the planner settings, as for mission files: beyond them a companion
+#: computer runs out of memory or time.
+MAX_POPULATION = 10_000
+MAX_ITERATIONS = 100_000
+MAX_STATIONS = 1_000
+
 
 class DaemonConfigError(ValueError):
     """A bad daemon setting; the message names it and what to fix."""
 
 
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
 
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass(frozen=True)
@@ -27,17 +40,20 @@ class DaemonConfig:
     """Everything `arrt-mav serve` needs. URLs in MAVSDK's form (udpin://127.0.0.1:14540, serial:///dev/ttyACM0:921600)."""
 
     autopilot_url: str
-    gcs_url: str
+    gcs_url: str | None  # None: no GCS link; requests come over the autopilot link (a router serves the GCS)
     map_path: str
     system_id: int = 1  # the vehicle's system id (the daemon shares it, as component 191)
     autopilot: str = "auto"  # auto (from the heartbeat) | px4 | ardupilot
+    # GCS link security
+    signing_key_path: str | None = None  # MAVLink 2 signing key file (64 hex characters); None = unsigned
+    allowed_gcs_system_ids: tuple[int, ...] | None = None  # None = any system id but the vehicle's
     # planning
     planner: str | None = None  # None: the map file's planner.algorithm
     population: int | None = None  # None: the map file's
     iterations: int | None = None
     stations: int | None = None
     planner_time_limit_s: float | None = None
-    seed: int = 0
+    seed: int = 0  # mixed with each request's content: the same request gets the same route
     plan_timeout_s: float = 60.0  # a leg that takes longer fails with INTERNAL_ERROR
     worker: str = "process"  # process | thread
     # mission items
@@ -65,31 +81,41 @@ class DaemonConfig:
     progress_interval_s: float = 1.0
     link_timeout_s: float = 3.0  # no autopilot heartbeat this long = link down (a running upload fails)
     max_sparse_items: int = 64
+    replay_window_s: float = 60.0  # a finished request sent again this soon gets its final replayed
     # operation
     state_dir: str | None = None  # where last-mission.json/.plan go ($STATE_DIRECTORY if unset)
     log_format: str = "json"  # json | text
     log_level: str = "info"
 
     def __post_init__(self) -> None:
+        from arrt_mav.mavlink.links import LinkUrlError, parse_link_url
+
         for name in ("autopilot_url", "gcs_url"):
             url = getattr(self, name)
-            if not isinstance(url, str) or "://" not in url:
-                raise DaemonConfigError(f"{name}: expected a MAVSDK connection URL like udpin://127.0.0.1:14540, got {url!r}")
+            if url is None and name == "gcs_url":
+                continue
+            try:
+                parse_link_url(url)
+            except LinkUrlError as exc:
+                raise DaemonConfigError(f"{name}: {exc}") from None
         if self.autopilot_url == self.gcs_url:
             raise DaemonConfigError(f"gcs_url: must differ from autopilot_url ({self.gcs_url}); each link needs its own port")
-        if not 1 <= self.system_id <= 255:
-            raise DaemonConfigError(f"system_id: must be 1..255, got {self.system_id}")
+        if not isinstance(self.map_path, (str, os.PathLike)):
+            raise DaemonConfigError(f"map_path: expected a file name, got {self.map_path!r}")
+        if not (_is_int(self.system_id) and 1 <= self.system_id <= 255):
+            raise DaemonConfigError(f"system_id: must be a whole number 1..255, got {self.system_id!r}")
         choices = {"autopilot": ("auto", "px4", "ardupilot"), "worker": ("process", "thread"),
                    "end_action": ("land", "loiter", "rtl", "none"), "log_format": ("json", "text"),
                    "log_level": ("debug", "info", "warning", "error")}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise DaemonConfigError(f"{name}: expected one of {', '.join(allowed)}, got {getattr(self, name)!r}")
-        for name in ("plan_timeout_s", "upload_deadline_s", "progress_interval_s", "link_timeout_s", "takeoff_alt_m"):
+        for name in ("plan_timeout_s", "upload_deadline_s", "progress_interval_s", "link_timeout_s", "takeoff_alt_m",
+                     "acceptance_radius_m", "replay_window_s"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
+            if not (_is_number(value) and value > 0):
                 raise DaemonConfigError(f"{name}: must be a positive number, got {value!r}")
-        if not (isinstance(self.planning_margin_m, (int, float)) and 0 <= self.planning_margin_m < 10):
+        if not (_is_number(self.planning_margin_m) and 0 <= self.planning_margin_m < 10):
             raise DaemonConfigError(f"planning_margin_m: must be within [0, 10) m, got {self.planning_margin_m!r}")
         for name, low, high in (("vehicle_radius_m", 0.0, 50.0), ("position_uncertainty_m", 0.0, 50.0),
                                 ("min_acceptance_radius_m", 0.01, 100.0), ("home_alt_tolerance_m", 0.1, 1000.0),
@@ -105,38 +131,102 @@ class DaemonConfig:
             raise DaemonConfigError(f"replace_in_flight: expected one of on_request, never, always, "
                                     f"got {self.replace_in_flight!r}")
         for name in ("upload_attempts", "max_items", "max_sparse_items"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+            if not (_is_int(getattr(self, name)) and getattr(self, name) >= 1):
                 raise DaemonConfigError(f"{name}: must be a whole number >= 1, got {getattr(self, name)!r}")
+        for name, low, high in (("population", 4, MAX_POPULATION), ("iterations", 1, MAX_ITERATIONS),
+                                ("stations", 1, MAX_STATIONS)):
+            value = getattr(self, name)
+            if value is not None and not (_is_int(value) and low <= value <= high):
+                raise DaemonConfigError(f"{name}: must be a whole number {low}..{high} (or null for the map file's), "
+                                        f"got {value!r}")
+        if self.planner_time_limit_s is not None and not (_is_number(self.planner_time_limit_s)
+                                                          and self.planner_time_limit_s > 0):
+            raise DaemonConfigError(f"planner_time_limit_s: must be a positive number or null, got {self.planner_time_limit_s!r}")
+        if not (_is_int(self.seed) and 0 <= self.seed < 2**63):
+            raise DaemonConfigError(f"seed: must be a whole number >= 0, got {self.seed!r}")
+        if self.planner is not None and not isinstance(self.planner, str):
+            raise DaemonConfigError(f"planner: expected a planner name, got {self.planner!r}")
+        if self.state_dir is not None and not isinstance(self.state_dir, str):
+            raise DaemonConfigError(f"state_dir: expected a directory name, got {self.state_dir!r}")
+        ids = self.allowed_gcs_system_ids
+        if ids is not None:
+            if not (isinstance(ids, tuple) and ids and all(_is_int(i) and 1 <= i <= 255 for i in ids)):
+                raise DaemonConfigError(f"allowed_gcs_system_ids: expected system ids 1..255, got {ids!r}")
+            if self.system_id in ids:
+                raise DaemonConfigError(f"allowed_gcs_system_ids: {self.system_id} is the vehicle's own system id; "
+                                        f"a GCS needs another (e.g. 255)")
+        if self.signing_key_path is not None:
+            from arrt_mav.mavlink.signing import SigningKeyError, load_key
+
+            if not isinstance(self.signing_key_path, str):
+                raise DaemonConfigError(f"signing_key_path: expected a file name, got {self.signing_key_path!r}")
+            if self.gcs_url is None:
+                raise DaemonConfigError("signing_key_path: signing is for the GCS link; set gcs_url too")
+            try:
+                load_key(self.signing_key_path)
+            except SigningKeyError as exc:
+                raise DaemonConfigError(f"signing_key_path: {exc}") from None
+
+
+def parse_system_ids(value: Any) -> tuple[int, ...] | None:
+    """'255,254' / [255, 254] / 255 -> (255, 254); None stays None. DaemonConfigError on anything else."""
+    if value is None:
+        return None
+    items: list[Any]
+    if isinstance(value, str):
+        items = [v.strip() for v in value.split(",") if v.strip()]
+    elif isinstance(value, (list, tuple)):
+        items = list(value)
+    else:
+        items = [value]
+    out = []
+    for item in items:
+        try:
+            number = int(item) if not isinstance(item, (bool, float)) else None
+        except (TypeError, ValueError):
+            number = None
+        if number is None:
+            raise DaemonConfigError(f"allowed_gcs_system_ids: {item!r} is not a system id (1..255)")
+        out.append(number)
+    return tuple(out)
 
 
 def load_daemon_config(path: str | os.PathLike | None, **overrides: Any) -> DaemonConfig:
     """DaemonConfig from a YAML file (keys = DaemonConfig fields; see systemd/arrt-mav.yaml),
     with `overrides` (e.g. the CLI's --autopilot/--gcs/--map) winning over the file; None values are ignored."""
     data: dict[str, Any] = {}
+    known = [f.name for f in fields(DaemonConfig)]
     if path is not None:
         p = Path(path)
         try:
-            raw = yaml.safe_load(p.read_text()) or {}
+            raw = yaml.safe_load(p.read_text())
+        except IsADirectoryError:
+            raise DaemonConfigError(f"{p}: is a directory, not a settings file") from None
         except OSError as exc:
             raise DaemonConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
         except yaml.YAMLError as exc:
             raise DaemonConfigError(f"{p}: malformed YAML: {str(exc).splitlines()[0]}") from None
+        if raw is None:
+            raw = {}
         if not isinstance(raw, dict):
-            raise DaemonConfigError(f"{p}: expected a mapping of settings")
-        known = {f.name for f in fields(DaemonConfig)}
-        unknown = sorted(set(raw) - known)
-        if unknown:
-            raise DaemonConfigError(f"{p}: unknown setting {unknown[0]!r}; known: {', '.join(sorted(known))}")
+            raise DaemonConfigError(f"{p}: expected a mapping of settings, got {type(raw).__name__}")
+        for key in raw:
+            if key not in known:
+                close = difflib.get_close_matches(str(key), known, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(known)}"
+                raise DaemonConfigError(f"{p}: unknown setting {key!r}{hint}")
         data.update(raw)
-        if "map_path" in data and not Path(str(data["map_path"])).is_absolute():
-            data["map_path"] = str(p.parent / str(data["map_path"]))
+        for name in ("map_path", "signing_key_path"):
+            if isinstance(data.get(name), str) and not Path(data[name]).is_absolute():
+                data[name] = str(p.parent / data[name])
     data.update({k: v for k, v in overrides.items() if v is not None})
-    for name in ("autopilot_url", "gcs_url", "map_path"):
+    for name in ("autopilot_url", "map_path"):
         if name not in data:
             raise DaemonConfigError(f"{name}: missing; give it in the config file or on the command line")
+    data.setdefault("gcs_url", None)
+    if "allowed_gcs_system_ids" in data:
+        data["allowed_gcs_system_ids"] = parse_system_ids(data["allowed_gcs_system_ids"])
     try:
         return DaemonConfig(**data)
     except TypeError as exc:
         raise DaemonConfigError(str(exc)) from None
-
-

@@ -1,4 +1,10 @@
-"""The daemon's logging (one JSON object a line, or text) and systemd's sd_notify(3)."""
+"""The daemon's logging (one JSON object a line, or text) and systemd's sd_notify(3).
+
+Under systemd (``$JOURNAL_STREAM`` set: stderr is the journal) every line starts with its
+syslog priority, ``<3>`` error, ``<4>`` warning, ``<6>`` info, ``<7>`` debug, which journald
+strips and keeps as PRIORITY= (so ``journalctl -u arrt-mav -p warning`` works). JSON lines also
+carry the number as ``priority``.
+"""
 
 from __future__ import annotations
 
@@ -15,9 +21,21 @@ import numpy as np
 log = logging.getLogger("arrt_mav.daemon")
 
 
+#: syslog priority of each logging level (journald's PRIORITY=).
+SYSLOG_PRIORITY = {logging.CRITICAL: 2, logging.ERROR: 3, logging.WARNING: 4, logging.INFO: 6, logging.DEBUG: 7}
+
+
+def syslog_priority(levelno: int) -> int:
+    for level in sorted(SYSLOG_PRIORITY, reverse=True):
+        if levelno >= level:
+            return SYSLOG_PRIORITY[level]
+    return 7
+
+
 class JsonFormatter(logging.Formatter):
     def format(self, record: logging.LogRecord) -> str:
-        doc = {"ts": round(record.created, 3), "level": record.levelname.lower(), "logger": record.name,
+        doc = {"ts": round(record.created, 3), "level": record.levelname.lower(),
+               "priority": syslog_priority(record.levelno), "logger": record.name,
                "event": getattr(record, "event", None) or record.getMessage()}
         extra = getattr(record, "fields", None)
         if extra:
@@ -27,12 +45,23 @@ class JsonFormatter(logging.Formatter):
             doc["message"] = record.getMessage()
         if record.exc_info:
             doc["exception"] = self.formatException(record.exc_info)
-        return json.dumps(doc, default=json_default)
+        return json.dumps(printable(doc), default=json_default, allow_nan=False)
 
 
 def finite_or_none(value: Any) -> Any:
     """NaN / inf (e.g. a mission item's "keep the current yaw" param4) as None, for strict JSON."""
     return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def printable(value: Any) -> Any:
+    """`value` with NaN / inf floats as the strings "nan", "inf", "-inf" (strict JSON, and what they are)."""
+    if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, dict):
+        return {k: printable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [printable(v) for v in value]
+    return value
 
 
 def json_default(value: Any) -> Any:
@@ -46,13 +75,29 @@ def json_default(value: Any) -> Any:
 class TextFormatter(logging.Formatter):
     def format(self, record: logging.LogRecord) -> str:
         extra = getattr(record, "fields", None) or {}
-        kv = " ".join(f"{k}={json.dumps(v, default=json_default)}" for k, v in extra.items())
+        kv = " ".join(f"{k}={json.dumps(printable(v), default=json_default)}" for k, v in extra.items())
         return f"{self.formatTime(record, '%H:%M:%S')} {record.levelname:<7} {record.getMessage()} {kv}".rstrip()
 
 
-def setup_logging(fmt: str, level: str) -> None:
+class JournalPrefix(logging.Formatter):
+    """Another formatter's line with the ``<N>`` syslog priority prefix journald reads."""
+
+    def __init__(self, inner: logging.Formatter) -> None:
+        super().__init__()
+        self.inner = inner
+
+    def format(self, record: logging.LogRecord) -> str:
+        prefix = f"<{syslog_priority(record.levelno)}>"
+        return "\n".join(prefix + line for line in self.inner.format(record).splitlines())
+
+
+def setup_logging(fmt: str, level: str, journal: bool | None = None) -> None:
+    """Log to stderr; `journal` (default: $JOURNAL_STREAM is set) adds the syslog priority prefix."""
     handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(JsonFormatter() if fmt == "json" else TextFormatter())
+    formatter: logging.Formatter = JsonFormatter() if fmt == "json" else TextFormatter()
+    if journal if journal is not None else bool(os.environ.get("JOURNAL_STREAM")):
+        formatter = JournalPrefix(formatter)
+    handler.setFormatter(formatter)
     root = logging.getLogger()
     root.handlers[:] = [handler]
     root.setLevel(getattr(logging, level.upper()))

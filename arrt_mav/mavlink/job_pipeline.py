@@ -83,12 +83,18 @@ def plan_leg(world: World, start_m: tuple, goal_m: tuple, planner_name: str, set
     return LegResult(True, path.tolist(), float(result.cost_m), time.perf_counter() - t0)
 
 
-def warm_up(planner_name: str) -> bool:
-    """Import the planners (and compile what they compile) in the worker before the first request."""
+def warm_up(planner_name: str) -> float:
+    """Import the planner and solve one tiny leg around one box in the worker, so numba compiles
+    (or loads from its cache) every kernel before the first request; the seconds it took."""
     from arrt_mav.planners import registry
+    from arrt_mav.planners.base import PlannerSettings, Problem
+    from arrt_mav.world import Box
 
-    registry.get(planner_name)
-    return True
+    t0 = time.perf_counter()
+    world = World((0.0, 0.0, 0.0), (10.0, 10.0, 10.0), (Box("warm-up", (4.0, 4.0, 0.0), (6.0, 6.0, 6.0)),), 0.0)
+    settings = PlannerSettings(population=4, iterations=2, stations=2)
+    registry.get(planner_name).solve(Problem(world, (1.0, 1.0, 1.0), (9.0, 9.0, 1.0)), settings, np.random.default_rng(0))
+    return time.perf_counter() - t0
 
 
 class JobFailed(Exception):

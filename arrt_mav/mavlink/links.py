@@ -1,15 +1,426 @@
-"""The daemon's MAVLink links: MAVSDK's companion component and conversions between its
-MavlinkDirect messages (name + JSON fields) and pymavlink message objects."""
+"""The daemon's MAVLink links: raw frames in and out of UDP, TCP and serial ports, on asyncio.
+
+The daemon owns every link itself (pymavlink decodes, these classes carry bytes) so it always
+knows which link a message came from: vehicle state is believed only from the autopilot link,
+requests only from the GCS link, and a GCS link can be signed (:mod:`.signing`). MAVSDK, kept
+for the mission upload, talks to the daemon over a private loopback link
+(:class:`UdpOutLink` towards the daemon's :class:`UdpInLink` on 127.0.0.1) and never sees the
+GCS link.
+
+URLs are MAVSDK's: ``udpin://HOST:PORT`` (listen; answer every peer heard in the last
+:data:`PEER_TIMEOUT_S`), ``udpout://HOST:PORT`` (send there), ``tcpin://HOST:PORT``,
+``tcpout://HOST:PORT`` (``tcp://`` too), ``serial:///dev/ttyAMA0:921600`` (and
+``serial_flowcontrol://`` with RTS/CTS). ``udp://`` is ``udpin://``.
+
+Frames are split with their own lengths and checked with pymavlink (CRC, length); garbage,
+truncated frames and bad CRCs are dropped and counted. A frame of a message id the dialect
+does not know cannot be CRC-checked; it is passed on (routed) but never interpreted.
+"""
 
 from __future__ import annotations
 
-import json
-import math
-from typing import Any
+import asyncio
+import errno
+import os
+import socket
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+from urllib.parse import urlsplit
 
-from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
+PEER_TIMEOUT_S = 10.0  # a udpin peer silent this long gets no more frames
+_MAX_FRAME = 280
+_STX_V1, _STX_V2 = 0xFE, 0xFD
+
+
+class LinkUrlError(ValueError):
+    """A link URL that cannot be used; the message shows the accepted forms."""
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    scheme: str  # udpin | udpout | tcpin | tcpout | serial
+    host: str = ""
+    port: int = 0
+    path: str = ""  # serial device
+    baud: int = 0
+    flow_control: bool = False
+
+
+_FORMS = "udpin://HOST:PORT, udpout://HOST:PORT, tcpin://HOST:PORT, tcpout://HOST:PORT or serial:///dev/ttyX:BAUD"
+
+
+def parse_link_url(url: str) -> LinkSpec:
+    if not isinstance(url, str) or "://" not in url:
+        raise LinkUrlError(f"expected a link URL ({_FORMS}), got {url!r}")
+    scheme, rest = url.split("://", 1)
+    scheme = {"udp": "udpin", "tcp": "tcpout"}.get(scheme, scheme)
+    if scheme in ("serial", "serial_flowcontrol"):
+        path, _, baud = rest.rpartition(":")
+        if not path.startswith("/") or not baud.isdigit() or int(baud) <= 0:
+            raise LinkUrlError(f"expected serial:///dev/ttyX:BAUD, got {url!r}")
+        return LinkSpec("serial", path=path, baud=int(baud), flow_control=scheme == "serial_flowcontrol")
+    if scheme not in ("udpin", "udpout", "tcpin", "tcpout"):
+        raise LinkUrlError(f"unknown link type {scheme!r} in {url!r}; use {_FORMS}")
+    try:
+        parts = urlsplit(f"{scheme}://{rest}")
+        port = parts.port
+    except ValueError:
+        port = None
+    if not parts.hostname or port is None:
+        raise LinkUrlError(f"expected {scheme}://HOST:PORT, got {url!r}")
+    return LinkSpec(scheme, host=parts.hostname, port=port)
+
+
+# ------------------------------------------------------------------ frames
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One MAVLink frame as received: its bytes and, when the dialect knows its id, the decoded message."""
+
+    raw: bytes
+    msg: Any | None  # pymavlink message; None for an id the dialect does not know
+    src: tuple[int, int]  # header (system id, component id)
+    msg_id: int
+    signed: bool  # carries a signature block (not yet checked)
+
+    @property
+    def name(self) -> str:
+        return self.msg.get_type() if self.msg is not None else f"UNKNOWN_{self.msg_id}"
+
+
+@dataclass
+class LinkStats:
+    frames_in: int = 0
+    bad_in: int = 0  # garbage bytes runs, truncated frames, bad CRC, undecodable payloads
+    frames_out: int = 0
+    send_failed: int = 0
+
+
+class FrameParser:
+    """Splits bytes into frames. A datagram link calls :meth:`feed` with ``stream=False``, so a
+    truncated frame at a datagram's end is dropped, not glued to the next datagram."""
+
+    def __init__(self, stats: LinkStats) -> None:
+        self._buf = bytearray()
+        self._decoder = mavlink.MAVLink(None)
+        self.stats = stats
+
+    def feed(self, data: bytes, stream: bool = True) -> list[Frame]:
+        buf = self._buf
+        buf += data
+        out: list[Frame] = []
+        i = 0
+        n = len(buf)
+        while i < n:
+            j1, j2 = buf.find(_STX_V1, i), buf.find(_STX_V2, i)
+            j = min(x for x in (j1, j2, n) if x >= 0)
+            if j > i:
+                self.stats.bad_in += 1  # bytes between frames
+            if j >= n:
+                i = n
+                break
+            v2 = buf[j] == _STX_V2
+            head = 10 if v2 else 6
+            if n - j < head:
+                break
+            length = buf[j + 1]
+            flags = buf[j + 2] if v2 else 0
+            if flags & ~0x01:
+                self.stats.bad_in += 1  # no incompat flag but "signed" exists
+                i = j + 1
+                continue
+            total = head + length + 2 + (13 if flags & 0x01 else 0)
+            if n - j < total:
+                break
+            raw = bytes(buf[j:j + total])
+            frame = self._decode(raw, v2)
+            if frame is None:
+                self.stats.bad_in += 1
+                i = j + 1  # resynchronise from the next byte
+                continue
+            out.append(frame)
+            self.stats.frames_in += 1
+            i = j + total
+        rest = buf[i:]
+        if not stream or len(rest) > _MAX_FRAME:
+            if rest:
+                self.stats.bad_in += 1
+            rest = bytearray()
+        self._buf = bytearray(rest)
+        return out
+
+    def _decode(self, raw: bytes, v2: bool) -> Frame | None:
+        if v2:
+            msg_id = raw[7] | raw[8] << 8 | raw[9] << 16
+            src = (raw[5], raw[6])
+            signed = bool(raw[2] & 0x01)
+        else:
+            msg_id, src, signed = raw[5], (raw[3], raw[4]), False
+        try:
+            msg = self._decoder.decode(bytearray(raw))
+        except Exception:  # bad CRC, bad length, payload that does not unpack
+            return None
+        if msg.get_type() == "UNKNOWN" or isinstance(msg, mavlink.MAVLink_unknown):
+            msg = None
+        return Frame(raw, msg, src, msg_id, signed)
+
+
+# ------------------------------------------------------------------ links
+
+
+FrameHandler = Callable[["Link", Frame], None]
+
+
+class Link:
+    """A bidirectional frame carrier. :meth:`open` starts it; frames go to `on_frame` in the loop's thread."""
+
+    def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler) -> None:
+        self.name = name
+        self.spec = spec
+        self.on_frame = on_frame
+        self.stats = LinkStats()
+
+    async def open(self) -> None:
+        raise NotImplementedError
+
+    def send(self, raw: bytes) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def _deliver(self, frames: list[Frame]) -> None:
+        for frame in frames:
+            self.on_frame(self, frame)
+
+    @property
+    def description(self) -> str:
+        s = self.spec
+        return f"{s.scheme}://{s.path}:{s.baud}" if s.scheme == "serial" else f"{s.scheme}://{s.host}:{s.port}"
+
+
+class _Datagram(asyncio.DatagramProtocol):
+    def __init__(self, on_datagram: Callable[[bytes, Any], None]) -> None:
+        self.on_datagram = on_datagram
+
+    def datagram_received(self, data: bytes, addr: Any) -> None:
+        self.on_datagram(data, addr)
+
+    def error_received(self, exc: Exception) -> None:  # ICMP port unreachable: the peer is not up yet
+        pass
+
+
+class UdpInLink(Link):
+    """Listens on HOST:PORT; sends to every peer heard from in the last PEER_TIMEOUT_S."""
+
+    def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler) -> None:
+        super().__init__(name, spec, on_frame)
+        self._transport: asyncio.DatagramTransport | None = None
+        self._parser = FrameParser(self.stats)
+        self.peers: dict[Any, float] = {}
+
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        self._transport, _ = await loop.create_datagram_endpoint(
+            lambda: _Datagram(self._on_datagram), local_addr=(self.spec.host, self.spec.port))
+
+    @property
+    def local_port(self) -> int:
+        return self._transport.get_extra_info("sockname")[1] if self._transport else 0
+
+    def _on_datagram(self, data: bytes, addr: Any) -> None:
+        frames = self._parser.feed(data, stream=False)
+        if frames:
+            self.peers[addr] = time.monotonic()  # only a sender of real frames is a peer
+        self._deliver(frames)
+
+    def send(self, raw: bytes) -> None:
+        if self._transport is None:
+            return
+        now = time.monotonic()
+        for addr, seen in list(self.peers.items()):
+            if now - seen > PEER_TIMEOUT_S:
+                del self.peers[addr]
+                continue
+            try:
+                self._transport.sendto(raw, addr)
+                self.stats.frames_out += 1
+            except OSError:
+                self.stats.send_failed += 1
+
+    def close(self) -> None:
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+
+
+class UdpOutLink(Link):
+    """Sends to HOST:PORT from an ephemeral port; takes replies from there."""
+
+    def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler) -> None:
+        super().__init__(name, spec, on_frame)
+        self._transport: asyncio.DatagramTransport | None = None
+        self._parser = FrameParser(self.stats)
+
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        self._transport, _ = await loop.create_datagram_endpoint(
+            lambda: _Datagram(lambda data, addr: self._deliver(self._parser.feed(data, stream=False))),
+            remote_addr=(self.spec.host, self.spec.port))
+
+    def send(self, raw: bytes) -> None:
+        if self._transport is None:
+            return
+        try:
+            self._transport.sendto(raw)
+            self.stats.frames_out += 1
+        except OSError:
+            self.stats.send_failed += 1
+
+    def close(self) -> None:
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+
+
+class _StreamLink(Link):
+    """TCP: every connected peer gets every frame; each has its own parser."""
+
+    def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler) -> None:
+        super().__init__(name, spec, on_frame)
+        self._writers: dict[asyncio.StreamWriter, FrameParser] = {}
+        self._tasks: list[asyncio.Task] = []
+
+    async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        parser = FrameParser(self.stats)
+        self._writers[writer] = parser
+        try:
+            while data := await reader.read(4096):
+                self._deliver(parser.feed(data))
+        except (ConnectionError, OSError):
+            pass
+        finally:
+            self._writers.pop(writer, None)
+            writer.close()
+
+    def send(self, raw: bytes) -> None:
+        for writer in list(self._writers):
+            if writer.transport.get_write_buffer_size() > 65536:
+                self.stats.send_failed += 1  # a peer not reading must not grow our memory
+                continue
+            writer.write(raw)
+            self.stats.frames_out += 1
+
+    def close(self) -> None:
+        for task in self._tasks:
+            task.cancel()
+        for writer in list(self._writers):
+            writer.close()
+        self._writers.clear()
+
+
+class TcpInLink(_StreamLink):
+    async def open(self) -> None:
+        server = await asyncio.start_server(self._serve, self.spec.host, self.spec.port)
+        self._server = server
+
+    def close(self) -> None:
+        super().close()
+        server = getattr(self, "_server", None)
+        if server is not None:
+            server.close()
+
+
+class TcpOutLink(_StreamLink):
+    """Connects to HOST:PORT, and again every second after the connection drops."""
+
+    async def open(self) -> None:
+        self._tasks.append(asyncio.create_task(self._connect_loop()))
+
+    async def _connect_loop(self) -> None:
+        while True:
+            try:
+                reader, writer = await asyncio.open_connection(self.spec.host, self.spec.port)
+            except OSError:
+                await asyncio.sleep(1.0)
+                continue
+            await self._serve(reader, writer)
+            await asyncio.sleep(1.0)
+
+
+class SerialLink(Link):
+    """A UART (termios, raw, 8N1) read with the loop's reader callbacks: no thread, no pyserial."""
+
+    def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler) -> None:
+        super().__init__(name, spec, on_frame)
+        self._fd: int | None = None
+        self._parser = FrameParser(self.stats)
+
+    async def open(self) -> None:
+        import termios
+
+        speed = getattr(termios, f"B{self.spec.baud}", None)
+        if speed is None:
+            raise OSError(errno.EINVAL, f"baud rate {self.spec.baud} not supported")
+        fd = os.open(self.spec.path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        try:
+            attrs = termios.tcgetattr(fd)
+            attrs[0] = 0  # iflag: raw
+            attrs[1] = 0  # oflag
+            attrs[2] = termios.CS8 | termios.CREAD | termios.CLOCAL | (termios.CRTSCTS if self.spec.flow_control else 0)
+            attrs[3] = 0  # lflag: no echo, not canonical
+            attrs[4] = attrs[5] = speed
+            attrs[6][termios.VMIN] = 0
+            attrs[6][termios.VTIME] = 0
+            termios.tcsetattr(fd, termios.TCSANOW, attrs)
+        except (OSError, termios.error) as exc:
+            os.close(fd)
+            raise OSError(errno.EINVAL, f"cannot configure {self.spec.path}: {exc}") from None
+        self._fd = fd
+        asyncio.get_running_loop().add_reader(fd, self._readable)
+
+    def _readable(self) -> None:
+        try:
+            data = os.read(self._fd, 4096)
+        except BlockingIOError:
+            return
+        except OSError:
+            self.stats.bad_in += 1
+            return
+        self._deliver(self._parser.feed(data))
+
+    def send(self, raw: bytes) -> None:
+        if self._fd is None:
+            return
+        try:
+            os.write(self._fd, raw)  # a full UART buffer drops the frame rather than stall the loop
+            self.stats.frames_out += 1
+        except OSError:
+            self.stats.send_failed += 1
+
+    def close(self) -> None:
+        if self._fd is not None:
+            try:
+                asyncio.get_running_loop().remove_reader(self._fd)
+            except RuntimeError:
+                pass
+            os.close(self._fd)
+            self._fd = None
+
+
+def make_link(name: str, url: str, on_frame: FrameHandler) -> Link:
+    spec = parse_link_url(url)
+    cls = {"udpin": UdpInLink, "udpout": UdpOutLink, "tcpin": TcpInLink, "tcpout": TcpOutLink,
+           "serial": SerialLink}[spec.scheme]
+    return cls(name, spec, on_frame)
+
+
+# ------------------------------------------------------------------ MAVSDK
 
 
 def companion_configuration(system_id: int) -> Any:
@@ -27,42 +438,18 @@ def companion_configuration(system_id: int) -> Any:
     return config
 
 
-def to_pymavlink(name: str, fields_json: str) -> Any | None:
-    """MAVSDK's MavlinkMessage (name + JSON fields) -> a pymavlink message object (None if unknown)."""
-    try:
-        data = json.loads(fields_json)
-    except ValueError:
-        return None
-    if not isinstance(data, dict):
-        return None
-    msg_id = data.get("message_id")
-    cls = mavlink.mavlink_map.get(msg_id) if msg_id is not None else None
-    if cls is None:
-        cls = getattr(mavlink, f"MAVLink_{name.lower()}_message", None)
-    if cls is None:
-        return None
-    args = []
-    for fname, ftype in zip(cls.fieldnames, cls.fieldtypes):
-        value = data.get(fname)
-        if value is None:
-            value = math.nan if ftype in ("float", "double") else 0
-        if ftype == "char" and isinstance(value, str):
-            value = value.encode()
-        args.append(value)
-    try:
-        return cls(*args)
-    except Exception:
-        return None
+@dataclass
+class Outgoing:
+    """Packs the daemon's own messages as (system id, 191), MAVLink 2, with its own sequence."""
 
+    system_id: int
+    component_id: int = COMPONENT_ID
+    _mav: Any = field(default=None, repr=False)
 
-def to_json(msg: Any) -> str:
-    """A pymavlink message's fields as MAVSDK's JSON (NaN / inf as null, which MAVSDK reads as NaN)."""
-    doc: dict[str, Any] = {}
-    for name in msg.get_fieldnames():
-        value = getattr(msg, name)
-        if isinstance(value, bytes):
-            value = value.decode("utf-8", "replace").rstrip("\0")
-        elif isinstance(value, float) and not math.isfinite(value):
-            value = None
-        doc[name] = value
-    return json.dumps(doc)
+    def __post_init__(self) -> None:
+        self._mav = mavlink.MAVLink(None, self.system_id, self.component_id)
+
+    def pack(self, msg: Any) -> bytes:
+        raw = msg.pack(self._mav)
+        self._mav.seq = (self._mav.seq + 1) % 256
+        return raw

@@ -82,6 +82,7 @@ class Reason(IntEnum):
     UNSUPPORTED_COMMAND = 17  # a sparse mission item that is not a waypoint
     EMPTY_MISSION = 18  # a sparse mission without any waypoint
     MISSION_RUNNING = 19  # the vehicle is flying a mission; replacing it needs param2 = 1 (see replace_in_flight)
+    SENDER_NOT_ALLOWED = 20  # the sender's system id is the vehicle's own, or not in allowed_gcs_system_ids
 
 
 #: MAV_RESULT of the final COMMAND_ACK for each reason.
@@ -106,6 +107,7 @@ REASON_RESULT: dict[Reason, int] = {
     Reason.UNSUPPORTED_COMMAND: mavlink.MAV_RESULT_DENIED,
     Reason.EMPTY_MISSION: mavlink.MAV_RESULT_DENIED,
     Reason.MISSION_RUNNING: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+    Reason.SENDER_NOT_ALLOWED: mavlink.MAV_RESULT_DENIED,
 }
 
 #: MAV_MISSION_RESULT put in the final MISSION_ACK of a sparse upload that is refused.
@@ -122,6 +124,7 @@ REASON_MISSION_RESULT: dict[Reason, int] = {
     Reason.EMPTY_MISSION: mavlink.MAV_MISSION_INVALID,
     Reason.SHUTTING_DOWN: mavlink.MAV_MISSION_DENIED,
     Reason.MISSION_RUNNING: mavlink.MAV_MISSION_DENIED,
+    Reason.SENDER_NOT_ALLOWED: mavlink.MAV_MISSION_DENIED,
 }
 
 RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_RESULT"].items()}
@@ -153,7 +156,8 @@ class RequestConfig:
     system_id: int = 1  # the vehicle's system id, which the daemon shares
     component_id: int = COMPANION_COMPONENT_ID
     progress_interval_s: float = 1.0  # IN_PROGRESS is repeated at least this often
-    replay_window_s: float = 5.0  # a repeated request id gets the same final reply this long
+    replay_window_s: float = 60.0  # a finished request sent again this soon gets its final replayed, not run again
+    allowed_system_ids: frozenset[int] | None = None  # senders whose requests are served; None = any but ours
     max_position_age_s: float = 3.0  # an older vehicle position counts as none
     # Landed: how far the AMSL-based height (home altitude - origin's + relative altitude) may be
     # from a surface under the vehicle (GPS altitude error); see arrt_mav.home_placement.
@@ -181,6 +185,8 @@ class RequestConfig:
                 raise ValueError(f"{name} must be a positive number of {unit}, got {value}")
         if self.max_sparse_items < 1:
             raise ValueError(f"max_sparse_items must be >= 1, got {self.max_sparse_items}")
+        if self.allowed_system_ids is not None and self.system_id in self.allowed_system_ids:
+            raise ValueError(f"allowed_system_ids must not hold the vehicle's own system id {self.system_id}")
         if self.replace_in_flight not in ("on_request", "never", "always"):
             raise ValueError(f"replace_in_flight must be on_request, never or always, got {self.replace_in_flight!r}")
 
@@ -507,6 +513,9 @@ class RequestServer:
             return self._refuse(src, request_id, Reason.WRONG_TARGET,
                                 f"send MAV_CMD_USER_1 to ({self._config.system_id}, {self._config.component_id}), "
                                 f"not ({msg.target_system}, {msg.target_component})", now_s)
+        refused = self._sender_refused(src)
+        if refused:
+            return self._refuse(src, request_id if request_id is not None else 0, Reason.SENDER_NOT_ALLOWED, refused, now_s)
         run = self._running
         if request_id is not None:
             key = (src[0], src[1], request_id)
@@ -532,6 +541,16 @@ class RequestServer:
             return self._refuse(src, request_id if request_id is not None else 0, exc.reason, exc.text, now_s,
                                 fingerprint=fingerprint)
         return self._start(src, "command", request_id, start, (goal,), on_ground, now_s, fingerprint, home, in_flight)
+
+    def _sender_refused(self, src: tuple[int, int]) -> str | None:
+        """Why requests from `src` are not served (None: they are)."""
+        cfg = self._config
+        if src[0] == cfg.system_id:
+            return (f"sender system id {src[0]} is the vehicle's own; give the GCS another one "
+                    f"(e.g. 255; MAVProxy --source-system)")
+        if cfg.allowed_system_ids is not None and src[0] not in cfg.allowed_system_ids:
+            return f"system id {src[0]} is not in allowed_gcs_system_ids"
+        return None
 
     def _check_available(self) -> None:
         if self._shutting_down:
@@ -653,10 +672,14 @@ class RequestServer:
 
     def _on_mission_message(self, msg: Any, kind: str, src: tuple[int, int], now_s: float) -> list[Action]:
         cfg = self._config
-        if src[0] == cfg.system_id:
-            return []  # the vehicle's own components (our uploads to the autopilot) are not requests
         if int(getattr(msg, "target_system", 0)) != cfg.system_id or int(getattr(msg, "target_component", 0)) != cfg.component_id:
             return []  # mission traffic for the autopilot (or broadcast) is not ours
+        refused = self._sender_refused(src)
+        if refused:
+            if kind != "MISSION_COUNT":
+                return []
+            ack = mavlink.MAVLink_mission_ack_message(src[0], src[1], mavlink.MAV_MISSION_DENIED, MISSION)
+            return [Send(ack), *self._refuse(src, 0, Reason.SENDER_NOT_ALLOWED, refused, now_s)]
         if kind == "MISSION_COUNT" and int(getattr(msg, "mission_type", MISSION)) == MISSION and int(msg.count) > 0:
             try:
                 self._check_available()
