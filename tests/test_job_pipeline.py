@@ -48,7 +48,8 @@ def run_job(mission, transport, cfg=None, kind="px4", plan_job=None):
     progress: list[float] = []
 
     async def go():
-        pipeline = JobPipeline(cfg or config(), "visibility")
+        cfg_ = cfg or config()
+        pipeline = JobPipeline(cfg_, cfg_.planner)
         ctx = JobContext(mission=mission, autopilot_kind=kind, transport=transport, link_lost=asyncio.Event(),
                          progress=lambda percent, note="": progress.append(percent))
         try:
@@ -108,3 +109,18 @@ def test_typed_upload_errors():
     assert upload_failure(UploadTimeoutError("x")).reason == Reason.UPLOAD_TIMEOUT
     assert upload_failure(ReadbackMismatchError("x", ["a"])).reason == Reason.VERIFY_MISMATCH
     assert upload_failure(UploadPrecheckError("x", too_many=True)).reason == Reason.TOO_MANY_ITEMS
+
+
+def test_same_request_plans_the_same_route(mission):
+    # A stochastic planner: two jobs (other ids, other times) of the same content fly the same route.
+    cfg = config(planner="rrt-star", population=8, iterations=20)
+    stored = []
+    for job_id in (1, 7):
+        transport = ScriptedTransport()
+        outcome, _ = run_job(mission, transport, cfg=cfg, plan_job=job(goals=((50.0, 50.0, 50.0),), job_id=job_id))
+        assert outcome.ok, outcome
+        stored.append([from_wire(w) for w in transport.stored])
+    assert stored[0] == stored[1]
+    pipeline = JobPipeline(cfg, "rrt-star")
+    a, b = np.zeros(3), np.array([50.0, 50.0, 50.0])
+    assert pipeline.leg_seed(mission, mission.world, a, b, 0) != pipeline.leg_seed(mission, mission.world, a, b + 1, 0)

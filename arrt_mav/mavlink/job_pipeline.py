@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import hashlib
 import json
 import logging
 import math
@@ -214,6 +215,16 @@ class JobPipeline:
         return PlannerSettings(population=c.population or p.population, iterations=c.iterations or p.iterations,
                                stations=c.stations or p.stations, time_limit_s=c.planner_time_limit_s)
 
+    def leg_seed(self, mission: Mission, world: World, a: np.ndarray, b: np.ndarray, leg: int) -> int:
+        """The planner's seed for a leg, from what the leg is (map, ends to the centimetre, planner,
+        settings, the configured seed), never from when it is asked: the same request plans the
+        same route, so a retransmission arriving after the replay window flies what the first did."""
+        doc = {"seed": self.config.seed, "map": mission.name, "world": repr(world), "planner": self.planner_name,
+               "settings": repr(self.settings(mission)), "leg": leg,
+               "a": [round(float(v), 2) for v in a], "b": [round(float(v), 2) for v in b]}
+        digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).digest()
+        return int.from_bytes(digest[:8], "little")
+
     async def execute(self, job: PlanJob, ctx: JobContext) -> JobOutcome:
         """Plan, build, upload and verify `job`; raises JobFailed with the reason."""
         from arrt_mav.mission import EndAction, ItemOptions, MissionItemsError, items_to_stations, stations_to_items
@@ -222,6 +233,7 @@ class JobPipeline:
         world, origin = mission.world, mission.origin
         start = np.asarray(job.start_m, dtype=float)
         pad = pad_under(world, start) if job.takeoff else None  # a roof the vehicle stands on
+        ardupilot = (ctx.autopilot_kind or "px4") == "ardupilot"
         first = start
         climb = None
         if job.takeoff:  # the climb off a roof goes up out of the roof's own clearance
@@ -231,8 +243,10 @@ class JobPipeline:
         route: list[np.ndarray] = [first]
         for i, (a, b) in enumerate(zip(points[:-1], points[1:])):
             ctx.progress(5 + 55 * i / len(job.goals_m), f"planning leg {i + 1}")
-            leg = await self.plan(self.planning_world(world, a, b, first_leg=i == 0), a, b,
-                                  self.config.seed + job.job_id * 101 + i, mission)
+            for planning in self.planning_worlds(world, a, b, first_leg=i == 0, ardupilot=ardupilot):
+                leg = await self.plan(planning, a, b, self.leg_seed(mission, planning, a, b, i), mission)
+                if leg.ok or leg.error != "no_path":
+                    break
             if not leg.ok:
                 if leg.error == "no_path":
                     raise JobFailed(Reason.NO_PATH, f"no collision-free path for leg {i + 1} to {format_point(b)}")
@@ -242,7 +256,6 @@ class JobPipeline:
                   stations=len(leg.path_m), time_s=round(leg.time_s, 3), planner=self.planner_name)
         ctx.progress(60, "building mission")
         stations = np.array([start] + route[1:]) if job.takeoff else np.array(route)
-        ardupilot = (ctx.autopilot_kind or "px4") == "ardupilot"
         # Item altitudes count from the vehicle's home, which is at map z job.home_z_m.
         up = np.array([0.0, 0.0, job.home_z_m])
         options = ItemOptions(takeoff=job.takeoff, takeoff_alt_m=climb,
@@ -278,9 +291,7 @@ class JobPipeline:
         param1), which ignores param2. Raises JobFailed NO_PATH when the map has no room."""
         from arrt_mav.mission import CMD_NAV_WAYPOINT
 
-        radius = self.config.acceptance_radius_m
-        if ardupilot:
-            radius = max(radius, ARDUPILOT_WPNAV_RADIUS_M)
+        radius = self.corner_radius_m(ardupilot)
         try:
             cuts = check_corridor(check_world, flown, self.airframe, radius,
                                   min_acceptance_radius_m=self.config.min_acceptance_radius_m, pad=pad)
@@ -370,10 +381,31 @@ class JobPipeline:
             self._reset_pool()
             raise JobFailed(Reason.INTERNAL_ERROR, "planner worker died") from None
 
-    def planning_world(self, world: World, a: np.ndarray, b: np.ndarray, first_leg: bool = True) -> World:
+    def corner_radius_m(self, ardupilot: bool) -> float:
+        """How far before a bend the vehicle turns: the acceptance radius (PX4: NAV_WAYPOINT param2),
+        at least WPNAV_RADIUS's default on ArduPilot, which ignores param2."""
+        radius = self.config.acceptance_radius_m
+        return max(radius, ARDUPILOT_WPNAV_RADIUS_M) if ardupilot else radius
+
+    def planning_worlds(self, world: World, a: np.ndarray, b: np.ndarray, first_leg: bool = True,
+                        ardupilot: bool = False) -> list[World]:
+        """The worlds to plan the leg a -> b in, in turn until one gives a path. First with room for
+        the corner cuts too (every chord point is within one acceptance radius of its bend, so a
+        bend that far from the corridor needs no smaller radius), then without it (tight corners
+        then get smaller radii); each with the planning margin, dropped when it swallows an end."""
+        worlds: list[World] = []
+        for extra in (self.corner_radius_m(ardupilot), 0.0):
+            w = self.planning_world(world, a, b, first_leg, extra_m=extra)
+            if not any(w.clearance_m == other.clearance_m for other in worlds):
+                worlds.append(w)
+        return worlds
+
+    def planning_world(self, world: World, a: np.ndarray, b: np.ndarray, first_leg: bool = True,
+                       extra_m: float = 0.0) -> World:
         """The world the leg a -> b is planned in: boxes inflated by the map's clearance plus the
-        airframe's corridor (arrt_mav.airframe) plus the planning margin (dropped when it swallows
-        an end of the leg). JobFailed when an end is within the corridor of a box: no room."""
+        airframe's corridor (arrt_mav.airframe) plus `extra_m` plus the planning margin (the extra
+        and the margin dropped when they swallow an end of the leg). JobFailed when an end is
+        within the corridor of a box: no room."""
         base = corridor_world(world, self.airframe)
         for end, label, reason in ((a, "start", Reason.START_INVALID), (b, "goal", Reason.NO_PATH)):
             if label == "start" and not first_leg:
@@ -384,13 +416,13 @@ class JobPipeline:
                 raise JobFailed(reason, f"{label} {format_point(end)} is {where} obstacle {hits[0].name}: no room "
                                         f"for the airframe (vehicle_radius_m + position_uncertainty_m = "
                                         f"{self.airframe.corridor_m:g} m)")
-        margin = self.config.planning_margin_m
-        if margin <= 0:
-            return base
-        wider = base.with_clearance(base.clearance_m + margin)
-        if wider.boxes_containing(a) or wider.boxes_containing(b):
-            return base
-        return wider
+        for margin in (extra_m + self.config.planning_margin_m, self.config.planning_margin_m):
+            if margin <= 0:
+                continue
+            wider = base.with_clearance(base.clearance_m + margin)
+            if not (wider.boxes_containing(a) or wider.boxes_containing(b)):
+                return wider
+        return base
 
     def takeoff_point(self, world: World, start: np.ndarray) -> tuple[np.ndarray, float]:
         from arrt_mav.collision import path_collision_free
