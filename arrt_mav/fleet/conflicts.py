@@ -92,6 +92,22 @@ class FleetChecker:
         close = dist < self.separation_m
         return Hits(qi[close], fi[close], dist[close], tq[close], tf[close])
 
+    def volume_hits(self, q: Pieces) -> Hits:
+        """Pairs whose 4D volumes intersect (see arrt_mav.fleet.intents): boxes grown by half the
+        separation overlap and the intervals widened by the margin overlap, both strictly."""
+        qi, fi = self.grid.query(q)
+        qi, fi = overlapping_volumes(q, qi, self.pieces, fi, self.separation_m, self.time_margin_s)
+        gap = np.max(np.maximum(q.lo_m[qi] - self.pieces.hi_m[fi], self.pieces.lo_m[fi] - q.hi_m[qi]), axis=1, initial=-np.inf)
+        return Hits(qi, fi, np.maximum(gap, 0.0), q.t0_s[qi], self.pieces.t0_s[fi])
+
+
+def overlapping_volumes(q: Pieces, qi: np.ndarray, f: Pieces, fi: np.ndarray, separation_m: float, margin_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Of the candidate pairs, those whose volumes (box + separation / 2, interval +- margin) intersect."""
+    keep = np.all(q.lo_m[qi] - separation_m < f.hi_m[fi], axis=1) & np.all(f.lo_m[fi] - separation_m < q.hi_m[qi], axis=1)
+    keep &= (q.t0_s[qi] - margin_s < f.t1_s[fi] + margin_s) & (f.t0_s[fi] - margin_s < q.t1_s[qi] + margin_s)
+    keep &= q.vehicle[qi] != f.vehicle[fi]
+    return qi[keep], fi[keep]
+
 
 def _approach(routes: list[TimedRoute], q: Pieces, qi: int, f: Pieces, fi: int, dist: float, tq: float, tf: float) -> Approach:
     pa = q.take(np.array([qi])).positions_at(np.array([tq]))[0]

@@ -72,6 +72,7 @@ class FleetSettings:
     max_replans: int = 3
     max_rounds: int = 300  # delay rounds per route before giving up on holds
     piece_m: float = DEFAULT_PIECE_M
+    volumes: bool = False  # also keep the operational intents' 4D volumes apart (arrt_mav.fleet.intents)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.separation_m) and self.separation_m > 0):
@@ -201,6 +202,9 @@ def _delay_search(
         timed = schedule(vehicle.id, route_m, vehicle.speed, vehicle.start_time_s, holds)
         pieces = route_pieces(timed, index, settings.piece_m)
         hits = checker.hits(pieces)
+        by_volume = False
+        if len(hits) == 0 and settings.volumes:
+            hits, by_volume = checker.volume_hits(pieces), True
         if len(hits) == 0:
             return _hold_early(vehicle, index, route_m, holds, timed, checker, settings)
         order = np.lexsort((hits.query_time_s, pieces.t0_s[hits.query]))
@@ -216,7 +220,11 @@ def _delay_search(
             holds[base] = 0.0
             continue
         target = base if kind == LEG else len(route_m) - 2  # POST: arrive later
-        holds[target] += _clearing_delay_s(pieces.take(np.array([qi])), checker.pieces.take(np.array([fi])), settings)
+        if by_volume:  # start the volume after the other's ends
+            wait_s = float(checker.pieces.t1_s[fi] - pieces.t0_s[qi]) + 2 * settings.time_margin_s + 1e-6
+        else:
+            wait_s = _clearing_delay_s(pieces.take(np.array([qi])), checker.pieces.take(np.array([fi])), settings)
+        holds[target] += wait_s
         if holds.sum() > settings.max_delay_s:
             return _Blocked(timed, pieces, hits, f"waiting would take more than max_delay_s = {settings.max_delay_s} s")
     return _Blocked(timed, pieces, hits, f"no schedule found in {settings.max_rounds} rounds of holds")
@@ -236,7 +244,8 @@ def _hold_early(
             trial[i - 1] += trial[i]
             trial[i] = 0.0
             candidate = schedule(vehicle.id, route_m, vehicle.speed, vehicle.start_time_s, trial)
-            if len(checker.hits(route_pieces(candidate, index, settings.piece_m))) == 0:
+            pieces = route_pieces(candidate, index, settings.piece_m)
+            if len(checker.hits(pieces)) == 0 and not (settings.volumes and len(checker.volume_hits(pieces))):
                 holds, timed, moved = trial, candidate, True
     return timed, float(holds.sum())
 
@@ -315,6 +324,12 @@ def deconflict(
     left = find_conflicts(final, settings.separation_m, settings.time_margin_s)
     if left:  # the whole-fleet check disagrees with the per-vehicle one: a bug, never a result
         raise RuntimeError(f"fleet deconfliction left a conflict: {left[0].describe()}")
+    if settings.volumes:
+        from arrt_mav.fleet.intents import volume_overlaps
+
+        overlaps = volume_overlaps(final, settings.separation_m, settings.time_margin_s, settings.piece_m)
+        if overlaps:
+            raise RuntimeError(f"fleet deconfliction left intersecting volumes of {overlaps[0][0]} and {overlaps[0][1]}")
     return FleetPlan(tuple(outcomes[i] for i in range(len(vehicles))), settings, min_separation(final, settings.time_margin_s))
 
 

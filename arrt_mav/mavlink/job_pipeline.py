@@ -392,9 +392,10 @@ class JobPipeline:
         """The worlds to plan the leg a -> b in, in turn until one gives a path. First with room for
         the corner cuts too (every chord point is within one acceptance radius of its bend, so a
         bend that far from the corridor needs no smaller radius), then without it (tight corners
-        then get smaller radii); each with the planning margin, dropped when it swallows an end."""
+        then get smaller radii, and room for the smallest, min_acceptance_radius_m, is kept); each
+        with the planning margin, dropped when it swallows an end."""
         worlds: list[World] = []
-        for extra in (self.corner_radius_m(ardupilot), 0.0):
+        for extra in (self.corner_radius_m(ardupilot), self.config.min_acceptance_radius_m):
             w = self.planning_world(world, a, b, first_leg, extra_m=extra)
             if not any(w.clearance_m == other.clearance_m for other in worlds):
                 worlds.append(w)
