@@ -21,7 +21,7 @@ no cut at all.
 
 :func:`check_corridor` checks every leg with clearance ≥ radius + uncertainty (on top of the
 map's own clearance), and every corner's cut the same way. Where the cut with the full R
-grazes a box it tries smaller radii (halving down to ``min_acceptance_radius_m``): the route
+grazes a box it tries smaller radii (halving, then ``min_acceptance_radius_m``): the route
 is flyable with that radius at that waypoint (PX4: that item's param2), or with a stop there
 (ArduPilot: a hold). When no radius fits, or a leg itself lacks room, it raises
 :class:`NoRoom` with the reason. Planning layer: geometry only, no MAVLink.
@@ -38,6 +38,9 @@ from arrt_mav.collision import NumpyChecker, path_collision_free
 from arrt_mav.world import Box, World
 
 __all__ = ["Airframe", "CornerCut", "NoRoom", "check_corridor", "corner_chord", "corridor_world"]
+
+#: A climb that moves this little sideways is vertical (lat/lon x 1e7 rounds positions by ~1 cm).
+VERTICAL_TOLERANCE_M = 0.05
 
 
 class NoRoom(ValueError):
@@ -138,12 +141,11 @@ def check_corridor(
             if path_collision_free(wide, chord):
                 cuts.append(CornerCut(i, radius, radius < acceptance_radius_m))
                 break
-            if radius / 2 < min_acceptance_radius_m:
+            if radius <= min_acceptance_radius_m:
                 raise NoRoom(f"the corner at {_fmt(route[i])} has no room for the turn: even a "
-                             f"{radius:g} m acceptance radius (the smallest tried, >= {min_acceptance_radius_m:g} m) "
-                             f"cuts within {corridor:.2f} m of "
+                             f"{radius:g} m acceptance radius (min_acceptance_radius_m) cuts within {corridor:.2f} m of "
                              f"{_blocking(checker, wide.boxes, chord[0], chord[1])}")
-            radius /= 2
+            radius = max(radius / 2, min_acceptance_radius_m)  # halving, the minimum last
     return cuts
 
 
@@ -153,10 +155,11 @@ def _leave_pad(world: World, wide: World, pad: Box, a: np.ndarray, b: np.ndarray
     others = World(world.bounds_min_m, world.bounds_max_m, tuple(x for x in world.boxes if x is not pad),
                    wide.clearance_m)
     exit_z = float(pad.max_m[2]) + wide.clearance_m + 1e-6
-    if b[2] <= exit_z or not np.allclose(a[:2], b[:2]):
+    vertical = float(np.linalg.norm(np.subtract(a[:2], b[:2]))) <= VERTICAL_TOLERANCE_M
+    if b[2] <= exit_z or not vertical:
         if not path_collision_free(others, np.array([a, b])):
             raise NoRoom(f"leg 1 {_fmt(a)} -> {_fmt(b)} off {pad.name} comes too close to another box")
-        if np.allclose(a[:2], b[:2]):
+        if vertical:
             return None
         raise NoRoom(f"leg 1 {_fmt(a)} -> {_fmt(b)} leaves {pad.name} sideways; climb above it first")
     lift = np.array([a[0], a[1], exit_z])

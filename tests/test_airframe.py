@@ -63,7 +63,7 @@ def test_a_corner_with_no_room_for_any_cut_is_refused():
     # the bend is 1.05 m off two faces: the legs just have room, but only a cut under 0.1 m
     # misses the inflated corner, below the 0.2 m an autopilot can be asked for
     route = np.array([[5.0, 8.95, 10.0], [21.05, 8.95, 10.0], [21.05, 25.0, 10.0]])
-    with pytest.raises(NoRoom, match=r"corner at \(21.1, 8.9, 10.0\) has no room.*0.25 m acceptance radius"):
+    with pytest.raises(NoRoom, match=r"corner at \(21.1, 8.9, 10.0\) has no room.*0.2 m acceptance radius"):
         check_corridor(WORLD, route, AIRFRAME, 2.0, min_acceptance_radius_m=0.2)
 
 
