@@ -45,6 +45,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import collections
+import dataclasses
 import math
 import os
 import signal
@@ -56,6 +57,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.mavlink.daemon_config import DaemonConfig, DaemonConfigError, load_daemon_config
 from arrt_mav.mavlink.daemon_log import SdNotify, event, log, route_mavsdk_logs, setup_logging
+from arrt_mav.mavlink.flight_mode import decode_heartbeat
 from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline, close_pool
 from arrt_mav.mavlink.links import (
     COMPONENT_ID,
@@ -103,7 +105,9 @@ class Daemon:
         self.state = RequestServer(mission, RequestConfig(
             system_id=config.system_id, progress_interval_s=config.progress_interval_s,
             max_sparse_items=config.max_sparse_items, replay_window_s=config.replay_window_s,
-            allowed_system_ids=frozenset(config.allowed_gcs_system_ids) if config.allowed_gcs_system_ids else None))
+            allowed_system_ids=frozenset(config.allowed_gcs_system_ids) if config.allowed_gcs_system_ids else None,
+            home_alt_tolerance_m=config.home_alt_tolerance_m, max_home_offset_m=config.max_home_offset_m,
+            replace_in_flight=config.replace_in_flight))
         self.notify = SdNotify()
         self._sdk: Any = None
         self._transport: MavsdkMissionTransport | None = None
@@ -241,6 +245,8 @@ class Daemon:
             if self._autopilot_kind is None:
                 self._autopilot_kind = "ardupilot" if msg.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else "px4"
                 event("info", "autopilot_detected", kind=self._autopilot_kind, component=src[1])
+            self.apply(self.state.on_flight_mode(decode_heartbeat(self._autopilot_kind, msg.base_mode, msg.custom_mode,
+                                                                  msg.type)))
             first = self._last_hb_s is None
             self._last_hb_s = now
             if self._link_lost.is_set() or first:
@@ -409,7 +415,9 @@ class Daemon:
             self.notify.notify("READY=1", f"STATUS={status}")
             event("info", "ready", status=status)
             await self._stop.wait()
-            event("info", "stopping", requests_served=self.requests_served, gcs_frames_dropped=dict(self.dropped))
+            event("info", "stopping", requests_served=self.requests_served, gcs_frames_dropped=dict(self.dropped),
+                  links={link.name: dataclasses.asdict(link.stats) for link in
+                         (self.autopilot_link, self.gcs_link, self.mavsdk_link) if link is not None})
             self.notify.notify("STOPPING=1", "STATUS=stopping")
             self.apply(self.state.shutdown(self.now()))
             if self._job_task is not None:

@@ -1,5 +1,8 @@
 """A small pymavlink ground station for the daemon: tests, the demo and the benchmark use it.
 
+With ``signing_key`` it signs everything it sends and, as pymavlink does, drops every frame
+that is not signed with the same key (so it hears a signing daemon only when the daemon signs).
+
 It heartbeats as a GCS (so a daemon listening with ``udpin://`` learns where to answer),
 sends a planning request (``COMMAND_INT`` ``MAV_CMD_USER_1`` to (sysid, 191)), retransmits it
 until the first ACK as the MAVLink command protocol does, streams the IN_PROGRESS progress and
@@ -73,8 +76,10 @@ class GcsClient:
     """A ground station on one UDP link. Use as a context manager, or start() / close()."""
 
     def __init__(self, url: str = "udpout://127.0.0.1:14550", *, system_id: int = 255, component_id: int = 190,
-                 target_system: int = 1, target_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER) -> None:
+                 target_system: int = 1, target_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER,
+                 signing_key: bytes | None = None) -> None:
         self.url = url
+        self.signing_key = signing_key  # MAVLink 2 signing: sign what we send, take only signed frames
         self.system_id = system_id
         self.component_id = component_id
         self.target_system = target_system
@@ -96,6 +101,8 @@ class GcsClient:
     def start(self) -> "GcsClient":
         self._conn = mavutil.mavlink_connection(pymavlink_device(self.url), source_system=self.system_id,
                                                 source_component=self.component_id, dialect="common")
+        if self.signing_key is not None:
+            self._conn.setup_signing(self.signing_key, sign_outgoing=True)
         self._stop.clear()
         for target in (self._receive_loop, self._heartbeat_loop):
             t = threading.Thread(target=target, daemon=True, name=f"gcs-{target.__name__}")

@@ -1,0 +1,283 @@
+"""The daemon's two links end to end (mock vehicle + daemon subprocess + pymavlink GCS on loopback):
+telemetry is believed only from the autopilot link, requests only from the GCS link, and a
+signed GCS link takes only frames signed with its key."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from arrt_mav.frames import enu_to_geodetic
+from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
+from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
+from arrt_mav.mavlink.requests import Reason
+from arrt_mav.mavlink.uploader import from_wire
+from arrt_mav.world import load_mission
+
+ROOT = Path(__file__).resolve().parents[1]
+MAP = ROOT / "missions" / "paper-small.yaml"
+MISSION = load_mission(MAP)
+TIMEOUT_S = 60.0
+KEY = bytes(range(32))
+
+
+def goal(enu):
+    lat, lon, alt = enu_to_geodetic(np.asarray(enu, dtype=float), MISSION.origin)
+    return float(lat), float(lon), float(alt)
+
+
+class Daemon:
+    def __init__(self, tmp: Path, *extra: str) -> None:
+        self.ap_port, self.gcs_port = free_udp_port(), free_udp_port()
+        self.vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{self.ap_port}")).start()
+        self.log_path = tmp / "daemon.log"
+        self.state_dir = tmp / "state"
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{self.ap_port}",
+             "--gcs", f"udpin://127.0.0.1:{self.gcs_port}", "--map", str(MAP), "--log-format", "json", *extra],
+            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=self.log_path.open("w"),
+            env={**os.environ, "STATE_DIRECTORY": str(self.state_dir)})
+
+    def gcs(self, **kw) -> GcsClient:
+        return GcsClient(f"udpout://127.0.0.1:{self.gcs_port}", **kw).start()
+
+    def serve_first(self, gcs: GcsClient) -> None:
+        """Wait until the daemon plans (it has the vehicle's position), with one ACCEPTED request."""
+        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        deadline = time.monotonic() + TIMEOUT_S
+        while True:
+            r = gcs.request_plan(goal((46, 10, 10)), timeout_s=TIMEOUT_S)
+            if r.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE) or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
+        assert r.accepted, (r, self.log_path.read_text()[-2000:])
+
+    def events(self, name: str) -> list[dict]:
+        out = []
+        for line in self.log_path.read_text().splitlines():
+            try:
+                doc = json.loads(line)
+            except ValueError:
+                continue
+            if doc.get("event") == name:
+                out.append(doc)
+        return out
+
+    def stop(self) -> int | None:
+        rc = None
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                rc = self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.vehicle.stop()
+        return rc
+
+
+@pytest.fixture(scope="module")
+def plain(tmp_path_factory):
+    d = Daemon(tmp_path_factory.mktemp("plain"))
+    gcs = d.gcs()
+    try:
+        d.serve_first(gcs)
+        yield d, gcs
+    finally:
+        gcs.close()
+        d.stop()
+
+
+def planned_stations(d: Daemon) -> np.ndarray:
+    doc = json.loads((d.state_dir / "last-mission.json").read_text())
+    return np.asarray(doc["stations_m"], dtype=float)
+
+
+class Spoofer:
+    """Claims to be the autopilot (1, 1) on the GCS link: airborne, elsewhere, another home."""
+
+    def __init__(self, port: int) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.addr = ("127.0.0.1", port)
+        self.mav = mavlink.MAVLink(None, 1, 1)
+
+    def burst(self) -> None:
+        lat, lon, _ = goal((20, 5, 0))
+        for msg in (
+            mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0,
+                                              mavlink.MAV_STATE_ACTIVE, 3),
+            mavlink.MAVLink_global_position_int_message(0, int(lat * 1e7), int(lon * 1e7), 518000, 30000, 0, 0, 0, 0),
+            mavlink.MAVLink_extended_sys_state_message(0, mavlink.MAV_LANDED_STATE_IN_AIR),
+            mavlink.MAVLink_home_position_message(int(lat * 1e7), int(lon * 1e7), 600000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0),
+        ):
+            self.sock.sendto(msg.pack(self.mav), self.addr)
+            self.mav.seq = (self.mav.seq + 1) % 256
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def test_telemetry_spoofed_on_the_gcs_link_is_ignored(plain):
+    d, gcs = plain
+    spoofer = Spoofer(d.gcs_port)
+    try:
+        for _ in range(20):  # the fake airborne start is sent well before and during the request
+            spoofer.burst()
+            time.sleep(0.02)
+        gcs.send(gcs.request_message(goal((50, 50, 50)), request_id=500))
+        for _ in range(20):
+            spoofer.burst()
+            time.sleep(0.02)
+        ack = gcs.wait_ack(TIMEOUT_S, final_only=True)
+    finally:
+        spoofer.close()
+    assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED, ack
+    stored = [from_wire(i) for i in d.vehicle.stored_items(0)]
+    assert stored[0].command == mavlink.MAV_CMD_NAV_TAKEOFF  # planned from the ground, where the vehicle is
+    np.testing.assert_allclose(planned_stations(d)[0], (0.0, 0.0, 0.0), atol=0.02)
+
+
+def test_gcs_with_the_vehicles_system_id_gets_a_reason(plain):
+    d, _ = plain
+    twin = d.gcs(system_id=1, component_id=190)
+    try:
+        r = twin.request_plan(goal((46, 10, 10)), timeout_s=TIMEOUT_S)
+    finally:
+        twin.close()
+    assert r.result == mavlink.MAV_RESULT_DENIED and r.reason == Reason.SENDER_NOT_ALLOWED, r
+    assert any("vehicle's own" in t for t in r.texts), r.texts
+
+
+def test_infinite_goal_is_named_inf(plain):
+    _, gcs = plain
+    lat, lon, _ = goal((46, 10, 10))
+    r = gcs.request_plan((lat, lon, math.inf), timeout_s=TIMEOUT_S)
+    assert r.reason == Reason.INVALID_VALUE, r
+    assert any("is inf" in t for t in r.texts), r.texts
+
+
+def test_routing_still_reaches_the_autopilot(plain):
+    d, gcs = plain
+    assert len(gcs.download_mission()) == len(d.vehicle.stored_items(0))
+    assert (1, 1) in gcs.heard() and (1, 191) in gcs.heard()
+
+
+# ------------------------------------------------------------------ signing and the allow-list
+
+
+@pytest.fixture(scope="module")
+def signed(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("signed")
+    key_file = tmp / "gcs.key"
+    key_file.write_text(KEY.hex() + "\n")
+    key_file.chmod(0o600)
+    d = Daemon(tmp, "--signing-key", str(key_file), "--allow-gcs", "255,250")
+    gcs = d.gcs(signing_key=KEY)
+    try:
+        d.serve_first(gcs)
+        yield d, gcs
+    finally:
+        gcs.close()
+        d.stop()
+
+
+def _no_answer(client: GcsClient, request_id: int) -> bool:
+    try:
+        client.request_plan(goal((46, 10, 10)), request_id=request_id, timeout_s=3.0)
+    except GcsError:
+        return True
+    return False
+
+
+def test_signed_requests_are_served_and_replies_signed(signed):
+    _, gcs = signed
+    # The client takes only signed frames: hearing the daemon at all proves it signs.
+    r = gcs.request_plan(goal((15, 40, 20)), timeout_s=TIMEOUT_S)
+    assert r.accepted, r
+    assert gcs._conn.mav.signing.goodsig_count > 0
+
+
+def test_unsigned_and_wrongly_signed_requests_are_dropped_and_counted(signed):
+    d, _ = signed
+    unsigned = d.gcs()
+    wrong = d.gcs(signing_key=bytes(32))
+    try:
+        assert _no_answer(unsigned, 600)
+        assert _no_answer(wrong, 601)
+    finally:
+        unsigned.close()
+        wrong.close()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        drops = d.events("gcs_frames_dropped")
+        if drops and drops[-1].get("unsigned", 0) > 0 and drops[-1].get("bad_signature", 0) > 0:
+            break
+        time.sleep(0.3)
+    assert drops and drops[-1]["unsigned"] > 0 and drops[-1]["bad_signature"] > 0, drops
+
+
+def test_replayed_signed_frame_is_dropped(signed):
+    d, gcs = signed
+    from pymavlink.dialects.v20 import ardupilotmega
+
+    mav = ardupilotmega.MAVLink(None, 255, 190)
+    mav.signing.secret_key = KEY
+    mav.signing.sign_outgoing = True
+    mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+    mav.signing.link_id = 7
+    frame = gcs.request_message(goal((15, 40, 20)), request_id=700).pack(mav)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        gcs.drain()
+        sock.sendto(frame, ("127.0.0.1", d.gcs_port))
+        first = gcs.wait_ack(TIMEOUT_S, final_only=True)
+        assert first is not None and first.result == mavlink.MAV_RESULT_ACCEPTED, first
+        before = d.events("gcs_frames_dropped")
+        time.sleep(0.2)
+        for _ in range(3):
+            sock.sendto(frame, ("127.0.0.1", d.gcs_port))  # the same bytes again: a replay
+        assert gcs.wait_ack(3.0) is None  # not even the replayed final: the frame never got in
+    finally:
+        sock.close()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        drops = d.events("gcs_frames_dropped")
+        if drops and drops[-1].get("replayed", 0) >= 3:
+            break
+        time.sleep(0.3)
+    assert drops[-1].get("replayed", 0) >= 3 and drops != before, drops
+
+
+def test_sender_outside_the_allow_list_is_denied(signed):
+    d, _ = signed
+    other = d.gcs(system_id=42, signing_key=KEY)
+    try:
+        r = other.request_plan(goal((46, 10, 10)), timeout_s=TIMEOUT_S)
+    finally:
+        other.close()
+    assert r.result == mavlink.MAV_RESULT_DENIED and r.reason == Reason.SENDER_NOT_ALLOWED, r
+    assert any("allowed_gcs_system_ids" in t for t in r.texts), r.texts
+
+
+def test_key_file_readable_by_others_is_refused_at_start(tmp_path):
+    key_file = tmp_path / "gcs.key"
+    key_file.write_text(KEY.hex() + "\n")
+    key_file.chmod(0o644)
+    done = subprocess.run(
+        [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{free_udp_port()}",
+         "--gcs", f"udpin://127.0.0.1:{free_udp_port()}", "--map", str(MAP), "--signing-key", str(key_file)],
+        cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "signing_key_path" in lines[0] and "chmod 600" in lines[0], done.stderr
