@@ -39,6 +39,13 @@ def _non_negative_float(text: str) -> float:
     return value
 
 
+def _positive_float(text: str) -> float:
+    value = _non_negative_float(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
 # ---------------------------------------------------------------------------- plan
 
 
@@ -56,6 +63,16 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--plan-out", type=Path, metavar="FILE.plan", help="write a QGroundControl .plan")
     p.add_argument("--png", type=Path, metavar="FILE.png", help="write a 3D view and convergence plot")
+    p.add_argument("--takeoff-alt", type=_positive_float, default=5.0, metavar="M",
+                   help="climb above a start on the ground when that is free, else the 2.5 m minimum (default 5)")
+    p.add_argument("--airborne", action="store_true",
+                   help="the vehicle is already in the air at the start: no takeoff, plan from the start itself")
+    p.add_argument("--margin", type=_non_negative_float, default=0.1, metavar="M",
+                   help="extra clearance while planning, so the .plan's 1e-7 deg rounding cannot graze a box; "
+                        "the checks use the mission's clearance (default 0.1)")
+    p.add_argument("--end", choices=["land", "loiter", "rtl", "none"], default="land",
+                   help="after the goal: land below it (checked), loiter, return to launch (the autopilot's "
+                        "own path, not checked) or nothing (default land)")
     p.set_defaults(run=_run_plan)
 
 
@@ -64,7 +81,8 @@ def _run_plan(args: argparse.Namespace) -> int:
 
     from arrt_mav.planners import registry
     from arrt_mav.planners.base import PlannerSettings
-    from arrt_mav.planning import plan_mission, with_clearance
+    from arrt_mav.mission import EndAction
+    from arrt_mav.planning import FlightOptions, plan_mission, with_clearance
     from arrt_mav.report import plan_json, print_plan_table
     from arrt_mav.world import load_mission
 
@@ -84,40 +102,72 @@ def _run_plan(args: argparse.Namespace) -> int:
         stations=args.stations or mission.planner.stations,
         refine=not args.paper,
     )
-    plans = plan_mission(mission, algorithm, settings, args.seed, args.vehicle)
+    flight = FlightOptions(takeoff=False if args.airborne else None, takeoff_alt_m=args.takeoff_alt,
+                           end_action=EndAction(args.end), planning_margin_m=args.margin)
+    plans = plan_mission(mission, algorithm, settings, args.seed, args.vehicle, flight)
 
-    err = Console(stderr=True)
+    written: list[Path] = []
+    if args.plan_out:
+        # before printing: a .plan whose rounded items leave no room marks its vehicle as failed
+        plans, written = _write_plans(args.plan_out, mission, plans, flight)
     if args.json:
         print(json.dumps(plan_json(mission.name, algorithm, plans)))
     else:
         print_plan_table(Console(), mission.name, algorithm, plans)
-    if args.plan_out:
-        for path in _write_plans(args.plan_out, mission, plans):
-            err.print(f"wrote {path}")
+    for plan in plans:
+        if not plan.ok:
+            print(f"arrt-mav plan: {plan.vehicle.id}: {plan.reason}", file=sys.stderr)
+    for path in written:
+        print(f"wrote {path}", file=sys.stderr)
     if args.png:
         from arrt_mav.plots import save_plan_figure
 
-        results = {plan.vehicle.id: plan.result for plan in plans}
+        routes = {plan.vehicle.id: plan.flown.points_m for plan in plans if plan.ok}
+        from arrt_mav.planners.base import no_path
+
+        results = {plan.vehicle.id: plan.result if plan.ok else no_path(plan.result.time_s, plan.result.convergence)
+                   for plan in plans}
         starts = {plan.vehicle.id: plan.vehicle.start_m for plan in plans}
         goals = {plan.vehicle.id: plan.vehicle.goal_m for plan in plans}
-        save_plan_figure(args.png, mission.world, results, f"{mission.name} — {algorithm}", starts, goals)
-        err.print(f"wrote {args.png}")
-    return EXIT_OK if all(plan.result.status == "ok" for plan in plans) else EXIT_NO_PATH
+        png = save_plan_figure(args.png, mission.world, results, f"{mission.name} — {algorithm}", starts, goals,
+                               routes)
+        print(f"wrote {png}", file=sys.stderr)
+    return EXIT_OK if all(plan.ok for plan in plans) else EXIT_NO_PATH
 
 
-def _write_plans(target: Path, mission, plans) -> list[Path]:
-    """One .plan per vehicle with a path: FILE.plan for one vehicle, FILE-<id>.plan for several."""
+def _write_plans(target: Path, mission, plans, flight) -> tuple[list, list[Path]]:
+    """One .plan per vehicle with a route: FILE.plan for one vehicle, FILE-<id>.plan for several.
+
+    The items are checked as written (lat/lon rounded to 1e-7 degrees); a vehicle whose items
+    fail that check gets no file and is reported failed. Returns (plans, written paths).
+    """
+    from dataclasses import replace
+
+    from arrt_mav.flown_route import NoRoomError, check_flown_items
     from arrt_mav.mission import ItemOptions, plan_document, stations_to_items, write_plan
 
-    ok = [plan for plan in plans if plan.result.status == "ok"]
-    written = []
-    for plan in ok:
+    if target.parent and not target.parent.is_dir():
+        raise BadInput(f"--plan-out: folder {str(target.parent)!r} does not exist")
+    written, checked = [], []
+    for plan in plans:
+        if not plan.ok:
+            checked.append(plan)
+            continue
+        flown = plan.flown
+        options = ItemOptions(takeoff=flown.takeoff is not None,
+                              takeoff_alt_m=flown.takeoff.climb_m if flown.takeoff else None,
+                              ground_z_m=mission.world.bounds_min_m[2], end_action=flight.end_action)
+        items = stations_to_items(flown.stations_m, mission.origin, options)
+        try:
+            check_flown_items(mission.world, flown.start_m, items, mission.origin)
+        except NoRoomError as exc:
+            checked.append(replace(plan, flown=None, reason=f"as written to the .plan: {exc.reason}"))
+            continue
         path = target if len(plans) == 1 else target.with_name(f"{target.stem}-{plan.vehicle.id}{target.suffix}")
-        options = ItemOptions(ground_z_m=mission.world.bounds_min_m[2])
-        items = stations_to_items(plan.result.path_m, mission.origin, options)
         write_plan(path, plan_document(items, mission.origin))
         written.append(path)
-    return written
+        checked.append(plan)
+    return checked, written
 
 
 # ---------------------------------------------------------------------------- show
@@ -248,17 +298,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from arrt_mav.mavlink.daemon import DaemonConfigError
-    from arrt_mav.mission import MissionItemsError, PlanFileError
     from arrt_mav.planners.registry import UnknownPlannerError
-    from arrt_mav.world import MissionError
 
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
-    except (BadInput, MissionError, PlanFileError, MissionItemsError, UnknownPlannerError, DaemonConfigError,
-            ValueError) as exc:
+    # MissionError, PlanFileError, MissionItemsError and the daemon's config errors are ValueErrors
+    except (BadInput, UnknownPlannerError, ValueError) as exc:
         print(f"arrt-mav {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:

@@ -276,8 +276,9 @@ def stations_to_items(
         # param1 abort altitude (unused by PX4), param2 precision-land mode 0 = off, param4 yaw
         legs.append((CMD_NAV_LAND, np.array([goal[0], goal[1], options.ground_z_m]), (0.0, 0.0, 0.0, math.nan)))
     elif options.end_action is EndAction.LOITER:
-        # param3 loiter radius (0: the autopilot's default; a multirotor holds position)
-        legs.append((CMD_NAV_LOITER_UNLIM, goal, (0.0, 0.0, 0.0, math.nan)))
+        # param3 loiter radius (0: the autopilot's default; a multirotor holds position), param4 yaw:
+        # NaN (keep heading) for PX4; ArduPilot's sanity_check_params refuses NaN here, and ignores it.
+        legs.append((CMD_NAV_LOITER_UNLIM, goal, (0.0, 0.0, 0.0, 0.0 if options.ardupilot_home else math.nan)))
     elif options.end_action is EndAction.RTL:
         legs.append((CMD_NAV_RETURN_TO_LAUNCH, None, (0.0, 0.0, 0.0, 0.0)))
 
@@ -502,14 +503,24 @@ def plan_json(document: dict) -> str:
     return json.dumps(document, indent=4, allow_nan=False) + "\n"
 
 
+def _current_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def write_plan(path: str | os.PathLike, document: dict) -> None:
     """Write a `.plan` document atomically (a partly written file never replaces a good one)."""
     path = Path(path)
     text = plan_json(document)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    folder = path.parent or Path(".")
+    if not folder.is_dir():
+        raise FileNotFoundError(2, "folder does not exist", str(folder))
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as handle:
             handle.write(text)
+        os.chmod(tmp, 0o666 & ~_current_umask())  # mkstemp makes 0600; a plan is an ordinary file
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -1,4 +1,8 @@
-"""Plan every vehicle of a mission with a registered planner (the job behind `arrt-mav plan`)."""
+"""Plan every vehicle of a mission with a registered planner (the job behind `arrt-mav plan`).
+
+Each vehicle's flown route (takeoff, planned legs, landing) is built and checked by
+`arrt_mav.flown_route`, the same code the daemon uses.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +10,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from arrt_mav.flown_route import DEFAULT_TAKEOFF_ALT_M, PLANNING_MARGIN_M, FlownRoute, NoRoomError, build_flown_route
+from arrt_mav.mission import EndAction
 from arrt_mav.planners import registry
-from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem
+from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path
 from arrt_mav.world import Box, Mission, Vehicle, World, check_free_endpoint
 
 # A tiny problem solved once, untimed, before the real ones: the first call of a compiled
@@ -16,9 +22,25 @@ _WARM_UP = Problem(World((0, 0, 0), (10, 10, 10), (Box("warm-up", (4, 4, 0), (6,
 
 
 @dataclass(frozen=True)
+class FlightOptions:
+    """How the vehicle flies the plan: takeoff None = when the start is on the ground."""
+
+    takeoff: bool | None = None
+    takeoff_alt_m: float = DEFAULT_TAKEOFF_ALT_M
+    end_action: EndAction = EndAction.LAND
+    planning_margin_m: float = PLANNING_MARGIN_M
+
+
+@dataclass(frozen=True)
 class VehiclePlan:
     vehicle: Vehicle
-    result: PlanResult
+    result: PlanResult  # the planner's result for the route from the takeoff point (or the start)
+    flown: FlownRoute | None = None  # None when the route could not be built
+    reason: str = ""  # why there is no route, one line
+
+    @property
+    def ok(self) -> bool:
+        return self.flown is not None
 
 
 def vehicle_seeds(seed: int, count: int) -> list[np.random.SeedSequence]:
@@ -37,14 +59,37 @@ def with_clearance(mission: Mission, clearance_m: float) -> Mission:
     return replace(mission, world=world)
 
 
+def plan_vehicle(mission: Mission, vehicle: Vehicle, planner, settings: PlannerSettings,
+                 seed: np.random.SeedSequence, flight: FlightOptions = FlightOptions()) -> VehiclePlan:
+    rng = np.random.default_rng(seed)
+    results: list[PlanResult] = []
+
+    def plan_leg(world: World, a_m: np.ndarray, b_m: np.ndarray, _leg: int) -> PlanResult:
+        results.append(planner.solve(Problem(world, a_m, b_m), settings, rng))
+        return results[-1]
+
+    try:
+        flown = build_flown_route(mission.world, np.asarray(vehicle.start_m, dtype=float), [vehicle.goal_m], plan_leg,
+                                  takeoff=flight.takeoff, takeoff_alt_m=flight.takeoff_alt_m,
+                                  end_action=flight.end_action, planning_margin_m=flight.planning_margin_m)
+    except NoRoomError as exc:
+        # keep the planner's time and convergence; `ok` is False all the same
+        return VehiclePlan(vehicle, results[-1] if results else no_path(), None, exc.reason)
+    return VehiclePlan(vehicle, flown.legs[0], flown)
+
+
 def plan_mission(
-    mission: Mission, algorithm: str, settings: PlannerSettings, seed: int = 0, vehicle_ids: list[str] | None = None
+    mission: Mission,
+    algorithm: str,
+    settings: PlannerSettings,
+    seed: int = 0,
+    vehicle_ids: list[str] | None = None,
+    flight: FlightOptions = FlightOptions(),
 ) -> list[VehiclePlan]:
+    """Each vehicle gets the seed of its place in the mission, so it plans the same alone or with the others."""
     planner = registry.get(algorithm)
     planner.solve(_WARM_UP, PlannerSettings(population=4, iterations=2, stations=2), np.random.default_rng(0))
-    vehicles = [v for v in mission.vehicles if vehicle_ids is None or v.id in vehicle_ids]
-    plans = []
-    for vehicle, seq in zip(vehicles, vehicle_seeds(seed, len(mission.vehicles))):
-        problem = Problem(mission.world, vehicle.start_m, vehicle.goal_m)
-        plans.append(VehiclePlan(vehicle, planner.solve(problem, settings, np.random.default_rng(seq))))
-    return plans
+    seeds = vehicle_seeds(seed, len(mission.vehicles))
+    return [plan_vehicle(mission, vehicle, planner, settings, seq, flight)
+            for vehicle, seq in zip(mission.vehicles, seeds)
+            if vehicle_ids is None or vehicle.id in vehicle_ids]

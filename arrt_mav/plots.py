@@ -175,11 +175,17 @@ def plot_convergence(
     return ax
 
 
-def save_figure(fig: Figure, path_png: str | Path, dpi: int = 110) -> Path:
-    """Write `fig` as a PNG (creating folders) and close it."""
+def png_path(path_png: str | Path) -> Path:
+    """The file a PNG is written to: the path itself when it ends in .png, else with .png appended."""
     path = Path(path_png)
+    return path if path.suffix.lower() == ".png" else path.with_name(path.name + ".png")
+
+
+def save_figure(fig: Figure, path_png: str | Path, dpi: int = 110) -> Path:
+    """Write `fig` as a PNG (creating folders) and close it; returns the file written (see `png_path`)."""
+    path = png_path(path_png)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    fig.savefig(path, dpi=dpi, bbox_inches="tight", format="png")
     plt.close(fig)
     return path
 
@@ -191,12 +197,14 @@ def save_plan_figure(
     title: str = "",
     starts: PointsLike = None,
     goals: PointsLike = None,
+    routes: Mapping[str, np.ndarray] | None = None,
 ) -> Path:
     """One PNG: the 3D view of every vehicle's path beside their convergence curves.
 
     `results_by_vehicle` maps a vehicle id to its PlanResult (anything with `path_m`,
     `cost_m`, `status` and `convergence`). Starts/goals default to each path's ends; give
-    them for vehicles without a path so their endpoints still show.
+    them for vehicles without a path so their endpoints still show. `routes` (per vehicle id)
+    replaces the drawn path, e.g. by the flown route with its takeoff and landing.
     """
     fig = plt.figure(figsize=(15, 6.2))
     ax3d = fig.add_subplot(1, 2, 1, projection="3d")
@@ -210,7 +218,8 @@ def save_plan_figure(
         ok = getattr(result, "status", "ok") == "ok"
         cost = float(getattr(result, "cost_m", float("nan")))
         label = f"{vid}: {cost:.2f} m" if ok and np.isfinite(cost) else f"{vid}: no path"
-        paths[label] = np.asarray(result.path_m) if ok else None
+        drawn = routes.get(vid) if routes is not None else result.path_m
+        paths[label] = np.asarray(drawn) if ok and drawn is not None else None
         curves[label] = tuple(getattr(result, "convergence", ()) or ())
         colors[label] = colors.pop(vid)
     starts_l = _as_point_list(starts, names)

@@ -1,8 +1,10 @@
 import json
+from dataclasses import replace
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from arrt_mav.cli import main
@@ -19,11 +21,30 @@ def test_plan_json_contract(capsys):
     assert [v["id"] for v in out["vehicles"]] == ["uav1", "uav2", "uav3"]
     for v in out["vehicles"]:
         assert v["status"] == "ok"
-        assert set(v) == {"id", "status", "cost", "stations", "time_s", "convergence"}
-        assert len(v["convergence"]) == 40 and v["cost"] > 0
+        assert set(v) == {"id", "status", "cost", "stations", "flown", "takeoff_climb_m", "reason", "time_s",
+                          "convergence"}
+        assert len(v["convergence"]) == 40 and v["cost"] > 0 and v["reason"] is None
         assert all(len(s) == 3 for s in v["stations"])
-    assert out["vehicles"][0]["stations"][0] == [0.0, 0.0, 0.0]
-    assert out["vehicles"][0]["stations"][-1] == [50.0, 50.0, 50.0]
+    uav1 = out["vehicles"][0]
+    # on the ground at the start: planned from 5 m above it; flown = start, stations..., landing
+    assert uav1["takeoff_climb_m"] == 5.0 and uav1["stations"][0] == [0.0, 0.0, 5.0]
+    assert uav1["stations"][-1] == [50.0, 50.0, 50.0]
+    assert uav1["flown"] == [[0.0, 0.0, 0.0], *uav1["stations"], [50.0, 50.0, 0.0]]
+
+
+def test_airborne_plans_from_the_start_itself(capsys):
+    assert main(["plan", SMALL, "--json", "--paper", "--vehicle", "uav1", "--airborne", "--end", "loiter"]) == 0
+    uav1 = json.loads(capsys.readouterr().out)["vehicles"][0]
+    assert uav1["stations"][0] == [0.0, 0.0, 0.0] and uav1["takeoff_climb_m"] is None
+    assert uav1["flown"] == uav1["stations"]
+
+
+def test_a_vehicle_plans_the_same_alone_or_with_the_others(capsys):
+    main(["plan", SMALL, "--json", "--paper", "--seed", "4"])
+    together = json.loads(capsys.readouterr().out)["vehicles"][1]
+    main(["plan", SMALL, "--json", "--paper", "--seed", "4", "--vehicle", "uav2"])
+    alone = json.loads(capsys.readouterr().out)["vehicles"][0]
+    assert alone["id"] == together["id"] == "uav2" and alone["stations"] == together["stations"]
 
 
 def test_plan_is_deterministic(capsys):
@@ -39,11 +60,75 @@ def test_plan_writes_plan_files_and_png(tmp_path, capsys):
     png = tmp_path / "small.png"
     assert main(["plan", SMALL, "--paper", "--plan-out", str(target), "--png", str(png)]) == 0
     assert png.stat().st_size > 10_000
+    mode = (tmp_path / "small-uav1.plan").stat().st_mode & 0o777
+    assert mode == 0o666 & ~_umask()  # the usual file mode, not mkstemp's 0600
     for vid in ("uav1", "uav2", "uav3"):
         items, home = read_plan(tmp_path / f"small-{vid}.plan")
         assert items[0].command == 22 and items[-1].command == 21  # takeoff from the ground ... land
         assert home.lat_deg == pytest.approx(47.3977419)
     assert "uav1" in capsys.readouterr().out
+
+
+def _umask() -> int:
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def test_png_without_suffix_names_the_file_it_writes(tmp_path, capsys):
+    assert main(["plan", SMALL, "--paper", "--vehicle", "uav1", "--iterations", "2", "--png", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out.png").is_file() and not (tmp_path / "out").exists()
+    assert f"wrote {tmp_path / 'out.png'}" in capsys.readouterr().err
+
+
+MEZZANINE = """name: mezzanine
+bounds: {min: [0, 0, 0], max: [40, 30, 10]}
+obstacles: [{name: mezzanine, min: [0, 0, 3], max: [4, 4, 3.2]}]
+vehicles: [{id: u, start: [2, 2, 0], goal: [30, 20, 6.5]}]
+"""
+
+
+def test_mezzanine_plan_flies_what_was_checked(tmp_path, capsys):
+    from arrt_mav.collision import path_collision_free
+    from arrt_mav.mission import items_to_stations
+    from arrt_mav.world import load_mission
+
+    mission_file = tmp_path / "mezzanine.yaml"
+    mission_file.write_text(MEZZANINE)
+    target = tmp_path / "m.plan"
+    assert main(["plan", str(mission_file), "--json", "--plan-out", str(target)]) == 0
+    vehicle = json.loads(capsys.readouterr().out)["vehicles"][0]
+    assert vehicle["takeoff_climb_m"] == 2.5 and vehicle["flown"][1] == [2.0, 2.0, 2.5]
+    items, home = read_plan(target)
+    assert items[0].command == 22 and items[0].z == pytest.approx(2.5)  # not 6.5 m through the mezzanine
+    flown = np.vstack([[2.0, 2.0, 0.0], items_to_stations(items, home)])
+    world = load_mission(mission_file).world
+    # lat/lon x 1e7 and the tangent plane move points by millimetres, the landing to -0.1 mm: the map edge is no obstacle
+    edge = replace(world, bounds_min_m=(-0.05, -0.05, -0.05), bounds_max_m=(40.05, 30.05, 10.05))
+    assert path_collision_free(edge, flown)
+
+
+@pytest.mark.parametrize(
+    "box, goal, fragment",
+    [
+        ("{name: shelf, min: [0, 0, 2], max: [4, 4, 2.2]}", "[30, 20, 6.5]",
+         "u: no room to take off above the start [2, 2, 0]: obstacle 'shelf'"),
+        ("{name: roof, min: [25, 15, 0], max: [35, 25, 4]}", "[30, 20, 8]",
+         "u: no room to land below the goal [30, 20, 8]: obstacle 'roof'"),
+    ],
+)
+def test_no_room_to_take_off_or_land_is_exit_3_with_the_reason(tmp_path, capsys, box, goal, fragment):
+    mission_file = tmp_path / "m.yaml"
+    mission_file.write_text(f"name: m\nbounds: {{min: [0, 0, 0], max: [40, 30, 10]}}\nobstacles: [{box}]\n"
+                            f"vehicles: [{{id: u, start: [2, 2, 0], goal: {goal}}}]\n")
+    target = tmp_path / "m.plan"
+    assert main(["plan", str(mission_file), "--json", "--plan-out", str(target)]) == 3
+    captured = capsys.readouterr()
+    vehicle = json.loads(captured.out)["vehicles"][0]
+    assert vehicle["status"] == "no_path" and vehicle["reason"].startswith(fragment.split(": ", 1)[1])
+    assert fragment in captured.err and not target.exists()
 
 
 def test_single_vehicle_writes_exactly_the_named_file(tmp_path):
