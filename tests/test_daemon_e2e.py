@@ -29,7 +29,7 @@ from arrt_mav.frames import enu_to_geodetic
 from arrt_mav.mavlink.gcs_client import GcsClient
 from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
 from arrt_mav.mavlink.requests import Reason
-from arrt_mav.mavlink.uploader import compare_items, from_wire, to_wire
+from arrt_mav.mavlink.uploader import Tolerance, compare_items, from_wire, to_wire
 from arrt_mav.mission import MissionItem, items_to_stations
 from arrt_mav.world import World, load_mission
 
@@ -214,9 +214,11 @@ def test_accepted_mission_is_stored_as_planned_and_collision_free(flavour, reque
         assert stored[0].command == mavlink.MAV_CMD_NAV_TAKEOFF
     assert stored[-1].command == mavlink.MAV_CMD_NAV_LAND
     assert_stored_is_planned_and_free(rig, (50, 50, 50))
-    # The GCS reads the same mission from the autopilot, routed through the daemon.
+    # The GCS reads the same mission from the autopilot, routed through the daemon, as the
+    # firmware reports it (ArduPilot: frame 3, params rebuilt, its own home at seq 0).
     downloaded = rig.gcs.download_mission()
-    assert compare_items([to_wire(from_wire(i)) for i in stored], [to_wire(from_wire(i)) for i in downloaded]) == []
+    assert compare_items([to_wire(from_wire(i)) for i in stored], [to_wire(from_wire(i)) for i in downloaded],
+                         Tolerance.for_autopilot(flavour)) == []
 
 
 def test_gcs_sees_daemon_and_autopilot(px4):

@@ -412,10 +412,20 @@ def test_mavsdk_upload_download_round_trip(autopilot, vehicle_listens):
 
     try:
         got = run(scenario())
-        assert_same_lists(got, items)
         stored = vehicle.stored_items(0)
-        assert_same_lists(stored, items)  # seq 0 (ArduPilot's home) kept as uploaded
+        assert_same_lists(stored, items)  # as received, seq 0 included
         assert all((it.target_system, it.target_component) == (1, 1) for it in stored)
+        if autopilot == "px4":
+            assert_same_lists(got, items)  # PX4 keeps every field these items use
+        else:
+            # ArduPilot: seq 0 reads back as the vehicle's own home; the rest in frame 3
+            # (not 6) with the params Copter does not store (acceptance radius, yaw) as 0.
+            lat, lon, alt = vehicle.home
+            home = MissionItem(seq=0, frame=0, command=16, current=1, autocontinue=1, param1=0.0, param2=0.0,
+                               param3=0.0, param4=0.0, x=round(lat * 1e7), y=round(lon * 1e7), z=alt, mission_type=0)
+            rest = [MissionItem(seq=i.seq, frame=3, command=16, current=0, autocontinue=1, param1=0.0, param2=0.0,
+                                param3=0.0, param4=0.0, x=i.x, y=i.y, z=i.z, mission_type=0) for i in items[1:]]
+            assert_same_lists(got, [home, *rest])
         assert vehicle.mission_stats.rerequests == 0
     finally:
         vehicle.stop()

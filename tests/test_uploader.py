@@ -44,10 +44,11 @@ def items_for(mission, n=5, **opts):
 class ScriptedTransport:
     """upload/download outcomes popped in order: None = succeed, an exception = raise, 'hang' = never return."""
 
-    def __init__(self, uploads=(), downloads=()):
+    def __init__(self, uploads=(), downloads=(), clears=(), stored=()):
         self.uploads = list(uploads)
         self.downloads = list(downloads)
-        self.stored = []
+        self.clears = list(clears)
+        self.stored = list(stored)
         self.calls = []
 
     async def upload(self, items, progress=None):
@@ -76,6 +77,13 @@ class ScriptedTransport:
 
     async def cancel(self):
         self.calls.append("cancel")
+
+    async def clear(self):
+        self.calls.append("clear")
+        outcome = self.clears.pop(0) if self.clears else None
+        if isinstance(outcome, Exception):
+            raise outcome
+        self.stored = []
 
 
 def run(coro):
@@ -131,16 +139,19 @@ def test_compare_ignores_ardupilot_home_position(mission):
     wire = [to_wire(i) for i in items_for(mission, ardupilot_home=True)]
     rehomed = [dataclasses.replace(wire[0], x=wire[0].x + 999, z=wire[0].z + 3)] + wire[1:]
     assert compare_items(wire, rehomed)
-    assert compare_items(wire, rehomed, Tolerance(ignore_home=True)) == []
+    assert compare_items(wire, rehomed, Tolerance(ignore_home=True, autopilot="generic")) == []
 
 
 # ------------------------------------------------------------------ retry policy
+
+# The bare transfer: no backup download before, no restore after (tested further down).
+BARE = UploadPolicy(on_failure="none", retry_delay_s=0)
 
 
 def test_success_first_time_reports_progress(mission):
     seen = []
     t = ScriptedTransport()
-    report = run(upload_verified(t, items_for(mission), progress=seen.append))
+    report = run(upload_verified(t, items_for(mission), BARE, progress=seen.append))
     assert report.attempts == 1 and t.calls == ["upload", "download"]
     assert seen[-1] == 1.0 and all(a <= b for a, b in zip(seen, seen[1:]))
 
@@ -148,7 +159,7 @@ def test_success_first_time_reports_progress(mission):
 def test_nack_is_not_retried_and_carries_the_code(mission):
     t = ScriptedTransport(uploads=[TransportError("TOO_MANY_MISSION_ITEMS", mavlink.MAV_MISSION_NO_SPACE)])
     with pytest.raises(VehicleNackError) as exc:
-        run(upload_verified(t, items_for(mission)))
+        run(upload_verified(t, items_for(mission), BARE))
     assert exc.value.mission_result == mavlink.MAV_MISSION_NO_SPACE and "NO_SPACE" in str(exc.value)
     assert t.calls == ["upload"]
 
@@ -169,13 +180,13 @@ def test_lost_final_ack_recovered_by_readback(mission):
     lost = TransportError("TIMEOUT")
     lost.stored = True  # the vehicle got everything; only its ACK was lost
     t = ScriptedTransport(uploads=[lost])
-    report = run(upload_verified(t, items_for(mission)))
+    report = run(upload_verified(t, items_for(mission), BARE))
     assert report.recovered_by_readback and t.calls == ["upload", "download"]
 
 
 def test_failed_download_is_read_again(mission):
     t = ScriptedTransport(downloads=[TransportError("TIMEOUT"), None])
-    report = run(upload_verified(t, items_for(mission)))
+    report = run(upload_verified(t, items_for(mission), BARE))
     assert t.calls == ["upload", "download", "download"] and report.attempts == 1
 
 
@@ -185,14 +196,14 @@ def test_mismatch_retried_then_reported(mission, caplog):
 
     t = ScriptedTransport(downloads=[corrupt] * 3)
     with pytest.raises(ReadbackMismatchError) as exc:
-        run(upload_verified(t, items_for(mission), UploadPolicy(attempts=3, retry_delay_s=0)))
+        run(upload_verified(t, items_for(mission), dataclasses.replace(BARE, attempts=3)))
     assert exc.value.attempts == 3 and "item 0: command" in exc.value.differences[0]
     # Each retried mismatch is logged with its differences, not only the last one raised.
     logged = [r for r in caplog.records if getattr(r, "event", None) == "readback_mismatch"]
     assert [r.fields["attempt"] for r in logged] == [1, 2, 3]
     assert "item 0: command" in logged[0].fields["differences"][0]
     t = ScriptedTransport(downloads=[corrupt])
-    assert run(upload_verified(t, items_for(mission), UploadPolicy(retry_delay_s=0))).attempts == 2
+    assert run(upload_verified(t, items_for(mission), BARE)).attempts == 2
 
 
 def test_hanging_vehicle_fails_within_the_deadline(mission):
@@ -252,7 +263,7 @@ def stored_as_wire(vehicle):
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_mavsdk_upload_verified_against_mock(mission, autopilot):
     items = items_for(mission, n=8, ardupilot_home=autopilot == "ardupilot")
-    policy = UploadPolicy(deadline_s=20, tolerance=Tolerance(ignore_home=autopilot == "ardupilot"))
+    policy = UploadPolicy(deadline_s=20, tolerance=Tolerance.for_autopilot(autopilot))
 
     async def go(vehicle, transport):
         report = await upload_verified(transport, items, policy)
@@ -279,8 +290,8 @@ def test_mavsdk_silent_vehicle_times_out_within_deadline(mission):
         loop = asyncio.get_running_loop()
         t0 = loop.time()
         with pytest.raises(UploadTimeoutError):
-            await upload_verified(transport, items_for(mission), UploadPolicy(deadline_s=2.0))
-        assert loop.time() - t0 < 2.0 + 3.0  # the deadline plus cancel slack
+            await upload_verified(transport, items_for(mission), UploadPolicy(deadline_s=2.0, recovery_deadline_s=1.0))
+        assert loop.time() - t0 < 2.0 + 1.0 + 3.0  # the deadlines plus cancel slack
         assert vehicle.stored_items(0) == ()
 
     run(with_vehicle("px4", go))

@@ -28,8 +28,15 @@ Fault injection lives in the config: ``forced_result`` answers uploads with any
 ``MISSION_COUNT`` itself), and ``supported_frames`` makes items in other frames fail
 with ``MAV_MISSION_UNSUPPORTED_FRAME`` (PX4 rejects local frames this way).
 
-Items are stored as :class:`MissionItemInt`, every field of ``MISSION_ITEM_INT`` as
-received. Messages given to :meth:`MissionProtocol.handle` are pymavlink message
+What the vehicle keeps of each item, and what a download reports, is the job of a
+:class:`~arrt_mav.mavlink.autopilot_storage.MissionStorage` passed in (default: every field
+as received; ``autopilot_storage`` has PX4's and ArduPilot's). A storage that is not
+``atomic`` (ArduPilot) truncates the list at MISSION_COUNT and writes each item as it
+arrives, so an upload that fails half-way leaves a mix of new and old items, as ArduPilot
+does. :meth:`MissionProtocol.stored_items` gives the items as received,
+:meth:`MissionProtocol.reported_items` what a download returns. A legacy MISSION_ITEM whose
+x / y is NaN, infinite or outside int32 once scaled is refused (INVALID_PARAM5_X / 6_Y), as
+ArduPilot's ``convert_MISSION_ITEM_to_MISSION_ITEM_INT`` does, and ends the upload. Messages given to :meth:`MissionProtocol.handle` are pymavlink message
 objects (anything with ``get_type()`` and the message's fields as attributes); the
 sender's ids come from ``get_srcSystem()``/``get_srcComponent()`` or are passed in.
 Messages returned are pymavlink ``MAVLink_*_message`` objects, not yet packed.
@@ -43,9 +50,12 @@ import collections
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import TYPE_CHECKING, Any, Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink
+
+if TYPE_CHECKING:
+    from arrt_mav.mavlink.autopilot_storage import Home, MissionStorage
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
@@ -95,6 +105,22 @@ _LATLON_FRAMES = frozenset({
 })
 
 
+class ItemValueError(ValueError):
+    """A legacy MISSION_ITEM's x or y cannot become MISSION_ITEM_INT's int32; `result` is the refusal."""
+
+    def __init__(self, field_name: str, value: float) -> None:
+        super().__init__(f"{field_name} = {value} does not fit MISSION_ITEM_INT's int32")
+        self.result = (mavlink.MAV_MISSION_INVALID_PARAM5_X if field_name == "x"
+                       else mavlink.MAV_MISSION_INVALID_PARAM6_Y)
+
+
+def _scaled_int32(value: float, scale: float, field_name: str) -> int:
+    scaled = float(value) * scale
+    if not math.isfinite(scaled) or not -(2**31) <= round(scaled) < 2**31:
+        raise ItemValueError(field_name, value)
+    return int(round(scaled))
+
+
 def result_name(result: int) -> str:
     """``MAV_MISSION_*`` name of a mission result code (``"UNKNOWN(99)"`` otherwise)."""
     return MISSION_RESULTS.get(result, f"UNKNOWN({result})")
@@ -131,7 +157,7 @@ class MissionItemInt:
         x, y = msg.x, msg.y
         if _msg_type(msg) == "MISSION_ITEM":
             scale = 1e7 if msg.frame in _LATLON_FRAMES else 1e4 if msg.frame in LOCAL_FRAMES else 1.0
-            x, y = int(round(x * scale)), int(round(y * scale))
+            x, y = _scaled_int32(x, scale, "x"), _scaled_int32(y, scale, "y")
         return cls(
             seq=int(msg.seq), frame=int(msg.frame), command=int(msg.command),
             current=int(msg.current), autocontinue=int(msg.autocontinue),
@@ -242,6 +268,7 @@ class _Upload:
     last_request_s: float
     last_progress_s: float
     items: list[MissionItemInt] = field(default_factory=list)
+    kept: list[MissionItemInt] = field(default_factory=list)
 
     @property
     def next_seq(self) -> int:
@@ -271,8 +298,22 @@ def _source(msg: Any, src_system: int | None, src_component: int | None) -> tupl
 class MissionProtocol:
     """Vehicle side of the mission protocol (see the module docstring)."""
 
-    def __init__(self, config: MissionProtocolConfig | None = None) -> None:
+    def __init__(self, config: MissionProtocolConfig | None = None,
+                 storage: "MissionStorage | None" = None) -> None:
+        from arrt_mav.mavlink.autopilot_storage import EchoStorage
+
         self._config = config or MissionProtocolConfig()
+        #: What the vehicle keeps of an item and reports back (see autopilot_storage).
+        self.storage: MissionStorage = storage or EchoStorage()
+        #: The vehicle's home, for a storage that reports seq 0 as home (ArduPilot).
+        self.home: Home | None = None
+        #: Asked before MISSION_CLEAR_ALL: a MAV_MISSION_* refusal, or None to clear
+        #: (ArduPilot refuses to clear a running mission).
+        self.clear_guard: Callable[[], int | None] | None = None
+        #: Bumped whenever the flight plan (MISSION) changes, also item by item.
+        self.mission_version = 0
+        # Per type: the items as received, and the same items as the storage keeps them.
+        self._received: dict[int, tuple[MissionItemInt, ...]] = {t: () for t in MISSION_TYPES}
         self._stored: dict[int, tuple[MissionItemInt, ...]] = {t: () for t in MISSION_TYPES}
         self._current_seq = 0
         self._upload: _Upload | None = None
@@ -293,18 +334,33 @@ class MissionProtocol:
         self._config = dataclasses.replace(self._config, **changes)
 
     def stored_items(self, mission_type: int = MISSION) -> tuple[MissionItemInt, ...]:
-        """The list of one mission type as last uploaded (seq order, as received)."""
+        """The list of one mission type the vehicle holds, each item as it was received."""
         self._check_type(mission_type)
-        return self._stored[mission_type]
+        return self._received[mission_type]
+
+    def reported_items(self, mission_type: int = MISSION, *,
+                       int_request: bool = True) -> tuple[MissionItemInt | None, ...]:
+        """What a download returns for each stored item (None: the vehicle would answer ERROR)."""
+        self._check_type(mission_type)
+        return tuple(self._report(item, int_request) for item in self._stored[mission_type])
 
     def set_stored_items(self, mission_type: int, items: Iterable[MissionItemInt]) -> None:
-        """Replace a stored list directly (test setup), seq renumbered 0..n-1."""
+        """Replace a stored list directly (test setup), seq renumbered 0..n-1.
+
+        Raises ValueError when the storage refuses an item."""
         self._check_type(mission_type)
-        self._stored[mission_type] = tuple(
-            dataclasses.replace(item, seq=i, mission_type=mission_type)
-            for i, item in enumerate(items))
+        received = tuple(dataclasses.replace(item, seq=i, mission_type=mission_type)
+                         for i, item in enumerate(items))
+        stored = []
+        for item in received:
+            result, kept = self.storage.store(item)
+            if kept is None:
+                raise ValueError(f"the {self.storage.name} storage refuses item {item.seq}: {result_name(result)}")
+            stored.append(kept)
+        self._received[mission_type], self._stored[mission_type] = received, tuple(stored)
         if mission_type == MISSION:
             self._current_seq = 0
+            self.mission_version += 1
 
     @property
     def current_seq(self) -> int:
@@ -314,12 +370,20 @@ class MissionProtocol:
     def upload_in_progress(self) -> bool:
         return self._upload is not None
 
-    def mission_current(self) -> Any:
-        """A ``MISSION_CURRENT`` for the flight plan, e.g. to stream at 1 Hz."""
+    def mission_current(self, state: int | None = None, mode: int = 0) -> Any:
+        """A ``MISSION_CURRENT`` for the flight plan, e.g. to stream at 1 Hz.
+
+        `state` (MISSION_STATE_*) and `mode` (MISSION_MODE_*) come from whoever flies the
+        mission; without a state: NOT_STARTED, or NO_MISSION for an empty list."""
         total = len(self._stored[MISSION])
-        state = (mavlink.MISSION_STATE_NOT_STARTED if total
-                 else mavlink.MISSION_STATE_NO_MISSION)
-        return mavlink.MAVLink_mission_current_message(self._current_seq, total, state, 0)
+        if state is None or not total:
+            state = (mavlink.MISSION_STATE_NOT_STARTED if total
+                     else mavlink.MISSION_STATE_NO_MISSION)
+        return mavlink.MAVLink_mission_current_message(self._current_seq, total, state, mode)
+
+    def track_current(self, seq: int) -> None:
+        """Follow the item the vehicle flies (no event, no reply): whoever flies the mission calls this."""
+        self._current_seq = max(0, min(int(seq), max(0, len(self._stored[MISSION]) - 1)))
 
     def set_current(self, seq: int, now_s: float) -> tuple[bool, list[Any]]:
         """Make ``seq`` the current flight-plan item (also for MAV_CMD_DO_SET_MISSION_CURRENT).
@@ -354,6 +418,13 @@ class MissionProtocol:
             return []
         partner = _source(msg, src_system, src_component)
         return handler(self, msg, partner, float(now_s))
+
+    def _report(self, item: MissionItemInt, int_request: bool) -> MissionItemInt | None:
+        reported = self.storage.report(item, int_request=int_request, home=self.home)
+        if reported is None or self.storage.name == "echo":
+            return reported
+        # Real autopilots mark the item being flown, not what the upload said.
+        return dataclasses.replace(reported, current=int(item.seq == self._current_seq))
 
     def tick(self, now_s: float) -> list[Any]:
         """Re-request the outstanding item, or give up a transfer that has stalled."""
@@ -452,16 +523,29 @@ class MissionProtocol:
                         f"capacity is {cfg.capacity} items")
             return [self._ack(partner, mavlink.MAV_MISSION_NO_SPACE, mission_type)]
         if count == 0:
-            self._store(mission_type, ())
+            self._store(mission_type, (), ())
             self.stats.uploads_accepted += 1
             self._last_accepted = None
             self._event(now_s, "upload", mission_type, mavlink.MAV_MISSION_ACCEPTED, 0)
             return [self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)]
+        if self._in_place(mission_type):
+            # ArduPilot: a new mission arriving truncates the stored one to its length.
+            self._received[mission_type] = self._received[mission_type][:count]
+            self._stored[mission_type] = self._stored[mission_type][:count]
+            self.mission_version += 1
         self._upload = _Upload(partner, mission_type, count, now_s, now_s, now_s)
         return [self._request(self._upload, now_s)]
 
     def _on_item(self, msg: Any, partner: tuple[int, int], now_s: float) -> list[Any]:
-        item = MissionItemInt.from_message(msg)
+        legacy = _msg_type(msg) == "MISSION_ITEM"
+        try:
+            item = MissionItemInt.from_message(msg)
+        except ItemValueError as exc:
+            up = self._upload
+            if up is None or up.partner != partner or int(msg.seq) != up.next_seq:
+                self.stats.stray_items += 1
+                return []
+            return self._fail_upload(up, exc.result, now_s, f"item {up.next_seq}: {exc}")
         up = self._upload
         if up is None or up.partner != partner or up.mission_type != item.mission_type:
             last = self._last_accepted
@@ -480,9 +564,23 @@ class MissionProtocol:
         if supported is not None and item.frame not in supported:
             return self._fail_upload(up, mavlink.MAV_MISSION_UNSUPPORTED_FRAME, now_s,
                                      f"item {item.seq} has frame {item.frame}")
+        result, kept = self.storage.store(item, legacy=legacy)
+        if kept is None:
+            return self._fail_upload(up, result, now_s,
+                                     f"item {item.seq} refused by the {self.storage.name} storage")
         self.stats.items_received += 1
         up.items.append(item)
+        up.kept.append(kept)
         up.last_progress_s = now_s
+        if self._in_place(up.mission_type):
+            received, stored = list(self._received[up.mission_type]), list(self._stored[up.mission_type])
+            if item.seq < len(received):
+                received[item.seq], stored[item.seq] = item, kept
+            else:
+                received.append(item)
+                stored.append(kept)
+            self._received[up.mission_type], self._stored[up.mission_type] = tuple(received), tuple(stored)
+            self.mission_version += 1
         if self._forced_now(up.next_seq, up.count):
             result = self._config.forced_result
             assert result is not None
@@ -490,17 +588,27 @@ class MissionProtocol:
         if up.next_seq < up.count:
             return [self._request(up, now_s)]
         self._upload = None
-        self._store(up.mission_type, tuple(up.items))
+        self._store(up.mission_type, tuple(up.items), tuple(up.kept))
         self.stats.uploads_accepted += 1
         self._last_accepted = (up.partner, up.mission_type, up.count)
         self._event(now_s, "upload", up.mission_type, mavlink.MAV_MISSION_ACCEPTED, up.count)
         return [self._ack(up.partner, mavlink.MAV_MISSION_ACCEPTED, up.mission_type)]
 
-    def _store(self, mission_type: int, items: tuple[MissionItemInt, ...]) -> None:
-        self._stored[mission_type] = items
-        if mission_type == MISSION:
-            currents = [i for i, item in enumerate(items) if item.current]
-            self._current_seq = currents[0] if currents else 0
+    def _in_place(self, mission_type: int) -> bool:
+        return mission_type == MISSION and not self.storage.atomic
+
+    def _store(self, mission_type: int, received: tuple[MissionItemInt, ...],
+               kept: tuple[MissionItemInt, ...]) -> None:
+        self._received[mission_type], self._stored[mission_type] = received, kept
+        if mission_type != MISSION:
+            return
+        self.mission_version += 1
+        if self.storage.home_at_seq0:
+            # ArduPilot: an upload does not move the current command (clamped to the list).
+            self._current_seq = max(0, min(self._current_seq, len(kept) - 1))
+            return
+        currents = [i for i, item in enumerate(received) if item.current]
+        self._current_seq = currents[0] if currents else 0
 
     # ------------------------------------------------------------ download
 
@@ -531,8 +639,11 @@ class MissionProtocol:
         seq = int(msg.seq)
         if not 0 <= seq < len(items):
             return [self._ack(partner, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
+        reported = self._report(items[seq], _msg_type(msg) == "MISSION_REQUEST_INT")
+        if reported is None:
+            return [self._ack(partner, mavlink.MAV_MISSION_ERROR, mission_type)]
         self.stats.items_sent += 1
-        return [items[seq].to_message(partner[0], partner[1])]
+        return [reported.to_message(partner[0], partner[1])]
 
     def _on_ack(self, msg: Any, partner: tuple[int, int], now_s: float) -> list[Any]:
         mission_type = int(getattr(msg, "mission_type", MISSION))
@@ -561,6 +672,10 @@ class MissionProtocol:
             types = (mission_type,)
         else:
             return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
+        refusal = self.clear_guard() if self.clear_guard is not None and MISSION in types else None
+        if refusal is not None:
+            self._event(now_s, "clear", mission_type, refusal, 0, "refused while the mission runs")
+            return [self._ack(partner, refusal, mission_type)]
         up = self._upload
         if up is not None and up.mission_type in types:
             self._upload = None
@@ -568,7 +683,7 @@ class MissionProtocol:
             self._event(now_s, "upload", up.mission_type, mavlink.MAV_MISSION_OPERATION_CANCELLED,
                         up.count, "cleared during the upload")
         for t in types:
-            self._store(t, ())
+            self._store(t, (), ())
         self._last_accepted = None
         self._event(now_s, "clear", mission_type, mavlink.MAV_MISSION_ACCEPTED, 0)
         return [self._ack(partner, mavlink.MAV_MISSION_ACCEPTED, mission_type)]

@@ -13,15 +13,28 @@ the ground at ``home`` and:
   MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES (AUTOPILOT_VERSION with MISSION_INT | MAVLINK2
   | COMMAND_INT | MISSION_FENCE | MISSION_RALLY | ...), MAV_CMD_GET_HOME_POSITION,
   MAV_CMD_DO_SET_HOME, MAV_CMD_DO_SET_MISSION_CURRENT, MAV_CMD_SET_MESSAGE_INTERVAL
-  (accepted, not honoured), arm/disarm and set-mode (accepted, nothing moves); flight
-  commands (takeoff, land, mission start, ...) are DENIED as this vehicle does not fly;
-  anything else is UNSUPPORTED. Commands for another component (e.g. the companion
-  computer, 191) are left alone;
+  (accepted, not honoured), arm/disarm, MAV_CMD_DO_SET_MODE (and the SET_MODE message)
+  and MAV_CMD_MISSION_START; other flight commands (takeoff, land, reposition, ...) are
+  DENIED; anything else is UNSUPPORTED. Commands for another component (e.g. the
+  companion computer, 191) are left alone;
 * answers PING, TIMESYNC and the parameter protocol (a few typical parameters);
 * runs the mission protocol of :mod:`arrt_mav.mavlink.mission_protocol` for MISSION,
-  FENCE and RALLY, re-requesting lost items every 0.35 s. Items in a local frame are
-  refused with MAV_MISSION_UNSUPPORTED_FRAME, as PX4 does. The ArduPilot flavour keeps
-  seq 0 (home) as uploaded: the download returns exactly the uploaded list.
+  FENCE and RALLY, re-requesting lost items every 0.35 s, and stores and reports the
+  mission as the firmware does (:mod:`arrt_mav.mavlink.autopilot_storage`): ``px4`` as
+  PX4 (local frames UNSUPPORTED_FRAME, frames 6/5 read back, params PX4 drops read 0),
+  ``ardupilot`` as ArduPilot Copter (frame 3/0 read back, altitude in cm, params rebuilt,
+  NaN refused where ``sanity_check_params`` refuses it, seq 0 = home, items written as
+  they arrive). ``storage="echo"`` keeps every field exactly as received instead;
+  :meth:`MockVehicle.stored_items` is what was received, :meth:`MockVehicle.reported_items`
+  what a download returns;
+* flies (:mod:`arrt_mav.mavlink.flight_model`): armed state and flight mode encoded in
+  HEARTBEAT base_mode / custom_mode as PX4 or ArduPilot Copter do, and in AUTO.MISSION /
+  AUTO it flies the stored mission at ``speed_m_s`` on the real clock, sending
+  MISSION_CURRENT on each new item and MISSION_ITEM_REACHED; MISSION_SET_CURRENT and
+  DO_SET_MISSION_CURRENT move the current item; a mission replaced in flight is handled
+  as each autopilot does (see flight_model). :meth:`MockVehicle.arm`,
+  :meth:`MockVehicle.set_mode` and :meth:`MockVehicle.start_mission` do the same as the
+  MAVLink commands, for tests.
 
 Faults (:class:`~arrt_mav.mavlink.faults.FaultSettings`): drop / duplicate / delay of
 incoming and outgoing packets, seeded; a forced MAV_MISSION_* result; a capacity;
@@ -111,7 +124,9 @@ from urllib.parse import urlsplit
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from arrt_mav.mavlink.autopilot_storage import STORAGE_MODELS, storage_for
 from arrt_mav.mavlink.faults import INCOMING, OUTGOING, FaultSettings, LinkFaults, LinkStats
+from arrt_mav.mavlink.flight_model import MODES, FlightModel, FlightSettings
 from arrt_mav.mavlink.mission_protocol import (
     GLOBAL_FRAMES,
     MISSION,
@@ -167,7 +182,7 @@ _SENSORS = (
 # Commands that would make a real vehicle move: this one stays on the ground.
 _FLIGHT_COMMANDS = frozenset({
     mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-    mavlink.MAV_CMD_MISSION_START, mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+    mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
     mavlink.MAV_CMD_DO_PAUSE_CONTINUE, mavlink.MAV_CMD_NAV_WAYPOINT,
 })
 
@@ -332,11 +347,19 @@ class MockVehicleConfig:
     rerequest_interval_s: float = 0.35
     #: Abandon an upload after this long without a new item.
     transfer_timeout_s: float = 5.0
+    #: How missions are stored and reported: None = as the autopilot does ("px4" or
+    #: "ardupilot"), "echo" = every field as received.
+    storage: str | None = None
+    #: Flight speed when flying a mission.
+    speed_m_s: float = 5.0
 
     def __post_init__(self) -> None:
         parse_connect_url(self.connect_url)
         if self.autopilot not in AUTOPILOTS:
             raise ValueError(f"autopilot must be one of {AUTOPILOTS}, got {self.autopilot!r}")
+        if self.storage is not None and self.storage not in STORAGE_MODELS:
+            raise ValueError(f"storage must be one of {STORAGE_MODELS} or None, got {self.storage!r}")
+        FlightSettings(self.autopilot, speed_m_s=self.speed_m_s)
         object.__setattr__(self, "home", _check_home(self.home))
         for name in ("sysid", "compid"):
             value = getattr(self, name)
@@ -382,10 +405,20 @@ class MockVehicle:
         self._endpoint = self.config.endpoint
         self._flavour = _FLAVOURS[self.config.autopilot]
         self._home = self.config.home
-        self._armed = False
         self._lock = threading.RLock()
         self._link = LinkFaults(self.config.faults)
-        self._protocol = MissionProtocol(self._protocol_config(self.config.faults))
+        storage_name = self.config.storage or self.config.autopilot
+        self._protocol = MissionProtocol(
+            self._protocol_config(self.config.faults, echo=storage_name == "echo"),
+            storage_for(storage_name))
+        self._protocol.home = self._home
+        self._flight = FlightModel(FlightSettings(self.config.autopilot, self._home, self.config.speed_m_s))
+        if self.config.autopilot == "ardupilot":
+            # AP_Mission::clear refuses while the mission runs (MissionItemProtocol: ERROR).
+            self._protocol.clear_guard = (
+                lambda: mavlink.MAV_MISSION_ERROR if self._flight.executing_mission else None)
+        self._flown_version: int | None = None
+        self._flown_items: tuple[Any, ...] = ()
         self._params = [
             _Param(name, float(self.config.sysid if value == -1 else value), ptype)
             for name, value, ptype in self._flavour.params]
@@ -405,14 +438,15 @@ class MockVehicle:
         self._t0 = time.monotonic()
         self.error: BaseException | None = None
 
-    def _protocol_config(self, faults: FaultSettings) -> MissionProtocolConfig:
+    def _protocol_config(self, faults: FaultSettings, echo: bool = True) -> MissionProtocolConfig:
         return MissionProtocolConfig(
             system_id=self.config.sysid, component_id=self.config.compid,
             capacity=faults.capacity, rerequest_interval_s=self.config.rerequest_interval_s,
             transfer_timeout_s=self.config.transfer_timeout_s,
             forced_result=faults.forced_result,
             forced_result_after_items=faults.forced_result_after_items,
-            supported_frames=GLOBAL_FRAMES)
+            # A firmware storage model decides on frames itself (PX4 and ArduPilot differ).
+            supported_frames=GLOBAL_FRAMES if echo else None)
 
     # ---------------------------------------------------------------- life
 
@@ -478,9 +512,14 @@ class MockVehicle:
     # ------------------------------------------------------------- inspect
 
     def stored_items(self, mission_type: int = MISSION) -> tuple[MissionItemInt, ...]:
-        """The stored list of a mission type (0 mission, 1 fence, 2 rally), as uploaded."""
+        """The stored list of a mission type (0 mission, 1 fence, 2 rally), each item as received."""
         with self._lock:
             return self._protocol.stored_items(mission_type)
+
+    def reported_items(self, mission_type: int = MISSION) -> tuple[MissionItemInt | None, ...]:
+        """What a download (MISSION_REQUEST_INT) returns for each stored item, as the firmware reports it."""
+        with self._lock:
+            return self._protocol.reported_items(mission_type)
 
     def set_stored_items(self, mission_type: int, items: Any) -> None:
         """Put a list on the vehicle directly (test setup)."""
@@ -545,8 +584,92 @@ class MockVehicle:
         return self._home
 
     def set_home(self, lat_deg: float, lon_deg: float, alt_m_amsl: float) -> None:
-        """Move home (and the vehicle, which stands on it)."""
-        self._home = _check_home((lat_deg, lon_deg, alt_m_amsl))
+        """Move home (and the vehicle, when it stands on the ground)."""
+        with self._lock:
+            self._home = _check_home((lat_deg, lon_deg, alt_m_amsl))
+            self._protocol.home = self._home
+            self._flight.set_home(self._home)
+
+    # ------------------------------------------------------------- flight
+
+    @property
+    def armed(self) -> bool:
+        with self._lock:
+            return self._flight.armed
+
+    @property
+    def mode(self) -> str | None:
+        """The flight mode's name (e.g. "AUTO.MISSION", "AUTO"), None for an unmodelled one."""
+        with self._lock:
+            return self._flight.mode
+
+    @property
+    def position(self) -> tuple[float, float, float]:
+        """lat, lon (degrees), altitude (m AMSL) of the vehicle now."""
+        with self._lock:
+            return self._flight.position()
+
+    @property
+    def landed(self) -> bool:
+        with self._lock:
+            return self._flight.landed
+
+    @property
+    def mission_state(self) -> int:
+        """MISSION_STATE_* of the flight plan (NOT_STARTED, ACTIVE, PAUSED, COMPLETE)."""
+        with self._lock:
+            return self._flight.mission_state
+
+    @property
+    def reached(self) -> list[int]:
+        """Every seq reported in MISSION_ITEM_REACHED so far, in order."""
+        with self._lock:
+            return list(self._flight.reached)
+
+    def arm(self, arm: bool = True) -> bool:
+        with self._lock:
+            return self._flight.arm(arm)
+
+    def set_mode(self, name: str) -> bool:
+        """Switch to a named mode (flight_model.MODES of this autopilot)."""
+        modes = MODES[self.config.autopilot]
+        if name not in modes:
+            raise ValueError(f"{self.config.autopilot} modes are {sorted(modes)}, got {name!r}")
+        with self._lock:
+            return self._flight.set_mode(modes[name], self._flight_items())
+
+    def start_mission(self) -> bool:
+        """As MAV_CMD_MISSION_START: arm, enter the mission mode, fly from the first item."""
+        with self._lock:
+            ok = self._flight.start_mission(self._flight_items())
+            self._protocol.track_current(self._flight.current_seq)
+            return ok
+
+    def _flight_items(self) -> tuple[Any, ...]:
+        if self._flown_version != self._protocol.mission_version:
+            self._flown_items = self._protocol.reported_items(MISSION)
+            self._flown_version = self._protocol.mission_version
+        return self._flown_items
+
+    def _set_current(self, seq: int, now: float) -> tuple[bool, list[Any]]:
+        ok = self._flight.set_current(seq, self._flight_items())
+        if ok:
+            self._protocol.track_current(self._flight.current_seq)
+        return ok, [self._mission_current()]
+
+    def _mission_current(self) -> Any:
+        return self._protocol.mission_current(self._flight.mission_state,
+                                              1 if self._flight.in_mission_mode else 2)
+
+    def _step_flight(self, now: float) -> None:
+        items = self._flight_items()
+        out = self._flight.step(now, items, self._protocol.mission_version, self._protocol.current_seq)
+        self._protocol.track_current(self._flight.current_seq)
+        for msg in out:
+            self._emit(msg, now)
+        while self._flight.texts:
+            text = self._flight.texts.pop(0)
+            self._emit(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, text.encode()[:50]), now)
 
     # ---------------------------------------------------------------- loop
 
@@ -572,6 +695,7 @@ class MockVehicle:
                         next_fast = max(next_fast + fast_period, now + fast_period / 2)
                     for msg in self._protocol.tick(now):
                         self._emit(msg, now)
+                    self._step_flight(now)
                     self._flush(now)
                 wait = min(_LOOP_PERIOD_S, next_slow - now, next_fast - now)
                 if self._queue:
@@ -647,13 +771,11 @@ class MockVehicle:
     # ------------------------------------------------------------ telemetry
 
     def _heartbeat(self) -> Any:
-        base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if self._armed:
-            base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        state = mavlink.MAV_STATE_ACTIVE if self._armed else mavlink.MAV_STATE_STANDBY
+        flight = self._flight
+        state = mavlink.MAV_STATE_ACTIVE if flight.armed else mavlink.MAV_STATE_STANDBY
         return mavlink.MAVLink_heartbeat_message(
-            mavlink.MAV_TYPE_QUADROTOR, self._flavour.autopilot, base_mode,
-            self._flavour.custom_mode, state, 3)
+            mavlink.MAV_TYPE_QUADROTOR, self._flavour.autopilot, flight.base_mode(),
+            flight.custom_mode, state, 3)
 
     def _home_position(self, now: float) -> Any:
         lat, lon, alt = self._home
@@ -669,10 +791,10 @@ class MockVehicle:
             [0] * 8, [0] * 8, [0] * 8, 0, 0, uid)
 
     def _global_position(self, now: float) -> Any:
-        lat, lon, alt = self._home
+        lat, lon, alt = self._flight.position()
         return mavlink.MAVLink_global_position_int_message(
             self._now_ms(now), int(round(lat * 1e7)), int(round(lon * 1e7)),
-            int(round(alt * 1000)), 0, 0, 0, 0, 0)
+            int(round(alt * 1000)), int(round(self._flight.up_m * 1000)), 0, 0, 0, 0)
 
     def _gps_raw(self, now: float) -> Any:
         lat, lon, alt = self._home
@@ -692,20 +814,20 @@ class MockVehicle:
             mavlink.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
             mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: lambda: self._global_position(now),
             mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: lambda: self._gps_raw(now),
-            mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: self._protocol.mission_current,
+            mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: self._mission_current,
             mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self._extended_sys_state,
         }
         maker = makers.get(msgid)
         return maker() if maker else None
 
     def _extended_sys_state(self) -> Any:
-        return mavlink.MAVLink_extended_sys_state_message(
-            mavlink.MAV_VTOL_STATE_UNDEFINED, mavlink.MAV_LANDED_STATE_ON_GROUND)
+        landed = mavlink.MAV_LANDED_STATE_ON_GROUND if self._flight.landed else mavlink.MAV_LANDED_STATE_IN_AIR
+        return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
 
     def _send_slow(self, now: float) -> None:
         for msg in (self._heartbeat(), self._sys_status(), self._gps_raw(now),
                     self._extended_sys_state(), self._home_position(now),
-                    self._protocol.mission_current()):
+                    self._mission_current()):
             self._emit(msg, now)
 
     def _send_fast(self, now: float) -> None:
@@ -723,6 +845,26 @@ class MockVehicle:
     def _dispatch(self, msg: Any, now: float) -> None:
         kind = msg.get_type()
         self._received[kind] += 1
+        try:
+            out = self._handle(kind, msg, now)
+        except (ValueError, OverflowError, TypeError, struct.error) as exc:
+            # A field no real sender would put there (NaN id, out-of-range seq): drop the message.
+            log.debug("dropped a malformed %s: %s", kind, exc)
+            self._received["malformed"] += 1
+            return
+        for reply in out:
+            self._emit(reply, now)
+
+    def _handle(self, kind: str, msg: Any, now: float) -> list[Any]:
+        if kind == "MISSION_SET_CURRENT":
+            if not self._addressed_to_us(msg):
+                return []
+            return self._set_current(int(msg.seq), now)[1]
+        if kind == "SET_MODE":
+            if msg.target_system not in (0, self.config.sysid):
+                return []
+            self._flight.set_mode(int(msg.custom_mode), self._flight_items())
+            return []
         if kind.startswith("MISSION_"):
             out = self._protocol.handle(msg, now)
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
@@ -735,8 +877,7 @@ class MockVehicle:
             out = self._on_param(msg)
         else:
             out = []
-        for reply in out:
-            self._emit(reply, now)
+        return out
 
     def _on_ping(self, msg: Any) -> list[Any]:
         if msg.target_system != 0 or msg.target_component != 0:
@@ -769,10 +910,13 @@ class MockVehicle:
         elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
             result, extra = mavlink.MAV_RESULT_ACCEPTED, [self._home_position(now)]
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            self._message_intervals[int(p1)] = float(msg.param2)
-            result = mavlink.MAV_RESULT_ACCEPTED
+            if math.isfinite(p1):
+                self._message_intervals[int(p1)] = float(msg.param2)
+                result = mavlink.MAV_RESULT_ACCEPTED
+            else:
+                result = mavlink.MAV_RESULT_DENIED
         elif cmd == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
-            ok, extra = self._protocol.set_current(int(p1), now)
+            ok, extra = self._set_current(int(p1), now) if math.isfinite(p1) else (False, [])
             result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
         elif cmd == mavlink.MAV_CMD_DO_SET_HOME:
             result = mavlink.MAV_RESULT_ACCEPTED
@@ -783,15 +927,29 @@ class MockVehicle:
                     result = mavlink.MAV_RESULT_DENIED
             extra = [self._home_position(now)]
         elif cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            self._armed = p1 == 1
-            result = mavlink.MAV_RESULT_ACCEPTED
+            ok = self._flight.arm(p1 == 1)
+            result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
-            result = mavlink.MAV_RESULT_ACCEPTED
+            custom = self._custom_mode_from_command(msg.param2, msg.param3)
+            ok = custom is not None and self._flight.set_mode(custom, self._flight_items())
+            result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
+        elif cmd == mavlink.MAV_CMD_MISSION_START:
+            ok = self._flight.start_mission(self._flight_items())
+            self._protocol.track_current(self._flight.current_seq)
+            result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
         elif cmd in _FLIGHT_COMMANDS:
             result = mavlink.MAV_RESULT_DENIED
         ack = mavlink.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(),
                                                   msg.get_srcComponent())
         return [ack, *extra]
+
+    def _custom_mode_from_command(self, param2: float, param3: float) -> int | None:
+        """DO_SET_MODE: PX4 param2 = main mode, param3 = sub mode; ArduPilot param2 = mode number."""
+        if not (math.isfinite(param2) and math.isfinite(param3)):
+            return None
+        if self.config.autopilot == "px4":
+            return (int(param2) & 0xFF) << 16 | (int(param3) & 0xFF) << 24
+        return int(param2)
 
     # ---------------------------------------------------------------- params
 

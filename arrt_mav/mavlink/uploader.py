@@ -4,12 +4,29 @@ The steps, each with its typed failure (one exception type per kind, MAVSDK styl
 
 1. :func:`precheck` -- locally, what the vehicle would refuse: seq 0..n-1, exactly one
    current item (MAVSDK's MissionRaw insists on one), one mission type, known frames and
-   commands, finite values, the item count against ``UploadPolicy.max_items``
-   -> :class:`UploadPrecheckError`.
-2. upload (``MissionRaw.upload_mission_with_progress``) -> :class:`VehicleNackError` with
+   commands, finite values, the item count against ``UploadPolicy.max_items``, and params
+   the autopilot refuses (ArduPilot: NaN outside the params ``sanity_check_params`` lets be
+   NaN) -> :class:`UploadPrecheckError`.
+2. backup -- the vehicle's current mission is downloaded (``UploadPolicy.on_failure``
+   "restore" or "clear"; "none" skips it and the recovery below).
+3. upload (``MissionRaw.upload_mission_with_progress``) -> :class:`VehicleNackError` with
    the vehicle's MISSION_ACK code when the vehicle refuses (NO_SPACE, DENIED,
-   UNSUPPORTED_FRAME, ...); a stalled transfer -> :class:`UploadTimeoutError`.
-3. download and compare within :class:`Tolerance` -> :class:`ReadbackMismatchError`.
+   UNSUPPORTED_FRAME, ...); :class:`TransferAbortedError` (a VehicleNackError) when the
+   vehicle itself ended the transfer with MAV_MISSION_ERROR or OPERATION_CANCELLED on
+   every attempt; a stalled transfer -> :class:`UploadTimeoutError`.
+4. download and compare what the autopilot preserves (:class:`Tolerance`,
+   :mod:`arrt_mav.mavlink.autopilot_readback`) -> :class:`ReadbackMismatchError`.
+5. on any failure after something was sent: restore the backup (``on_failure="restore"``,
+   the default; an empty backup, or one that could not be downloaded, means clear) or clear
+   (``"clear"``), then read back to prove it. If restoring fails the mission is cleared.
+   What happened is in the exception's ``recovery`` (:class:`Recovery`: ``action`` =
+   "restored" | "cleared" | "failed", ``ok``, ``text`` for a STATUSTEXT); its own deadline
+   is ``UploadPolicy.recovery_deadline_s``.
+
+Public API (callers written before the autopilot profiles keep working):
+``upload_verified(transport, items, UploadPolicy(on_failure="restore", tolerance=
+Tolerance.for_autopilot("px4" | "ardupilot")))``; ``Tolerance(ignore_home=True)`` without
+``autopilot`` means the ArduPilot profile; the transport gains ``clear()``.
 
 Retry policy: the whole thing has one deadline (``deadline_s``) and at most ``attempts``
 uploads. Retried: MAVSDK TIMEOUT / BUSY / PROTOCOL_ERROR / TRANSFER_CANCELLED / ERROR /
@@ -19,12 +36,13 @@ UNSUPPORTED(_FRAME), INVALID_*, ...), which would be refused again. After an upl
 the mission is read back first: MAVSDK never resends an item unasked, so when only the final
 MISSION_ACK was lost the vehicle already holds the mission and a download proves it.
 
-Comparison (:func:`compare_items`): seq, frame, command, autocontinue and mission_type exactly;
-x / y (the wire's int32: lat/lon·1e7, or local metres·1e4) within ``xy_units`` (default 1 =
-~1.1 cm); z within ``z_m`` (1 mm); params within ``param_abs`` + ``param_rel``·|value| (float32
-carriage), NaN only equal to NaN. ``current`` is not compared (a vehicle reports its own
-active item). With ``ignore_home`` (ArduPilot) only the command of seq 0 is compared: the
-vehicle overwrites home with its own position.
+Comparison (:func:`compare_items`), profile "generic": seq, frame, command, autocontinue and
+mission_type exactly; x / y (the wire's int32: lat/lon·1e7, or local metres·1e4) within
+``xy_units`` (default 1 = ~1.1 cm); z within ``z_m`` (1 mm); params within ``param_abs`` +
+``param_rel``·|value| (float32 carriage), NaN only equal to NaN. ``current`` is not compared
+(a vehicle reports its own active item). With ``ignore_home`` (ArduPilot) only the command of
+seq 0 is compared: the vehicle overwrites home with its own position. Profiles "px4" and
+"ardupilot" compare only what that firmware keeps (autopilot_readback).
 
 The MAVSDK edge is :class:`MavsdkMissionTransport`; tests can pass any object with the
 :class:`MissionTransport` methods.
@@ -41,6 +59,7 @@ from typing import Any, Awaitable, Callable, Protocol, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from arrt_mav.mavlink.autopilot_readback import PROFILES, compare_preserved, refused_params
 from arrt_mav.mavlink.mission_protocol import LOCAL_FRAMES, MissionItemInt
 from arrt_mav.mission import (
     FRAME_GLOBAL,
@@ -89,6 +108,8 @@ class UploadError(Exception):
         super().__init__(message)
         self.message = message
         self.attempts = attempts
+        #: What was done about the vehicle's mission after the failure (None: nothing was sent).
+        self.recovery: Recovery | None = None
 
 
 class UploadPrecheckError(UploadError):
@@ -117,6 +138,12 @@ class VehicleNackError(UploadError):
         super().__init__(message, attempts)
         self.mission_result = mission_result
         self.mavsdk_result = mavsdk_result
+
+
+class TransferAbortedError(VehicleNackError):
+    """The vehicle ended the transfer itself (MAV_MISSION_ERROR or OPERATION_CANCELLED) on every attempt."""
+
+    kind = "aborted"
 
 
 class ReadbackMismatchError(UploadError):
@@ -157,6 +184,46 @@ class Tolerance:
     param_abs: float = 1e-5
     param_rel: float = 1e-6
     ignore_home: bool = False  # ArduPilot: seq 0 is home, rewritten by the vehicle
+    #: "px4" | "ardupilot" | "generic": compare what that autopilot preserves. None: "generic",
+    #: or "ardupilot" with ignore_home (what ignore_home alone always meant).
+    autopilot: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.autopilot is not None and self.autopilot not in PROFILES:
+            raise ValueError(f"Tolerance.autopilot must be one of {PROFILES} or None, got {self.autopilot!r}")
+
+    @classmethod
+    def for_autopilot(cls, autopilot: str, **changes: Any) -> "Tolerance":
+        """The read-back check for `autopilot` ("px4", "ardupilot" or "generic")."""
+        return cls(ignore_home=autopilot == "ardupilot", autopilot=autopilot, **changes)
+
+    @property
+    def profile(self) -> str:
+        if self.autopilot is not None:
+            return self.autopilot
+        return "ardupilot" if self.ignore_home else "generic"
+
+
+ON_FAILURE = ("restore", "clear", "none")
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """What the uploader did about the vehicle's mission after a failed upload or verify."""
+
+    action: str  # "restored" | "cleared" | "failed"
+    ok: bool  # the read-back proved it
+    detail: str
+    item_count: int = 0  # items restored
+
+    @property
+    def text(self) -> str:
+        """One line for a STATUSTEXT (50 characters are what MAVLink carries)."""
+        if self.action == "restored" and self.ok:
+            return f"previous mission restored ({self.item_count} items)"
+        if self.action == "cleared" and self.ok:
+            return "mission cleared"
+        return f"mission left unverified: {self.detail}"
 
 
 @dataclass(frozen=True)
@@ -166,6 +233,11 @@ class UploadPolicy:
     retry_delay_s: float = 0.2
     max_items: int = 500  # the vehicle's mission capacity as configured
     tolerance: Tolerance = field(default_factory=Tolerance)
+    #: After a failed upload / verify: "restore" the mission downloaded before, "clear" it,
+    #: or "none" (no backup download, nothing done: the bare transfer, for benchmarks).
+    on_failure: str = "restore"
+    #: Time for the restore or clear and its read-back (after `deadline_s` ran out, too).
+    recovery_deadline_s: float = 10.0
 
     def __post_init__(self) -> None:
         if not (self.deadline_s > 0 and math.isfinite(self.deadline_s)):
@@ -176,6 +248,10 @@ class UploadPolicy:
             raise ValueError(f"retry_delay_s must be >= 0 s, got {self.retry_delay_s}")
         if self.max_items < 1:
             raise ValueError(f"max_items must be >= 1, got {self.max_items}")
+        if self.on_failure not in ON_FAILURE:
+            raise ValueError(f"on_failure must be one of {ON_FAILURE}, got {self.on_failure!r}")
+        if not (self.recovery_deadline_s > 0 and math.isfinite(self.recovery_deadline_s)):
+            raise ValueError(f"recovery_deadline_s must be a positive number of seconds, got {self.recovery_deadline_s}")
 
 
 @dataclass(frozen=True)
@@ -233,8 +309,8 @@ def _wire(w: Any) -> WireItem:
 # ------------------------------------------------------------------ checks
 
 
-def precheck(items: Sequence[MissionItem], max_items: int) -> list[WireItem]:
-    """The wire items, or UploadPrecheckError saying what the vehicle would refuse."""
+def precheck(items: Sequence[MissionItem], max_items: int, autopilot: str = "generic") -> list[WireItem]:
+    """The wire items, or UploadPrecheckError saying what the vehicle (`autopilot` profile) would refuse."""
     if not items:
         raise UploadPrecheckError("empty mission; nothing to upload")
     if len(items) > max_items:
@@ -251,6 +327,10 @@ def precheck(items: Sequence[MissionItem], max_items: int) -> list[WireItem]:
         for name in ("x", "y"):
             if not -(2**31) <= getattr(w, name) < 2**31:
                 raise UploadPrecheckError(f"{name} = {getattr(w, name)} does not fit MISSION_ITEM_INT's int32", w.seq)
+        refused = refused_params(autopilot, w)
+        if refused:
+            raise UploadPrecheckError(
+                f"item {w.seq} (command {w.command}): {autopilot} refuses {', '.join(refused)}", w.seq)
     return wire
 
 
@@ -267,6 +347,13 @@ def compare_items(expected: Sequence[Any], actual: Sequence[Any], tol: Tolerance
     if len(exp) != len(got):
         return [f"count: uploaded {len(exp)} items, vehicle holds {len(got)}"]
     diffs: list[str] = []
+    profile = tol.profile
+    if profile != "generic":
+        for e, g in zip(exp, got):
+            diffs.extend(compare_preserved(profile, e, g, xy_units=tol.xy_units, z_m=tol.z_m,
+                                           params=lambda a, b: _param_equal(a, b, tol), ignore_home=tol.ignore_home
+                                           or profile == "ardupilot"))
+        return diffs
     for e, g in zip(exp, got):
         where = f"item {e.seq}"
         for name in ("seq", "command", "mission_type"):
@@ -304,6 +391,9 @@ class MissionTransport(Protocol):
 
     async def cancel(self) -> None:
         """Stop a transfer still running (after a deadline)."""
+
+    async def clear(self) -> None:
+        """Clear the vehicle's mission (MISSION_CLEAR_ALL); raise TransportError on failure."""
 
 
 class MavsdkMissionTransport:
@@ -367,6 +457,20 @@ class MavsdkMissionTransport:
             raise TransportError(result.name)
         return items
 
+    async def clear(self) -> None:
+        from mavsdk.plugins.mission_raw import MissionRawResult
+
+        loop = asyncio.get_running_loop()
+        done: asyncio.Future = loop.create_future()
+
+        def on_result(result: Any, _user: Any = None) -> None:
+            loop.call_soon_threadsafe(_resolve, done, result)
+
+        self._plugin.clear_mission_async(on_result)
+        result = await done
+        if result != MissionRawResult.SUCCESS:
+            raise TransportError(result.name, self._nack_code())
+
     async def set_current(self, seq: int) -> None:
         """Make item `seq` the one the vehicle flies to (MAVSDK sends MISSION_SET_CURRENT and waits
         for the vehicle's MISSION_CURRENT); raise TransportError on failure."""
@@ -414,13 +518,100 @@ async def upload_verified(
     progress: ProgressFn | None = None,
     clock: Callable[[], float] = time.monotonic,
 ) -> UploadReport:
-    """Pre-check, upload, read back and compare `items`; raise an UploadError subclass on failure.
+    """Pre-check, back up, upload, read back and compare `items`; raise an UploadError subclass on failure.
 
     `progress` gets the fraction done (0..1): the upload is 0..0.8, the read-back 0.8..1.
+    A failure after anything was sent carries `recovery` (see the module docstring).
     """
-    wire = precheck(items, policy.max_items)
+    profile = policy.tolerance.profile
+    wire = precheck(items, policy.max_items, profile)
     t0 = clock()
-    deadline = t0 + policy.deadline_s
+    deadline = t0 + policy.deadline_s  # the backup counts against the one deadline too
+    backup: list[WireItem] | None = None
+    backup_error = ""
+    if policy.on_failure == "restore":
+        try:
+            backup = [_wire(i) for i in await _bounded(transport.download(), deadline, clock)]
+        except (asyncio.TimeoutError, TransportError) as exc:
+            if isinstance(exc, asyncio.TimeoutError):
+                await transport.cancel()
+            backup_error = f"previous mission unknown ({exc.result if isinstance(exc, TransportError) else 'timeout'})"
+            log.warning("could not download the mission before the upload: %s", backup_error,
+                        extra={"event": "backup_failed", "fields": {"error": backup_error}})
+    try:
+        return await _upload_and_verify(transport, wire, policy, progress, clock, t0, deadline)
+    except UploadError as exc:
+        if policy.on_failure != "none":
+            exc.recovery = await _recover(transport, policy, backup, backup_error)
+            log.warning("after the failed upload: %s", exc.recovery.text,
+                        extra={"event": "mission_recovery", "fields": {
+                            "action": exc.recovery.action, "ok": exc.recovery.ok, "detail": exc.recovery.detail}})
+        raise
+
+
+def _one_current(items: Sequence[WireItem]) -> list[WireItem]:
+    """The downloaded items with exactly one current flag (MAVSDK's MissionRaw requires one)."""
+    import dataclasses
+
+    currents = [i.seq for i in items if i.current]
+    first = currents[0] if currents else (1 if len(items) > 1 and items[0].seq == 0 and items[0].frame in (0, 5)
+                                          and items[0].command == mavlink.MAV_CMD_NAV_WAYPOINT else 0)
+    return [dataclasses.replace(i, current=int(i.seq == first)) for i in items]
+
+
+async def _recover(transport: MissionTransport, policy: UploadPolicy, backup: list[WireItem] | None,
+                   backup_error: str) -> Recovery:
+    """Restore `backup` (or clear), then read back to prove it; never raises."""
+    deadline = time.monotonic() + policy.recovery_deadline_s
+    tol = policy.tolerance
+
+    async def bounded(aw: Awaitable[Any]) -> Any:
+        return await asyncio.wait_for(aw, max(0.01, deadline - time.monotonic()))
+
+    restore_error = ""
+    if policy.on_failure == "restore" and backup:
+        items = _one_current(backup)
+        try:
+            await bounded(transport.upload(items))
+            got = await bounded(transport.download())
+            diffs = compare_items(items, got, tol)
+            if not diffs:
+                return Recovery("restored", True, f"{len(items)} items restored and read back", len(items))
+            restore_error = f"restored mission reads back different: {'; '.join(diffs[:2])}"
+        except (asyncio.TimeoutError, TransportError) as exc:
+            await transport.cancel()
+            restore_error = f"restore failed: {exc.result if isinstance(exc, TransportError) else 'timeout'}"
+    try:
+        await bounded(transport.clear())
+        got = [_wire(i) for i in await bounded(transport.download())]
+    except (asyncio.TimeoutError, TransportError) as exc:
+        what = exc.result if isinstance(exc, TransportError) else "timeout"
+        return Recovery("failed", False, "; ".join(filter(None, (backup_error, restore_error, f"clear failed: {what}"))))
+    # ArduPilot reports its home at seq 0 even with no mission.
+    leftover = [i for i in got if not (tol.profile == "ardupilot" and i.seq == 0)]
+    detail = "; ".join(filter(None, (backup_error, restore_error)))
+    if leftover:
+        return Recovery("failed", False, "; ".join(filter(None, (detail, f"{len(got)} items still after clear"))))
+    return Recovery("cleared", True, detail or "mission cleared and read back empty")
+
+
+def _aborted_by_vehicle(exc: TransportError) -> int | None:
+    """The MAV_MISSION_* code when the vehicle itself ended the transfer (ERROR / OPERATION_CANCELLED)."""
+    code = exc.mission_result if exc.mission_result is not None else MAVSDK_RESULT_TO_MISSION.get(exc.result)
+    if code in (mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_OPERATION_CANCELLED):
+        return code
+    return None
+
+
+async def _upload_and_verify(
+    transport: MissionTransport,
+    wire: list[WireItem],
+    policy: UploadPolicy,
+    progress: ProgressFn | None,
+    clock: Callable[[], float],
+    t0: float,
+    deadline: float,
+) -> UploadReport:
     upload_s = verify_s = 0.0
     last: UploadError | None = None
     attempt = 0
@@ -443,7 +634,13 @@ async def upload_verified(
             last = UploadTimeoutError("read-back did not complete within the deadline", attempt)
             return None
         except TransportError as exc:
-            last = UploadTimeoutError(f"read-back failed: {exc.result}", attempt)
+            code = _aborted_by_vehicle(exc)
+            if code is not None:
+                last = TransferAbortedError(
+                    f"vehicle ended the read-back: {mission_result_name(code)} ({code}); MAVSDK {exc.result}",
+                    code, exc.result, attempt)
+            else:
+                last = UploadTimeoutError(f"read-back failed: {exc.result}", attempt)
             return None
         finally:
             verify_s += clock() - t
@@ -477,7 +674,14 @@ async def upload_verified(
                 timed_out = True
                 last = UploadTimeoutError(f"upload timed out (MAVSDK TIMEOUT) after {attempt} attempt(s)", attempt)
             else:
-                last = UploadTimeoutError(f"upload failed: MAVSDK {exc.result}, vehicle {mission_result_name(code)}", attempt)
+                aborted = _aborted_by_vehicle(exc)
+                if aborted is not None:
+                    # The vehicle said so itself: not a timeout (retried, as a stalled lossy link ends this way).
+                    last = TransferAbortedError(
+                        f"vehicle ended the upload: {mission_result_name(aborted)} ({aborted}); MAVSDK {exc.result}",
+                        aborted, exc.result, attempt)
+                else:
+                    last = UploadTimeoutError(f"upload failed: MAVSDK {exc.result}, vehicle {mission_result_name(code)}", attempt)
                 continue
         else:
             upload_s += clock() - t
@@ -507,7 +711,8 @@ async def upload_verified(
 
 
 __all__ = [
-    "MavsdkMissionTransport", "MissionTransport", "ReadbackMismatchError", "Tolerance", "TransportError", "UploadError",
+    "ON_FAILURE", "MavsdkMissionTransport", "MissionTransport", "ReadbackMismatchError", "Recovery", "Tolerance",
+    "TransferAbortedError", "TransportError", "UploadError",
     "UploadPolicy", "UploadPrecheckError", "UploadReport", "UploadTimeoutError", "VehicleNackError", "WireItem",
     "compare_items", "from_wire", "precheck", "to_wire", "upload_verified",
 ]
