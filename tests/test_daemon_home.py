@@ -13,6 +13,7 @@ from test_uploader import ScriptedTransport
 
 from arrt_mav.collision import path_collision_free
 from arrt_mav.frames import enu_to_geodetic
+from arrt_mav.mavlink.autopilot_storage import storage_for
 from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline
 from arrt_mav.mavlink.requests import PlanJob, Reason, RequestConfig, RequestServer, StartJob, VehicleState
@@ -49,8 +50,18 @@ def request_job(vehicle_enu, home_offset_m, goal_enu_above_home, on_ground=None)
     return jobs[0]
 
 
+def autopilot_readback(kind):
+    """A download as `kind` reports what it stored (autopilot_storage), for the scripted transport."""
+    storage = storage_for(kind)
+
+    def read(stored):
+        kept = [storage.store(w)[1] for w in stored]
+        return [storage.report(k, home=(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_amsl_m)) for k in kept]
+    return read
+
+
 def run(job: PlanJob, kind="px4", mission=MISSION, **cfg):
-    transport = ScriptedTransport()
+    transport = ScriptedTransport(downloads=[autopilot_readback(kind)] * 10)
 
     async def go():
         pipeline = JobPipeline(config(**cfg), "visibility")

@@ -27,6 +27,7 @@ from typing import Any, Callable
 import numpy as np
 
 from arrt_mav.airframe import Airframe, NoRoom, check_corridor, corridor_world
+from arrt_mav.flown_route import BOUNDS_TOLERANCE_M, NoRoomError, check_flown_points, mission_stations, takeoff_point
 from arrt_mav.home_placement import pad_under
 from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.daemon_log import event, finite_or_none, json_default
@@ -45,7 +46,6 @@ from arrt_mav.world import Mission, World
 
 log = logging.getLogger("arrt_mav.daemon")
 
-BOUNDS_TOLERANCE_M = 0.05
 #: ArduCopter's WPNAV_RADIUS default (200 cm): its S-curve corners are cut at least this far, as
 #: it ignores NAV_WAYPOINT's param2, so corners are checked with max(acceptance_radius_m, this).
 ARDUPILOT_WPNAV_RADIUS_M = 2.0
@@ -227,17 +227,27 @@ class JobPipeline:
 
     async def execute(self, job: PlanJob, ctx: JobContext) -> JobOutcome:
         """Plan, build, upload and verify `job`; raises JobFailed with the reason."""
-        from arrt_mav.mission import EndAction, ItemOptions, MissionItemsError, items_to_stations, stations_to_items
+        from arrt_mav.mission import (
+            CMD_NAV_LAND,
+            EndAction,
+            ItemOptions,
+            MissionItemsError,
+            items_to_stations,
+            stations_to_items,
+        )
 
         mission = ctx.mission
         world, origin = mission.world, mission.origin
         start = np.asarray(job.start_m, dtype=float)
         pad = pad_under(world, start) if job.takeoff else None  # a roof the vehicle stands on
         ardupilot = (ctx.autopilot_kind or "px4") == "ardupilot"
-        first = start
-        climb = None
+        takeoff = None
         if job.takeoff:  # the climb off a roof goes up out of the roof's own clearance
-            first, climb = self.takeoff_point(_without(world, pad), start)
+            try:
+                takeoff = takeoff_point(_without(world, pad), start, self.config.takeoff_alt_m)
+            except NoRoomError as exc:
+                raise JobFailed(Reason.START_INVALID, exc.reason) from None
+        first = takeoff.point_m if takeoff is not None else start
         # plan every leg (0-60 %)
         points = [first] + [np.asarray(g, dtype=float) for g in job.goals_m]
         route: list[np.ndarray] = [first]
@@ -255,10 +265,10 @@ class JobPipeline:
             event("info", "leg_planned", job_id=job.job_id, leg=i + 1, cost_m=round(leg.cost_m, 3),
                   stations=len(leg.path_m), time_s=round(leg.time_s, 3), planner=self.planner_name)
         ctx.progress(60, "building mission")
-        stations = np.array([start] + route[1:]) if job.takeoff else np.array(route)
+        stations = mission_stations(start, np.array(route), takeoff)
         # Item altitudes count from the vehicle's home, which is at map z job.home_z_m.
         up = np.array([0.0, 0.0, job.home_z_m])
-        options = ItemOptions(takeoff=job.takeoff, takeoff_alt_m=climb,
+        options = ItemOptions(takeoff=takeoff is not None, takeoff_alt_m=takeoff.climb_m if takeoff else None,
                               ground_z_m=float(world.bounds_min_m[2]) - job.home_z_m,
                               end_action=EndAction(self.config.end_action), ardupilot_home=ardupilot,
                               acceptance_radius_m=self.config.acceptance_radius_m)
@@ -266,7 +276,19 @@ class JobPipeline:
             items = stations_to_items(stations - up, origin, options)
         except (ValueError, MissionItemsError) as exc:
             raise JobFailed(Reason.INTERNAL_ERROR, f"mission items: {exc}") from None
+        # The flown route as the items say it, back in the map, checked by the function `plan` uses
+        # (arrt_mav.flown_route); a climb off a roof is checked against the other boxes.
         flown = np.vstack([start[None, :], items_to_stations(items, origin) + up])
+        positional = [item.command for item in items if item.is_positional][1 if ardupilot else 0:]
+        landing = bool(positional) and positional[-1] == CMD_NAV_LAND
+        try:
+            if takeoff is not None and pad is not None:
+                check_flown_points(_without(world, pad), flown[:2], True, False, BOUNDS_TOLERANCE_M)
+                check_flown_points(world, flown[1:], False, landing, BOUNDS_TOLERANCE_M)
+            else:
+                check_flown_points(world, flown, takeoff is not None, landing, BOUNDS_TOLERANCE_M)
+        except NoRoomError as exc:
+            raise JobFailed(Reason.NO_PATH, exc.reason) from None
         # The map edge is no obstacle: allow the ~1 cm that lat/lon x 1e7 rounding moves a point out.
         check_world = replace(world, bounds_min_m=tuple(np.subtract(world.bounds_min_m, BOUNDS_TOLERANCE_M)),
                               bounds_max_m=tuple(np.add(world.bounds_max_m, BOUNDS_TOLERANCE_M)))
@@ -424,20 +446,6 @@ class JobPipeline:
             if not (wider.boxes_containing(a) or wider.boxes_containing(b)):
                 return wider
         return base
-
-    def takeoff_point(self, world: World, start: np.ndarray) -> tuple[np.ndarray, float]:
-        from arrt_mav.collision import path_collision_free
-        from arrt_mav.mission import MIN_TAKEOFF_ALT_M
-
-        top = float(world.bounds_max_m[2])
-        for climb in (self.config.takeoff_alt_m, MIN_TAKEOFF_ALT_M):
-            climb = min(climb, top - float(start[2]))
-            if climb < MIN_TAKEOFF_ALT_M * 0.999:
-                break
-            point = start + np.array([0.0, 0.0, climb])
-            if path_collision_free(world, np.array([start, point])):
-                return point, climb
-        raise JobFailed(Reason.START_INVALID, "no room to take off above the vehicle")
 
     def write_state(self, job: PlanJob, mission: Mission, autopilot_kind: str | None, stations: np.ndarray,
                     items: list[Any]) -> None:
