@@ -257,12 +257,14 @@ class GcsClient:
     def request_plan(self, goal: Sequence[float], *, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                      request_id: int | None = None, timeout_s: float = 60.0,
                      on_progress: Callable[[int], None] | None = None,
-                     target: tuple[int, int] | None = None) -> RequestResult:
+                     target: tuple[int, int] | None = None, replace_in_flight: bool = False) -> RequestResult:
         """Ask for a plan to `goal` and wait for the final ACK.
 
         frame 6: goal = (lat_deg, lon_deg, alt_rel_m); frame 1: goal = (north_m, east_m, down_m).
+        replace_in_flight: param2 = 1, replace the mission even while the vehicle flies it.
         """
-        msg = self.request_message(goal, frame=frame, request_id=request_id, target=target)
+        msg = self.request_message(goal, frame=frame, request_id=request_id, target=target,
+                                   replace_in_flight=replace_in_flight)
         self.drain()
         mark = len(self.statustexts)
         t0 = time.monotonic()
@@ -270,7 +272,8 @@ class GcsClient:
         return self._wait_final(t0, timeout_s, on_progress, lambda: self.send(msg), mark)
 
     def request_message(self, goal: Sequence[float], *, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                        request_id: int | None = None, target: tuple[int, int] | None = None) -> Any:
+                        request_id: int | None = None, target: tuple[int, int] | None = None,
+                        replace_in_flight: bool = False) -> Any:
         """The COMMAND_INT of a request (see request_plan), to send yourself."""
         rid = self.new_request_id() if request_id is None else request_id
         a, b, c = (float(v) for v in goal)
@@ -280,7 +283,8 @@ class GcsClient:
             x = int(round(a * 1e7)) if math.isfinite(a) else 0
             y = int(round(b * 1e7)) if math.isfinite(b) else 0
         ts, tc = target or (self.target_system, self.target_component)
-        return mavlink.MAVLink_command_int_message(ts, tc, frame, MAV_CMD_USER_1, 0, 0, float(rid), 0, 0, 0, x, y, c)
+        return mavlink.MAVLink_command_int_message(ts, tc, frame, MAV_CMD_USER_1, 0, 0, float(rid),
+                                                   1.0 if replace_in_flight else 0.0, 0, 0, x, y, c)
 
     def wait_ack(self, timeout_s: float = 10.0, final_only: bool = False) -> Any | None:
         """The next COMMAND_ACK for MAV_CMD_USER_1 from the daemon (None on timeout)."""
