@@ -14,6 +14,7 @@ from arrt_mav.mavlink.uploader import (
     MavsdkMissionTransport,
     ReadbackMismatchError,
     Tolerance,
+    TransferAbortedError,
     TransportError,
     UploadPolicy,
     UploadPrecheckError,
@@ -295,3 +296,96 @@ def test_mavsdk_silent_vehicle_times_out_within_deadline(mission):
         assert vehicle.stored_items(0) == ()
 
     run(with_vehicle("px4", go))
+
+
+# ------------------------------------------------------------------ recovery and typed aborts
+
+
+def test_vehicle_ended_transfer_is_its_own_error_not_a_timeout(mission):
+    for result, code in (("PROTOCOL_ERROR", mavlink.MAV_MISSION_ERROR),
+                         ("TRANSFER_CANCELLED", mavlink.MAV_MISSION_OPERATION_CANCELLED)):
+        t = ScriptedTransport(uploads=[TransportError(result)] * 3)
+        with pytest.raises(TransferAbortedError) as exc:
+            run(upload_verified(t, items_for(mission), BARE))
+        assert isinstance(exc.value, VehicleNackError) and exc.value.mission_result == code
+        assert exc.value.attempts == 3 and t.calls.count("upload") == 3  # still retried first
+
+
+def test_precheck_refuses_what_ardupilot_would(mission):
+    import math
+
+    items = items_for(mission, end_action="loiter")
+    loiter = [dataclasses.replace(i, param4=math.nan) if i.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM else i
+              for i in items]
+    with pytest.raises(UploadPrecheckError, match="ardupilot refuses param4 = nan"):
+        precheck(loiter, 100, "ardupilot")
+    assert precheck(loiter, 100, "px4")
+    # the items built for ArduPilot never carry it
+    ap_items = items_for(mission, end_action="loiter", ardupilot_home=True)
+    assert precheck(ap_items, 100, "ardupilot")
+
+
+def test_failure_restores_the_previous_mission_and_reads_it_back(mission):
+    previous = [to_wire(i) for i in items_for(mission, n=3)]
+
+    def corrupt(items):
+        return [dataclasses.replace(items[1], z=items[1].z + 2.0) if i == 1 else it for i, it in enumerate(items)]
+
+    # backup download, then 3 corrupted read-backs, then the restore's read-back
+    t = ScriptedTransport(stored=previous, downloads=[None, corrupt, corrupt, corrupt, None])
+    with pytest.raises(ReadbackMismatchError) as exc:
+        run(upload_verified(t, items_for(mission), dataclasses.replace(UploadPolicy(), retry_delay_s=0)))
+    rec = exc.value.recovery
+    assert rec.action == "restored" and rec.ok and rec.item_count == len(previous)
+    assert "restored" in rec.text
+    assert compare_items(previous, t.stored) == []
+    assert t.calls[0] == "download" and t.calls[-2:] == ["upload", "download"]
+
+
+def test_failure_clears_when_asked_or_when_nothing_was_there(mission):
+    t = ScriptedTransport(uploads=[TransportError("DENIED")])
+    with pytest.raises(VehicleNackError) as exc:
+        run(upload_verified(t, items_for(mission), UploadPolicy(on_failure="clear")))
+    assert exc.value.recovery.action == "cleared" and exc.value.recovery.ok and t.calls == ["upload", "clear", "download"]
+    t = ScriptedTransport(uploads=[TransportError("DENIED")])  # empty vehicle: the backup is empty
+    with pytest.raises(VehicleNackError) as exc:
+        run(upload_verified(t, items_for(mission)))
+    assert exc.value.recovery.action == "cleared" and "clear" in t.calls
+    t = ScriptedTransport(uploads=[TransportError("DENIED")], clears=[TransportError("TIMEOUT")])
+    with pytest.raises(VehicleNackError) as exc:
+        run(upload_verified(t, items_for(mission), UploadPolicy(on_failure="clear")))
+    assert exc.value.recovery.action == "failed" and not exc.value.recovery.ok
+    assert "unverified" in exc.value.recovery.text
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_mavsdk_corrupted_readback_fails_and_restores_the_previous_mission(mission, autopilot):
+    from arrt_mav.mavlink.faults import FaultSettings
+
+    ap = autopilot == "ardupilot"
+    previous = items_for(mission, n=3, ardupilot_home=ap)
+    new = items_for(mission, n=6, ardupilot_home=ap)
+    policy = UploadPolicy(deadline_s=20, retry_delay_s=0, tolerance=Tolerance.for_autopilot(autopilot))
+
+    async def go(vehicle, transport):
+        await upload_verified(transport, previous, policy)
+        before = vehicle.reported_items(0)
+        vehicle.update_faults(corrupt_uploads=policy.attempts)  # every attempt is stored 1 m off
+        with pytest.raises(ReadbackMismatchError) as exc:
+            await upload_verified(transport, new, policy)
+        assert "z" in exc.value.differences[0]
+        rec = exc.value.recovery
+        assert rec.action == "restored" and rec.ok, rec
+        after = vehicle.reported_items(0)
+        assert len(after) == len(previous)
+        assert compare_items(before, after, policy.tolerance) == []
+        assert compare_items([to_wire(i) for i in previous], after, policy.tolerance) == []
+        # and "clear" leaves nothing behind
+        vehicle.update_faults(corrupt_uploads=policy.attempts)
+        with pytest.raises(ReadbackMismatchError) as exc:
+            await upload_verified(transport, new, dataclasses.replace(policy, on_failure="clear"))
+        assert exc.value.recovery.action == "cleared"
+        # MAVSDK clears an ArduPilot by uploading one placeholder item at seq 0 (home there).
+        assert [i.seq for i in vehicle.stored_items(0)] == ([0] if ap else [])
+
+    run(with_vehicle(autopilot, go))

@@ -46,6 +46,9 @@ class FaultSettings:
     ``forced_result_after_items`` items (0: at the ``MISSION_COUNT``). ``capacity`` is
     the most items a mission list may hold (more -> ``MAV_MISSION_NO_SPACE``).
     ``silent`` makes the vehicle send nothing at all (it still listens).
+    ``corrupt_uploads``: the next that many accepted mission uploads are stored with item 1
+    (item 0 if there is one item) 1 m higher than sent -- a vehicle that acknowledges one
+    mission and holds another, for testing the read-back check and the restore after it.
     """
 
     seed: int = 0
@@ -59,6 +62,7 @@ class FaultSettings:
     forced_result_after_items: int = 0
     capacity: int = 1000
     silent: bool = False
+    corrupt_uploads: int = 0
 
     def __post_init__(self) -> None:
         for name in ("drop_in", "drop_out", "duplicate_in", "duplicate_out"):
@@ -72,6 +76,8 @@ class FaultSettings:
         if self.forced_result_after_items < 0:
             raise ValueError(
                 f"forced_result_after_items must be >= 0, got {self.forced_result_after_items}")
+        if self.corrupt_uploads < 0:
+            raise ValueError(f"corrupt_uploads must be >= 0, got {self.corrupt_uploads}")
         if self.capacity < 0:
             raise ValueError(f"capacity must be >= 0 items, got {self.capacity}")
         if self.seed < 0:

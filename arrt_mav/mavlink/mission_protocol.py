@@ -362,6 +362,15 @@ class MissionProtocol:
             self._current_seq = 0
             self.mission_version += 1
 
+    def alter_kept(self, mission_type: int, seq: int, **changes: Any) -> None:
+        """Change what the vehicle holds for one item, not what it received (fault injection)."""
+        self._check_type(mission_type)
+        kept = list(self._stored[mission_type])
+        kept[seq] = dataclasses.replace(kept[seq], **changes)
+        self._stored[mission_type] = tuple(kept)
+        if mission_type == MISSION:
+            self.mission_version += 1
+
     @property
     def current_seq(self) -> int:
         return self._current_seq

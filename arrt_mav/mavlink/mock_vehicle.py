@@ -417,6 +417,7 @@ class MockVehicle:
             # AP_Mission::clear refuses while the mission runs (MissionItemProtocol: ERROR).
             self._protocol.clear_guard = (
                 lambda: mavlink.MAV_MISSION_ERROR if self._flight.executing_mission else None)
+        self._corrupt_left = self.config.faults.corrupt_uploads
         self._flown_version: int | None = None
         self._flown_items: tuple[Any, ...] = ()
         self._params = [
@@ -563,6 +564,7 @@ class MockVehicle:
             raise ValueError(f"faults must be a FaultSettings, got {type(faults).__name__}")
         with self._lock:
             self._link.settings = faults
+            self._corrupt_left = faults.corrupt_uploads
             self._protocol.reconfigure(
                 capacity=faults.capacity, forced_result=faults.forced_result,
                 forced_result_after_items=faults.forced_result_after_items)
@@ -866,7 +868,10 @@ class MockVehicle:
             self._flight.set_mode(int(msg.custom_mode), self._flight_items())
             return []
         if kind.startswith("MISSION_"):
+            accepted = self._protocol.stats.uploads_accepted
             out = self._protocol.handle(msg, now)
+            if self._protocol.stats.uploads_accepted != accepted:
+                self._after_upload()
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             out = self._on_command(msg, now)
         elif kind == "PING":
@@ -942,6 +947,16 @@ class MockVehicle:
         ack = mavlink.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(),
                                                   msg.get_srcComponent())
         return [ack, *extra]
+
+    def _after_upload(self) -> None:
+        events = self._protocol.events
+        if not (self._corrupt_left and events and events[-1].kind == "upload" and events[-1].mission_type == MISSION):
+            return
+        kept = self._protocol.reported_items(MISSION)
+        if kept:
+            self._corrupt_left -= 1
+            seq = 1 if len(kept) > 1 else 0
+            self._protocol.alter_kept(MISSION, seq, z=kept[seq].z + 1.0)
 
     def _custom_mode_from_command(self, param2: float, param3: float) -> int | None:
         """DO_SET_MODE: PX4 param2 = main mode, param3 = sub mode; ArduPilot param2 = mode number."""
