@@ -7,5 +7,5 @@ obstacles: ../obstacles/hard-city-100.yaml
 vehicles:
   - {id: uav1, start: [100, 100, 0], goal: [900, 900, 15]}
   - {id: uav2, start: [100, 900, 0], goal: [900, 100, 40]}
-  - {id: uav3, start: [500, 100, 0], goal: [500, 900, 5]}
+  - {id: uav3, start: [100, 500, 0], goal: [900, 800, 60]}
 planner: {algorithm: adapted-rrt-exgwo, population: 25, iterations: 40, stations: 5, clearance_m: 0.5}

@@ -1,6 +1,6 @@
 # hard-window-4-clear (arrt_mav/maps/hard.py, seed 0): 4 boxes.
 boxes:
-  - {name: wall-south, min: [30, 0, 0], max: [31, 28, 30]}
-  - {name: wall-north, min: [30, 32, 0], max: [31, 60, 30]}
-  - {name: below-window, min: [30, 28, 0], max: [31, 32, 13]}
-  - {name: above-window, min: [30, 28, 17], max: [31, 32, 30]}
+  - {name: wall-south, min: [100, 0, 0], max: [101, 88, 40]}
+  - {name: wall-north, min: [100, 92, 0], max: [101, 120, 40]}
+  - {name: below-window, min: [100, 88, 0], max: [101, 92, 8]}
+  - {name: above-window, min: [100, 88, 12], max: [101, 92, 40]}

@@ -68,9 +68,11 @@ class Rig:
 MISSION = load_mission(MAP)
 
 
-def start_rig(autopilot: str, tmp: Path, env: dict | None = None, worker: str = "process") -> Rig:
+def start_rig(autopilot: str, tmp: Path, env: dict | None = None, worker: str = "process", map_path: Path = MAP,
+              vehicle_config: dict | None = None) -> Rig:
     ap_port, gcs_port = free_udp_port(), free_udp_port()
-    vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap_port}", autopilot=autopilot)).start()
+    vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap_port}", autopilot=autopilot,
+                                            **(vehicle_config or {}))).start()
     config = tmp / "daemon.yaml"
     config.write_text(yaml.safe_dump({
         "state_dir": str(tmp / "state"), "upload_deadline_s": 40.0, "link_timeout_s": 2.0,
@@ -79,7 +81,7 @@ def start_rig(autopilot: str, tmp: Path, env: dict | None = None, worker: str = 
     log_path = tmp / "daemon.log"
     daemon = subprocess.Popen(
         [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{ap_port}",
-         "--gcs", f"udpin://127.0.0.1:{gcs_port}", "--map", str(MAP), "--config", str(config)],
+         "--gcs", f"udpin://127.0.0.1:{gcs_port}", "--map", str(map_path), "--config", str(config)],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log_path.open("w"), env={**os.environ, **(env or {})})
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     rig = Rig(autopilot, vehicle, daemon, gcs, tmp / "state", log_path)

@@ -224,13 +224,26 @@ def execute_run(task: RunTask) -> RunRecord:
     )
 
 
+HARD_MAP_PREFIX = "hard-"
+
+
 def reference_optimum(mission_path: str, vehicle_id: str) -> float:
-    """The exact shortest collision-free length for one case, or nan without the visibility planner."""
+    """The reference cost of one case: the hard-map suite's recorded reference (the best path
+    any method found, `maps/references.py`), else the exact shortest collision-free length
+    (visibility planner), or nan when neither is available."""
+    mission = _mission(mission_path)
+    if mission.name.startswith(HARD_MAP_PREFIX):
+        from arrt_mav.maps.references import reference_for
+
+        ref = reference_for(mission.name, vehicle_id)
+        if ref is not None:
+            return float(ref.cost_m) if ref.cost_m is not None else math.inf
+        if len(mission.world.boxes) > 1000:  # no reference recorded, and too big for the visibility planner
+            return math.nan
     try:
         from arrt_mav.planners.visibility import reference_optimum_m
     except ImportError:
         return math.nan
-    mission = _mission(mission_path)
     vehicle = next(v for v in mission.vehicles if v.id == vehicle_id)
     return float(reference_optimum_m(mission.world, np.asarray(vehicle.start_m), np.asarray(vehicle.goal_m)))
 

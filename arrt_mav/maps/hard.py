@@ -10,8 +10,8 @@ Cases (map frame, ENU metres; every start and goal is free with the case's clear
   tall) opening in the east wall; one vehicle flies in, one flies out. The walls and roof are
   cut into boxes that share face planes around the opening.
 - `hard-window-W` (W = 1, 2, 3, 4 m, no clearance) and `hard-window-W-clear` (W = 1, 2, 4 m,
-  clearance 0.25 m): a wall across the whole map, 1 m thick, with one W x W window; four boxes
-  sharing face planes.
+  clearance 0.25 m): a wall across a 200 m x 120 m x 40 m map, 1 m thick, with one W x W window
+  far from the straight start-goal lines; four boxes sharing face planes.
 - `hard-city-N` (N = 100, 1,000, 10,000 buildings) over 1 km x 1 km x 120 m: one building per
   street-grid cell (cells of 1 km / ceil(sqrt N)), footprints 40-75 % of the cell, heights
   8-110 m, streets at least a quarter of a cell wide; starts and goals on street corners.
@@ -115,22 +115,28 @@ def _enclosure(width_m: float, where: str) -> HardCase:
 # ------------------------------------------------------------------ windows
 
 
+WINDOW_MAP_M = (200.0, 120.0, 40.0)
+
+
 def _window(width_m: float, clearance_m: float) -> HardCase:
-    x0, x1, yc, zc, half = 30.0, 31.0, 30.0, 15.0, width_m / 2
+    # The map is big enough that the visibility planner's default edge spacing (diagonal / 100,
+    # 2.4 m) is wider than the 1 and 2 m windows, and the window is far from the straight lines.
+    x0, x1, yc, zc, half = 100.0, 101.0, 90.0, 10.0, width_m / 2
+    sx, sy, sz = WINDOW_MAP_M
     boxes = (
-        _box("wall-south", (x0, 0, 0), (x1, yc - half, 30)),
-        _box("wall-north", (x0, yc + half, 0), (x1, 60, 30)),
+        _box("wall-south", (x0, 0, 0), (x1, yc - half, sz)),
+        _box("wall-north", (x0, yc + half, 0), (x1, sy, sz)),
         _box("below-window", (x0, yc - half, 0), (x1, yc + half, zc - half)),
-        _box("above-window", (x0, yc - half, zc + half), (x1, yc + half, 30)),
+        _box("above-window", (x0, yc - half, zc + half), (x1, yc + half, sz)),
     )
     suffix = "-clear" if clearance_m > 0 else ""
     with_clearance = f", clearance {clearance_m:g} m" if clearance_m > 0 else ", no clearance"
-    vehicles = (_vehicle("uav1", (5, 10, 0), (55, 50, 25)), _vehicle("uav2", (55, 5, 0), (5, 55, 5)))
+    vehicles = (_vehicle("uav1", (10, 20, 0), (190, 100, 30)), _vehicle("uav2", (190, 10, 0), (10, 110, 5)))
     return HardCase(
         f"hard-window-{width_m:g}{suffix}",
         f"A wall across the whole map with one {width_m:g} m x {width_m:g} m window{with_clearance}; "
         "four boxes sharing face planes.",
-        (0, 0, 0), (60, 60, 30), boxes, vehicles, clearance_m, True,
+        (0, 0, 0), WINDOW_MAP_M, boxes, vehicles, clearance_m, True,
     )
 
 
@@ -161,7 +167,7 @@ def _city(buildings: int, rng: np.random.Generator) -> HardCase:
     vehicles = (
         _vehicle("uav1", (c, c, 0), (far, far, 15)),
         _vehicle("uav2", (c, far, 0), (far, c, 40)),
-        _vehicle("uav3", (mid, c, 0), (mid, far, 5)),
+        _vehicle("uav3", (c, mid, 0), (far, mid + 3 * cell, 60)),
     )
     return HardCase(
         f"hard-city-{buildings}",

@@ -17,6 +17,9 @@ Consequence of this reading: by induction every wolf n >= 4 lands exactly on the
 X_1', X_2', X_3', so after one step the pack holds at most four distinct points. With
 n < 3 wolves, wolf k follows leader k for k = 1..n and no mean is taken.
 
+The printed reading of Eq. 18 (``mean_of="current"``) averages the *current* positions
+X_1(t)..X_{n-1}(t) instead; both are options (see igwo.py).
+
 Random draws: with k = min(3, n), ``r1 = rng.random((k, d))`` then ``r2 = rng.random((k, d))``.
 
 :class:`ExGWOOptimizer` sorts the pack by fitness before each step and keeps alpha, beta
@@ -33,20 +36,21 @@ import numpy as np
 
 from ._arrays import check_led
 from .gwo import GreyWolfOptimizer, LeaderPack, encircle
-from .igwo import cascade_mean
-from .schedules import ScheduledSearch
+from .igwo import cascade_mean, cascade_mean_of_current, check_mean_of
+from .schedules import ScheduledSearch, resolve_schedule
 
 __all__ = ["ExGWOOptimizer", "exgwo_update"]
 
 
 def exgwo_update(
-    positions_sorted: np.ndarray, leaders: np.ndarray, a: float, rng: np.random.Generator
+    positions_sorted: np.ndarray, leaders: np.ndarray, a: float, rng: np.random.Generator, mean_of: str = "new"
 ) -> np.ndarray:
     """One Ex-GWO step (Eqs. 16-18) for the (n, d) pack sorted best-first.
 
-    ``leaders`` is (3, d): alpha, beta, delta, best first. Returns the new (n, d) positions;
-    the inputs are not modified.
+    ``leaders`` is (3, d): alpha, beta, delta, best first. ``mean_of``: Eq. 18 over the "new"
+    or the "current" positions. Returns the new (n, d) positions; the inputs are not modified.
     """
+    check_mean_of(mean_of)
     wolves, chiefs, a = check_led(positions_sorted, "positions_sorted", leaders, a)
     n, d = wolves.shape
     k = min(3, n)
@@ -55,21 +59,40 @@ def exgwo_update(
     new = np.empty((n, d))
     new[:k] = encircle(chiefs[:k], wolves[:k], a, r1, r2)  # Eqs. 16-17
     if n > k:
-        cascade_mean(new, k)  # Eq. 18
+        if mean_of == "current":
+            cascade_mean_of_current(new, wolves, k)
+        else:
+            cascade_mean(new, k)  # Eq. 18
     return new
 
 
 class _RankedLeaderPack(LeaderPack):
     """A pack sorted best-first, led by the three best positions so far."""
 
+    mean_of = "new"
+
     def propose(self, t: int, best: np.ndarray) -> np.ndarray:
         """Eqs. 16-18 for the ranked pack."""
-        return exgwo_update(self.ranked(), self.leaders, self.a(t), self.run.rng)
+        return exgwo_update(self.ranked(), self.leaders, self.a(t), self.run.rng, self.mean_of)
+
+
+class _RankedLeaderPackOfCurrent(_RankedLeaderPack):
+    mean_of = "current"
 
 
 @dataclass(frozen=True)
 class ExGWOOptimizer(GreyWolfOptimizer):
-    """Box-bounded Ex-GWO (Eqs. 16-18), linear ``a`` (Eq. 8) by default."""
+    """Box-bounded Ex-GWO (Eqs. 16-18), linear ``a`` (Eq. 8) by default; ``mean_of`` picks
+    the reading of Eq. 18 ("new" or "current" positions)."""
 
+    mean_of: str = "current"  # the printed reading: measured better (docs/benchmarks.md)
     name: ClassVar[str] = "exgwo"
     pack: ClassVar[type[ScheduledSearch]] = _RankedLeaderPack
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_mean_of(self.mean_of)
+
+    def start(self, run, positions, fitness):
+        pack = _RankedLeaderPackOfCurrent if self.mean_of == "current" else _RankedLeaderPack
+        return pack(run, positions, fitness, resolve_schedule(self.a_schedule))

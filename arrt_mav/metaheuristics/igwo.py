@@ -20,6 +20,11 @@ that needs a diverse pack must add the diversity itself.
 
 Random draws: ``r1 = rng.random(d)`` then ``r2 = rng.random(d)`` (only wolf 1 is random).
 
+The printed reading (``mean_of="current"``): Eq. 15 as printed averages the wolves' *current*
+positions, ``X_n(t+1) = (X_1(t) + ... + X_{n-1}(t)) / (n - 1)``, so the pack keeps the spread
+of the positions it had. Both readings are options of :func:`igwo_update` and
+:class:`IGWOOptimizer`; which one is the default, and why, is in docs/benchmarks.md.
+
 :class:`IGWOOptimizer` sorts the pack by fitness before each step and keeps the best
 position evaluated so far as the alpha (elitism: the alpha never gets worse).
 """
@@ -33,9 +38,11 @@ import numpy as np
 
 from ._arrays import check_guided
 from .gwo import GreyWolfOptimizer, encircle
-from .schedules import ASchedule, ScheduledSearch
+from .schedules import ASchedule, ScheduledSearch, resolve_schedule
 
-__all__ = ["IGWOOptimizer", "cascade_mean", "igwo_update"]
+__all__ = ["MEAN_OF", "IGWOOptimizer", "cascade_mean", "cascade_mean_of_current", "igwo_update"]
+
+MEAN_OF = ("new", "current")  # Eqs. 15 and 18: the mean of the new or of the current positions
 
 
 def cascade_mean(rows: np.ndarray, start: int) -> np.ndarray:
@@ -52,35 +59,70 @@ def cascade_mean(rows: np.ndarray, start: int) -> np.ndarray:
     return rows
 
 
+def cascade_mean_of_current(new: np.ndarray, current: np.ndarray, start: int) -> np.ndarray:
+    """Eqs. 15 and 18 as printed, in place: ``new[k] = mean(current[0..k-1])`` for k >= start."""
+    if start < 1:
+        raise ValueError(f"start must be >= 1 (the mean needs a wolf before it), got {start}")
+    running = np.cumsum(current[:-1], axis=0) / np.arange(1, len(current))[:, None]
+    new[start:] = running[start - 1 :]
+    return new
+
+
+def check_mean_of(mean_of: str) -> str:
+    if mean_of not in MEAN_OF:
+        raise ValueError(f"mean_of must be one of {list(MEAN_OF)}, got {mean_of!r}")
+    return mean_of
+
+
 def igwo_update(
-    positions_sorted: np.ndarray, alpha: np.ndarray, a: float, rng: np.random.Generator
+    positions_sorted: np.ndarray, alpha: np.ndarray, a: float, rng: np.random.Generator, mean_of: str = "new"
 ) -> np.ndarray:
     """One I-GWO step (Eqs. 13-15) for the (n, d) pack sorted best-first.
 
     ``alpha`` (d,) is the best position known (it may equal ``positions_sorted[0]``).
-    Returns the new (n, d) positions; the inputs are not modified.
+    ``mean_of``: Eq. 15 over the "new" positions (DESIGN.md decision 8) or the "current" ones
+    (as printed). Returns the new (n, d) positions; the inputs are not modified.
     """
+    check_mean_of(mean_of)
     wolves, prey, a = check_guided(positions_sorted, "positions_sorted", alpha, "alpha", a)
     n, d = wolves.shape
     r1 = rng.random(d)
     r2 = rng.random(d)
     new = np.empty((n, d))
     new[0] = encircle(prey, wolves[0], a, r1, r2)  # Eqs. 13-14
+    if mean_of == "current":
+        return cascade_mean_of_current(new, wolves, 1) if n > 1 else new
     return cascade_mean(new, 1)  # Eq. 15
 
 
 class _AlphaPack(ScheduledSearch):
     """A pack sorted best-first behind the best position so far (the alpha)."""
 
+    mean_of = "new"
+
     def propose(self, t: int, best: np.ndarray) -> np.ndarray:
         """Eqs. 13-15 for the ranked pack."""
-        return igwo_update(self.ranked(), best, self.a(t), self.run.rng)
+        return igwo_update(self.ranked(), best, self.a(t), self.run.rng, self.mean_of)
+
+
+class _AlphaPackOfCurrent(_AlphaPack):
+    mean_of = "current"
 
 
 @dataclass(frozen=True)
 class IGWOOptimizer(GreyWolfOptimizer):
-    """Box-bounded I-GWO (Eqs. 12-15), quadratic ``a`` (Eq. 12) by default."""
+    """Box-bounded I-GWO (Eqs. 12-15), quadratic ``a`` (Eq. 12) by default; ``mean_of`` picks
+    the reading of Eq. 15 ("new" or "current" positions)."""
 
     a_schedule: str | ASchedule = "quadratic"
+    mean_of: str = "current"  # the printed reading: measured better (docs/benchmarks.md)
     name: ClassVar[str] = "igwo"
     pack: ClassVar[type[ScheduledSearch]] = _AlphaPack
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_mean_of(self.mean_of)
+
+    def start(self, run, positions, fitness):
+        pack = _AlphaPackOfCurrent if self.mean_of == "current" else _AlphaPack
+        return pack(run, positions, fitness, resolve_schedule(self.a_schedule))

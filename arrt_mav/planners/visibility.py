@@ -13,6 +13,14 @@ each query adds start and goal, runs Dijkstra (scipy.sparse.csgraph) and then sl
 bend continuously along its edge (`edge_geometry.optimise_on_edges`: exact 1-D moves by
 coordinate descent plus projected-Newton polish, each move re-checked collision-free).
 
+Narrow openings: nodes every `edge_spacing_m` alone miss an opening narrower than the
+spacing (a 1 m window in a wall of four boxes: the window's edges are parts of longer box
+edges, and the nodes on them fall inside the neighbouring boxes' slabs). So each edge also
+carries a node 2 * NODE_OFFSET_M beyond every face plane of every box within one spacing of
+it (`_gap_nodes`). Guarantee: every opening bounded by box faces, however narrow, has graph
+nodes at its corners on the edges that bound it, so if a path through it exists (the opening
+is wider than 2 * (clearance + 2 * NODE_OFFSET_M)), the graph connects through it.
+
 Accuracy: the graph path is within the discretisation error of the best path of *any* edge
 sequence (its graph length is no more than the true optimum plus that error, and refining
 only shortens it), and the refinement then removes that error for its own sequence. With
@@ -38,6 +46,7 @@ from scipy.sparse.csgraph import dijkstra
 from arrt_mav.collision import points_in_boxes
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
 from arrt_mav.planners.edge_geometry import (
+    NODE_OFFSET_M,
     EdgeBends,
     EdgeSet,
     box_edges,
@@ -88,6 +97,44 @@ def _edge_nodes(edges: EdgeSet, spacing_m: float, max_points: int) -> tuple[np.n
     k = np.arange(len(edge_ids)) - starts + 1
     t = k / pieces[edge_ids]
     return edge_ids, t, edges.edge_sides[edge_ids]
+
+
+def _gap_nodes(edges: EdgeSet, lo_m: np.ndarray, hi_m: np.ndarray, reach_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nodes just past the face planes of the boxes near each edge: (edge ids, t, sides).
+
+    An opening between boxes (a window, a slot, the gap between two walls) is bounded by face
+    planes of the boxes around it. Wherever a box comes within `reach_m` of an edge (across the
+    edge's two other axes) and its extent along the edge ends inside the edge, a node is placed
+    `2 * NODE_OFFSET_M` beyond that face plane on the edge. So every opening narrower than the
+    edge spacing still has nodes at its corners, however narrow it is."""
+    if edges.count == 0 or len(lo_m) == 0:
+        return np.zeros(0, dtype=int), np.zeros(0), np.zeros((0, 3), dtype=int)
+    axis = np.argmax(np.abs(edges.vector_m), axis=1)
+    length = edges.vector_m[np.arange(edges.count), axis]
+    ids, ts = [], []
+    step = max(1, 2_000_000 // max(len(lo_m), 1))
+    for e0 in range(0, edges.count, step):
+        e = np.arange(e0, min(edges.count, e0 + step))
+        start = edges.start_m[e]
+        near = np.ones((len(e), len(lo_m)), dtype=bool)
+        for k in range(3):
+            across = axis[e] != k
+            c = start[:, k][:, None]
+            near &= ~across[:, None] | ((c >= lo_m[None, :, k] - reach_m) & (c <= hi_m[None, :, k] + reach_m))
+        a0 = start[np.arange(len(e)), axis[e]][:, None]
+        for plane in (lo_m - 2 * NODE_OFFSET_M, hi_m + 2 * NODE_OFFSET_M):
+            coord = plane[:, axis[e]].T  # (edges, boxes): the plane's coordinate along each edge
+            t = (coord - a0) / length[e][:, None]
+            hit = near & (t > 0.0) & (t < 1.0)
+            rows, cols = np.nonzero(hit)
+            ids.append(e[rows])
+            ts.append(t[rows, cols])
+    edge_ids = np.concatenate(ids)
+    t_all = np.concatenate(ts)
+    if len(edge_ids):  # one node per distinct place on an edge
+        keys = np.unique(np.stack([edge_ids, np.round(t_all * 1e12)], axis=1), axis=0, return_index=True)[1]
+        edge_ids, t_all = edge_ids[keys], t_all[keys]
+    return edge_ids, t_all, edges.edge_sides[edge_ids]
 
 
 def _corner_nodes(edges: EdgeSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -189,6 +236,8 @@ def visibility_graph(world: World, spacing_m: float, max_points_per_edge: int = 
     lo_c, hi_c = planning_box_arrays(world)
     ce, ct, cs = _corner_nodes(edges)
     ee, et, es = _edge_nodes(edges, spacing_m, max_points_per_edge)
+    ge, gt, gs = _gap_nodes(edges, lo_c, hi_c, min(spacing_m, default_edge_spacing_m(world)))
+    ee, et, es = np.concatenate([ee, ge]), np.concatenate([et, gt]), np.concatenate([es, gs])
     node_edge = np.concatenate([ce, ee])
     node_t = np.concatenate([ct, et])
     sides = np.concatenate([cs, es]).astype(float)

@@ -1,0 +1,95 @@
+"""The complete global stage of the default mode: a visibility graph over only the boxes that matter.
+
+Adapted-RRT grows a handful of stations towards the goal; where the only way is a 1 m hole in a
+roof or a serpentine of corridors it finds nothing, and in a city it may settle on the wrong side
+of a block. This stage finds the shortest path's homotopy class directly, by lazy obstacle
+inclusion:
+
+1. start with the boxes the straight line start -> goal hits;
+2. plan the exact shortest path (`visibility.shortest_path_m`: nodes on the box edges, at every
+   narrow gap too, Dijkstra, bends slid along their edges) among the included boxes only;
+3. check it against every box of the world (`collision.py`'s slab test); if it hits boxes not yet
+   included, add them and repeat; otherwise it is the answer.
+
+Why it is sound: the included boxes are a subset of the world's, so the free space only grows
+when boxes are left out: the relaxed shortest path is never longer than the true one, and once it
+is free in the whole world it *is* the true shortest path (to the visibility planner's accuracy).
+Equally, if start and goal are not connected among a subset of the boxes, they are not connected
+in the world. Each round adds at least one box, so it ends after at most as many rounds as there
+are boxes; in practice a few, because only the boxes around the answer are ever included.
+
+The result carries `certified`: True when the path is the shortest among the included boxes and
+free in the whole world (the relaxation argument above); False when the time budget or the round
+limit ran out first (then there is no path from this stage and the caller relies on the others).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from arrt_mav.planners.edge_geometry import slab_checker
+from arrt_mav.planners.visibility import shortest_path_m
+from arrt_mav.world import World
+
+DEFAULT_MAX_ROUNDS = 64
+COARSE_ABOVE_BOXES = 32
+COARSE_SPACING_M = 1e9
+
+
+@dataclass(frozen=True)
+class GlobalResult:
+    path_m: np.ndarray | None  # (K, 3) free in the whole world, or None
+    certified: bool  # the shortest path among the included boxes and free: the optimum (see module notes)
+    connected: bool  # False: no path exists (start and goal are apart even among a subset of the boxes)
+    rounds: int
+    boxes_included: int
+    time_s: float
+
+
+def _boxes_hit(world: World, path_m: np.ndarray) -> np.ndarray:
+    """Indices of the world's boxes (clearance and planning gaps included) that the path's legs hit."""
+    checker = slab_checker(world)
+    if len(checker.lo_m) == 0 or len(path_m) < 2:
+        return np.zeros(0, dtype=int)
+    return np.flatnonzero(checker.hits(path_m[:-1], path_m[1:]).any(axis=0))
+
+
+def global_shortest_path(
+    world: World,
+    start_m: np.ndarray,
+    goal_m: np.ndarray,
+    *,
+    time_limit_s: float | None = None,
+    max_rounds: int = DEFAULT_MAX_ROUNDS,
+    max_boxes: int | None = None,
+    edge_spacing_m: float | None = None,
+) -> GlobalResult:
+    """The shortest free path by lazy obstacle inclusion (module notes). Start and goal must be free.
+
+    It gives up (path None, connected True) after `max_rounds` rounds, once more than
+    `max_boxes` boxes are included, or once `time_limit_s` has passed (checked between rounds)."""
+    t0 = time.perf_counter()
+    start = np.asarray(start_m, dtype=float)
+    goal = np.asarray(goal_m, dtype=float)
+    included = set(_boxes_hit(world, np.stack([start, goal])).tolist())
+    rounds = 0
+    while True:
+        rounds += 1
+        sub = World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in sorted(included)), world.clearance_m)
+        spacing = edge_spacing_m
+        if spacing is None and len(included) > COARSE_ABOVE_BOXES:
+            spacing = COARSE_SPACING_M  # corners and gap nodes only; the bends then slide along their edges
+        path = shortest_path_m(sub, start, goal, edge_spacing_m=spacing)
+        elapsed = time.perf_counter() - t0
+        if path is None:
+            return GlobalResult(None, False, False, rounds, len(included), elapsed)
+        new = set(_boxes_hit(world, path).tolist()) - included
+        if not new:
+            return GlobalResult(path, True, True, rounds, len(included), elapsed)
+        included |= new
+        too_many = max_boxes is not None and len(included) > max_boxes
+        if too_many or rounds >= max_rounds or (time_limit_s is not None and elapsed >= time_limit_s):
+            return GlobalResult(None, False, True, rounds, len(included), elapsed)
