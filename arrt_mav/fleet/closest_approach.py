@@ -17,6 +17,7 @@ arrays of pairs at once.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from arrt_mav.fleet.segments import Pieces
 
@@ -48,66 +49,117 @@ def _finite_times(a: Pieces, b: Pieces, window_s: float) -> tuple[np.ndarray, ..
     return ta0, ta1, tb0, tb1
 
 
+@njit(cache=True)
+def _line_min(c, va, vb, ta_0, ta_u, tb_0, tb_u, u0, u1):
+    """min |d| on (tA, tB) = (ta_0 + ta_u u, tb_0 + tb_u u), u in [u0, u1]; d = e + f u. (inf, u) if empty."""
+    if u0 > u1:
+        return np.inf, u0
+    e0 = c[0] + va[0] * ta_0 - vb[0] * tb_0
+    e1 = c[1] + va[1] * ta_0 - vb[1] * tb_0
+    e2 = c[2] + va[2] * ta_0 - vb[2] * tb_0
+    f0 = va[0] * ta_u - vb[0] * tb_u
+    f1 = va[1] * ta_u - vb[1] * tb_u
+    f2 = va[2] * ta_u - vb[2] * tb_u
+    ff = f0 * f0 + f1 * f1 + f2 * f2
+    u = u0
+    if ff > 0.0:
+        u = -(e0 * f0 + e1 * f1 + e2 * f2) / ff
+        u = min(max(u, u0), u1)
+    d0, d1, d2 = e0 + f0 * u, e1 + f1 * u, e2 + f2 * u
+    return np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), u
+
+
+@njit(cache=True)
+def _pair_min(a0, va, ta0, ta1, b0, vb, tb0, tb1, w):
+    """Closest approach of one pair, times relative to ta0 = 0 done by the caller: (dist, tA, tB)."""
+    c = a0 - b0 - va * ta0 + vb * tb0
+    best, best_ta, best_tb = np.inf, np.nan, np.nan
+    for t_a in (ta0, ta1):  # tA fixed, u = tB
+        d, u = _line_min(c, va, vb, t_a, 0.0, 0.0, 1.0, max(tb0, t_a - w), min(tb1, t_a + w))
+        if d < best:
+            best, best_ta, best_tb = d, t_a, u
+    for t_b in (tb0, tb1):  # tB fixed, u = tA
+        d, u = _line_min(c, va, vb, 0.0, 1.0, t_b, 0.0, max(ta0, t_b - w), min(ta1, t_b + w))
+        if d < best:
+            best, best_ta, best_tb = d, u, t_b
+    for shift in (w, -w):  # tA = tB + shift, u = tB
+        d, u = _line_min(c, va, vb, shift, 1.0, 0.0, 1.0, max(tb0, ta0 - shift), min(tb1, ta1 - shift))
+        if d < best:
+            best, best_ta, best_tb = d, u + shift, u
+    # the unconstrained stationary point, when the motions are not parallel and it is feasible
+    aa = va[0] * va[0] + va[1] * va[1] + va[2] * va[2]
+    bb = vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2]
+    ab = va[0] * vb[0] + va[1] * vb[1] + va[2] * vb[2]
+    det = aa * bb - ab * ab
+    if det > 1e-12 * aa * bb and det > 0.0:
+        ca = va[0] * c[0] + va[1] * c[1] + va[2] * c[2]
+        cb = vb[0] * c[0] + vb[1] * c[1] + vb[2] * c[2]
+        # normal equations: [aa, -ab; -ab, bb] [tA, tB] = [-ca, cb]
+        ta = (-ca * bb + ab * cb) / det
+        tb = (aa * cb - ab * ca) / det
+        if ta0 <= ta <= ta1 and tb0 <= tb <= tb1 and abs(ta - tb) <= w:
+            d0 = c[0] + va[0] * ta - vb[0] * tb
+            d1 = c[1] + va[1] * ta - vb[1] * tb
+            d2 = c[2] + va[2] * ta - vb[2] * tb
+            d = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if d < best:
+                best, best_ta, best_tb = d, ta, tb
+    return best, best_ta, best_tb
+
+
+@njit(cache=True)
+def _all_pairs(a0, va, ta0, ta1, b0, vb, tb0, tb1, w, shift):
+    n = len(ta0)
+    dist, out_ta, out_tb = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        ref = ta0[i] + shift[i]  # relative times: large mission clocks lose no precision
+        d, ta, tb = _pair_min(a0[i], va[i], 0.0, ta1[i] - ta0[i], b0[i], vb[i], tb0[i] - ref, tb1[i] - ref, w)
+        dist[i], out_ta[i], out_tb[i] = d, ta + ref, tb + ref
+    return dist, out_ta, out_tb
+
+
+@njit(cache=True)
+def _clearing_shifts(a0, va, ta0, ta1, b0, vb, tb0, tb1, w, separation, upper):
+    """Per pair: the smallest shift s in [0, upper] with A later by s at least `separation` from B,
+    by bisection (valid because the conflicting shifts form one interval that contains 0)."""
+    n = len(ta0)
+    out = np.empty(n)
+    for i in range(n):
+        lo, hi = 0.0, upper[i]
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            ref = ta0[i] + mid
+            d, _, _ = _pair_min(a0[i], va[i], 0.0, ta1[i] - ta0[i], b0[i], vb[i], tb0[i] - ref, tb1[i] - ref, w)
+            if d >= separation:
+                hi = mid
+            else:
+                lo = mid
+            if hi - lo < 1e-7:
+                break
+        out[i] = hi
+    return out
+
+
+def _prepared(a: Pieces, b: Pieces, window_s: float):
+    ta0, ta1, tb0, tb1 = _finite_times(a, b, window_s)
+    va = _velocity(a.p0_m, a.p1_m, ta0, ta1)
+    vb = _velocity(b.p0_m, b.p1_m, tb0, tb1)
+    return (np.ascontiguousarray(a.p0_m, dtype=float), va, ta0, ta1, np.ascontiguousarray(b.p0_m, dtype=float), vb, tb0, tb1)
+
+
 def closest_approach(a: Pieces, b: Pieces, window_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each pair (a[i], b[i]): (distance_m, tA_s, tB_s) of the closest approach; inf where the
     two motions never share a moment within the window."""
     if window_s < 0:
         raise ValueError(f"window_s must be >= 0, got {window_s}")
-    ta0, ta1, tb0, tb1 = _finite_times(a, b, window_s)
-    va = _velocity(a.p0_m, a.p1_m, ta0, ta1)
-    vb = _velocity(b.p0_m, b.p1_m, tb0, tb1)
-    # Work in times relative to A's start, so large mission clocks lose no precision.
-    ref = ta0.copy()
-    ta0, ta1, tb0, tb1 = ta0 - ref, ta1 - ref, tb0 - ref, tb1 - ref
-    # d(tA, tB) = c + vA tA - vB tB
-    c = a.p0_m - b.p0_m - va * ta0[:, None] + vb * tb0[:, None]
-    w = float(window_s)
-    n = len(ref)
-    best = np.full(n, np.inf)
-    best_ta = np.full(n, np.nan)
-    best_tb = np.full(n, np.nan)
+    if len(a) == 0:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    return _all_pairs(*_prepared(a, b, window_s), float(window_s), np.zeros(len(a)))
 
-    def consider(ta_0, ta_u, tb_0, tb_u, u0, u1):
-        # (tA, tB) = (ta_0 + ta_u u, tb_0 + tb_u u) for u in [u0, u1]; d = e + f u.
-        ok = u0 <= u1
-        e = c + va * ta_0[:, None] - vb * tb_0[:, None]
-        f = va * ta_u[:, None] - vb * tb_u[:, None]
-        ff = np.einsum("ij,ij->i", f, f)
-        ef = np.einsum("ij,ij->i", e, f)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.where(ff > 0, -ef / np.where(ff > 0, ff, 1.0), u0)
-        u = np.clip(u, u0, np.maximum(u0, u1))
-        dist = np.linalg.norm(e + f * u[:, None], axis=1)
-        better = ok & (dist < best)
-        best[better] = dist[better]
-        best_ta[better] = (ta_0 + ta_u * u)[better]
-        best_tb[better] = (tb_0 + tb_u * u)[better]
 
-    zero, one = np.zeros(n), np.ones(n)
-    for t_a in (ta0, ta1):  # tA fixed, u = tB
-        consider(t_a, zero, zero, one, np.maximum(tb0, t_a - w), np.minimum(tb1, t_a + w))
-    for t_b in (tb0, tb1):  # tB fixed, u = tA
-        consider(zero, one, t_b, zero, np.maximum(ta0, t_b - w), np.minimum(ta1, t_b + w))
-    for shift in (w, -w):  # tA = tB + shift, u = tB
-        consider(np.full(n, shift), one, zero, one, np.maximum(tb0, ta0 - shift), np.minimum(tb1, ta1 - shift))
-
-    # The unconstrained stationary point, when the motions are not parallel and it is feasible.
-    aa = np.einsum("ij,ij->i", va, va)
-    bb = np.einsum("ij,ij->i", vb, vb)
-    ab = np.einsum("ij,ij->i", va, vb)
-    det = aa * bb - ab * ab
-    solvable = det > 1e-12 * np.maximum(aa * bb, 1e-300)
-    if np.any(solvable):
-        ca = np.einsum("ij,ij->i", va, c)
-        cb = np.einsum("ij,ij->i", vb, c)
-        safe = np.where(solvable, det, 1.0)
-        # Normal equations: [aa, -ab; -ab, bb] [tA, tB] = [-ca, cb].
-        ta = (-ca * bb + ab * cb) / safe
-        tb = (aa * cb - ab * ca) / safe
-        feasible = solvable & (ta >= ta0) & (ta <= ta1) & (tb >= tb0) & (tb <= tb1) & (np.abs(ta - tb) <= w)
-        dist = np.linalg.norm(c + va * ta[:, None] - vb * tb[:, None], axis=1)
-        better = feasible & (dist < best)
-        best[better] = dist[better]
-        best_ta[better] = ta[better]
-        best_tb[better] = tb[better]
-    return best, best_ta + ref, best_tb + ref
+def clearing_shifts_s(a: Pieces, b: Pieces, window_s: float, separation_m: float, upper_s: np.ndarray) -> np.ndarray:
+    """For each pair: how much later a[i] must run (at most upper_s[i]) to stay separation_m from b[i];
+    exact to 1e-7 s when a[i] conflicts with b[i] now and no longer conflicts at upper_s[i]."""
+    if len(a) == 0:
+        return np.zeros(0)
+    return _clearing_shifts(*_prepared(a, b, window_s), float(window_s), float(separation_m), np.asarray(upper_s, dtype=float))

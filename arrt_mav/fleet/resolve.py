@@ -24,7 +24,7 @@ from typing import Callable, Literal, Sequence
 import numpy as np
 
 from arrt_mav.fleet.conflicts import DEFAULT_PIECE_M, Approach, FleetChecker, Hits, find_conflicts, min_separation
-from arrt_mav.fleet.closest_approach import closest_approach
+from arrt_mav.fleet.closest_approach import clearing_shifts_s
 from arrt_mav.fleet.segments import HOLD, LEG, POST, PRE, Pieces, concat, route_pieces
 from arrt_mav.fleet.timing import SpeedModel, TimedRoute, distinct_points, schedule
 from arrt_mav.world import Box, World
@@ -164,26 +164,16 @@ def _placeholder(vehicle: FleetVehicle, index: int) -> Pieces:
 
 
 def _clearing_delay_s(q: Pieces, f: Pieces, settings: FleetSettings) -> float:
-    """The smallest shift later of the single piece q that keeps it separated from the single piece f.
+    """The smallest shift later of the pieces q[i] (all shifted together) that keeps each one
+    separated from its f[i], given that every pair conflicts now.
 
     For two linear motions the shifts that conflict form one interval (the image of a convex set
-    under a linear map), so on [0, inf) conflicting is monotone and a bracketing search is exact
-    to its last step.
+    under a linear map); each pair conflicts at shift 0, so the shifts that conflict for any pair
+    are [0, the largest of the pairs' interval ends), found per pair by bisection.
     """
     window_s = 2 * settings.time_margin_s
-    upper_s = float(f.t1_s[0] + window_s - q.t0_s[0]) + 1e-3  # beyond: their times no longer meet
-    lo_s, hi_s = 0.0, max(upper_s, 1e-3)
-    for _ in range(4):
-        shifts = np.linspace(lo_s, hi_s, 33)
-        qq = q.take(np.zeros(len(shifts), int)).shifted(shifts)
-        ff = f.take(np.zeros(len(shifts), int))
-        dist, _, _ = closest_approach(qq, ff, window_s)
-        clear = np.flatnonzero(dist >= settings.separation_m)
-        first = int(clear[0]) if len(clear) else len(shifts) - 1
-        if first == 0:
-            return float(shifts[0])
-        lo_s, hi_s = float(shifts[first - 1]), float(shifts[first])
-    return hi_s + 1e-6
+    upper_s = np.maximum(f.t1_s + window_s - q.t0_s, 0.0) + 1e-3  # beyond: their times no longer meet
+    return float(clearing_shifts_s(q, f, window_s, settings.separation_m, upper_s).max()) + 1e-6
 
 
 @dataclass(frozen=True)
@@ -220,10 +210,13 @@ def _delay_search(
             holds[base] = 0.0
             continue
         target = base if kind == LEG else len(route_m) - 2  # POST: arrive later
-        if by_volume:  # start the volume after the other's ends
-            wait_s = float(checker.pieces.t1_s[fi] - pieces.t0_s[qi]) + 2 * settings.time_margin_s + 1e-6
+        # every hit on the same leg (or the same arrival) is cleared by this one hold
+        same = (pieces.kind[hits.query] == kind) & (pieces.base[hits.query] == base) & np.isfinite(checker.pieces.t1_s[hits.fixed])
+        q_same, f_same = hits.query[same], hits.fixed[same]
+        if by_volume:  # start the volumes after the others' end
+            wait_s = float(np.max(checker.pieces.t1_s[f_same] - pieces.t0_s[q_same])) + 2 * settings.time_margin_s + 1e-6
         else:
-            wait_s = _clearing_delay_s(pieces.take(np.array([qi])), checker.pieces.take(np.array([fi])), settings)
+            wait_s = _clearing_delay_s(pieces.take(q_same), checker.pieces.take(f_same), settings)
         holds[target] += wait_s
         if holds.sum() > settings.max_delay_s:
             return _Blocked(timed, pieces, hits, f"waiting would take more than max_delay_s = {settings.max_delay_s} s")
