@@ -13,16 +13,49 @@ capsules are not used: they are inexact.
 
 Boxes are closed: a segment that touches a face, edge or corner collides, and a zero-thickness
 plate blocks.
+
+`GridChecker` answers the same closed tests through the broad phase (`broad_phase.py`): what
+the planners and `refine` use. `path_collision_free`, the final word on a path, stays
+independent of it: numpy slabs over every box (in chunks, so memory stays bounded) and FCL's
+own AABB tree, both cached per world.
 """
 
 from __future__ import annotations
 
+import weakref
+from collections.abc import Callable
+from typing import TypeVar
+
 import fcl
 import numpy as np
 
+from arrt_mav import broad_phase
 from arrt_mav.world import World
 
 FCL_PIECE_LENGTH_M = 10.0
+SLAB_CHUNK_ELEMENTS = 1_000_000  # segments x boxes per vectorised slab test (bounds its memory)
+
+T = TypeVar("T")
+
+
+def cached_per_world(build: Callable[..., T]) -> Callable[..., T]:
+    """`build(world, *args)` computed once per world object and arguments.
+
+    Keyed by identity, not by value: hashing a frozen World hashes every box (O(n) per call,
+    milliseconds at 10,000 boxes). An entry goes when its world is garbage-collected."""
+    cache: dict[tuple, T] = {}
+
+    def get(world: World, *args: object) -> T:
+        key = (id(world), *args)
+        if key not in cache:
+            cache[key] = build(world, *args)
+            weakref.finalize(world, cache.pop, key, None)
+        return cache[key]
+
+    get.cache_clear = cache.clear  # type: ignore[attr-defined]
+    get.__doc__ = build.__doc__
+    get.__name__ = build.__name__
+    return get
 
 
 # ------------------------------------------------------------------- exact numpy slab test
@@ -98,13 +131,72 @@ class NumpyChecker:
 
     def segments_free(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
         """bool (N,): which of the N segments are free."""
-        n = len(np.asarray(a_m, dtype=float).reshape(-1, 3))
-        if len(self.lo_m) == 0 or n == 0:
+        a = np.asarray(a_m, dtype=float).reshape(-1, 3)
+        b = np.asarray(b_m, dtype=float).reshape(-1, 3)
+        n, m = len(a), len(self.lo_m)
+        if m == 0 or n == 0:
             return np.ones(n, dtype=bool)
-        return ~self.hits(a_m, b_m).any(axis=1)
+        free = np.ones(n, dtype=bool)
+        rows = max(1, SLAB_CHUNK_ELEMENTS // m)
+        for i in range(0, n, rows):
+            for j in range(0, m, SLAB_CHUNK_ELEMENTS):
+                pending = np.flatnonzero(free[i : i + rows]) + i
+                if len(pending) == 0:
+                    break
+                lo_t, hi_t = self._lo_t[:, :, j : j + SLAB_CHUNK_ELEMENTS], self._hi_t[:, :, j : j + SLAB_CHUNK_ELEMENTS]
+                hit = _slab_hits(_coordinate_first(a[pending])[:, :, None], _coordinate_first(b[pending])[:, :, None], lo_t, hi_t)
+                free[pending[hit.any(axis=1)]] = False
+        return free
 
     def path_free(self, path_m: np.ndarray) -> bool:
         path = np.asarray(path_m, dtype=float)
+        if len(path) == 1:
+            return self.point_free(path[0])
+        return bool(self.segments_free(path[:-1], path[1:]).all())
+
+
+class GridChecker:
+    """The closed point / segment tests of NumpyChecker through the broad phase: the same
+    answers, at a cost that follows the boxes near the query rather than all of them.
+
+    `grid` is the `broad_phase.BoxGrid` the compiled planners take directly."""
+
+    def __init__(self, lo_m: np.ndarray, hi_m: np.ndarray, bounds_lo_m: np.ndarray, bounds_hi_m: np.ndarray) -> None:
+        self.grid = broad_phase.build_grid(lo_m, hi_m, bounds_lo_m, bounds_hi_m)
+        self.lo_m, self.hi_m = self.grid.lo, self.grid.hi
+
+    @classmethod
+    def of_world(cls, world: World, clearance_m: float | None = None) -> "GridChecker":
+        lo, hi = world.box_arrays(clearance_m)
+        return cls(lo, hi, np.asarray(world.bounds_min_m, dtype=float), np.asarray(world.bounds_max_m, dtype=float))
+
+    @staticmethod
+    def _rows(points_m: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(points_m, dtype=float).reshape(-1, 3)
+
+    def point_box(self, point_m: np.ndarray) -> int:
+        """The lowest index of a box containing the point, or -1."""
+        return int(broad_phase.point_box(self._rows(point_m)[0], self.grid))
+
+    def point_free(self, point_m: np.ndarray) -> bool:
+        return self.point_box(point_m) < 0
+
+    def points_free(self, points_m: np.ndarray) -> np.ndarray:
+        return broad_phase.points_box(self._rows(points_m), self.grid) < 0
+
+    def segment_free(self, a_m: np.ndarray, b_m: np.ndarray) -> bool:
+        return bool(broad_phase.seg_free(self._rows(a_m)[0], self._rows(b_m)[0], self.grid))
+
+    def segments_free(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+        """bool (N,): which of the N segments are free."""
+        return broad_phase.segments_free(self._rows(a_m), self._rows(b_m), self.grid)
+
+    def hits(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+        """bool (N, M): segment n touches or crosses box m."""
+        return broad_phase.hit_matrix(self._rows(a_m), self._rows(b_m), self.grid)
+
+    def path_free(self, path_m: np.ndarray) -> bool:
+        path = self._rows(path_m)
         if len(path) == 1:
             return self.point_free(path[0])
         return bool(self.segments_free(path[:-1], path[1:]).all())
@@ -178,8 +270,20 @@ class FclChecker:
         return all(self.segment_free(a, b) for a, b in zip(path[:-1], path[1:]))
 
 
+@cached_per_world
+def numpy_checker(world: World, clearance_m: float | None = None) -> NumpyChecker:
+    """The NumpyChecker of a world (and clearance), built once per world object."""
+    return NumpyChecker(world, clearance_m)
+
+
+@cached_per_world
+def fcl_checker(world: World, clearance_m: float | None = None) -> FclChecker:
+    """The FclChecker of a world (and clearance), built once per world object (and process)."""
+    return FclChecker(world, clearance_m)
+
+
 def path_collision_free(world: World, path_m: np.ndarray, clearance_m: float | None = None) -> bool:
     """True only if both checkers agree the whole path, inside the bounds, is free."""
     path = np.asarray(path_m, dtype=float)
     inside = all(world.in_bounds(p) for p in path)
-    return inside and NumpyChecker(world, clearance_m).path_free(path) and FclChecker(world, clearance_m).path_free(path)
+    return inside and numpy_checker(world, clearance_m).path_free(path) and fcl_checker(world, clearance_m).path_free(path)

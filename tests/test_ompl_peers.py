@@ -15,7 +15,8 @@ from arrt_mav.collision import NumpyChecker, path_collision_free  # noqa: E402
 from arrt_mav.planners import registry  # noqa: E402
 from arrt_mav.planners.base import PlannerSettings, Problem  # noqa: E402
 from arrt_mav.planners.ompl_peers import PEERS, CostTrace, OmplSetup  # noqa: E402
-from arrt_mav.planners.rrt_family import EdgeChecker  # noqa: E402
+from arrt_mav.planners.checker import EdgeChecker  # noqa: E402
+from arrt_mav.planners.edge_geometry import planning_box_arrays  # noqa: E402
 from arrt_mav.world import Box, World, load_mission  # noqa: E402
 
 from planner_checks import MISSIONS, assert_valid_plan, paper_problems  # noqa: E402
@@ -54,7 +55,7 @@ def test_motion_validator_is_our_exact_check() -> None:
     rng = np.random.default_rng(4)
     a = rng.random((400, 3)) * 100
     b = np.clip(a + rng.uniform(-30, 30, a.shape), 0, 100)
-    expected = NumpyChecker(world).segments_free(a, b)
+    expected = NumpyChecker.from_box_arrays(*planning_box_arrays(world)).segments_free(a, b)
     s1, s2 = setup.space.allocState(), setup.space.allocState()
     got = []
     for p, q in zip(a, b):

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from arrt_mav.collision import NumpyChecker, path_collision_free, segments_hit_boxes
+from arrt_mav import broad_phase
+from arrt_mav.collision import GridChecker, NumpyChecker, path_collision_free, segments_hit_boxes
 from arrt_mav.planners.base import path_length_m
-from arrt_mav.planners import _obstacle_kernels
 from arrt_mav.planners.refine import refine_path, shortcut_path
 from arrt_mav.planners.visibility import reference_optimum_m, shortest_path_m
 from arrt_mav.world import Box, World, load_mission
@@ -163,7 +163,8 @@ def test_vectorised_slab_test_matches_the_scalar_kernel_on_degenerate_boxes() ->
     a = rng.choice(grid, size=(5000, 3))
     b = rng.choice(grid, size=(5000, 3))
     a[:2500] += rng.normal(scale=0.3, size=(2500, 3))
-    expected = np.array([[_obstacle_kernels.seg_hits_box(p, q, l, h) for l, h in zip(lo, hi)] for p, q in zip(a, b)])
+    expected = np.array([[broad_phase.seg_hits_box(p, q, l, h) for l, h in zip(lo, hi)] for p, q in zip(a, b)])
     assert 0 < expected.sum() < expected.size
     np.testing.assert_array_equal(NumpyChecker.from_box_arrays(lo, hi).hits(a, b), expected)
+    np.testing.assert_array_equal(GridChecker(lo, hi, np.zeros(3), np.full(3, 6.0)).hits(a, b), expected)
     np.testing.assert_array_equal(segments_hit_boxes(a, b, lo, hi), expected)

@@ -11,20 +11,11 @@ import pytest
 from arrt_mav.collision import NumpyChecker, path_collision_free
 from arrt_mav.planners import registry
 from arrt_mav.planners.base import PlannerSettings, Problem
-from arrt_mav.planners.rrt_family import (
-    EdgeChecker,
-    Forest,
-    OccupancyGrid,
-    SamplingBudget,
-    _add_vertex,
-    _near,
-    _nearest,
-    _push_out,
-    _reparent,
-    free_volume_m3,
-    rewire_radius_m,
-    rrt_star_gamma,
-)
+from arrt_mav.broad_phase import build_grid
+from arrt_mav.planners.checker import EdgeChecker
+from arrt_mav.planners.edge_geometry import planning_box_arrays
+from arrt_mav.planners.rrt_family import SamplingBudget, free_volume_m3, rewire_radius_m, rrt_star_gamma
+from arrt_mav.planners.tree_kernels import Forest, _add_vertex, _near, _nearest, _push_out, _reparent
 from arrt_mav.world import Box, World, load_mission
 
 from planner_checks import MISSIONS, assert_valid_plan, paper_problems  # noqa: E402
@@ -140,7 +131,7 @@ def test_rewire_radius_formula() -> None:
 
 
 @pytest.mark.parametrize("map_name", ["small", "medium", "crowded", "large"])
-def test_grid_screen_never_clears_a_blocked_segment(map_name: str) -> None:
+def test_edge_checks_are_the_exact_test_on_the_planning_boxes(map_name: str) -> None:
     world = load_mission(MISSIONS / f"paper-{map_name}.yaml").world
     edges = EdgeChecker(world)
     rng = np.random.default_rng(5)
@@ -153,19 +144,10 @@ def test_grid_screen_never_clears_a_blocked_segment(map_name: str) -> None:
     a[::7, 2] = top[2]
     b = np.clip(a + rng.uniform(-15, 15, a.shape), 0, top)
     b[::7, 2] = top[2]
-    exact = edges.exact.segments_free(a, b)
-    scalar = np.array([edges.grid.clear(p, q) for p, q in zip(a, b)])
-    np.testing.assert_array_equal(scalar, edges.grid.clear_many(a, b))
-    assert not np.any(scalar & ~exact)
+    exact = NumpyChecker.from_box_arrays(*planning_box_arrays(world)).segments_free(a, b)
+    assert exact.any() and not exact.all()
     np.testing.assert_array_equal(edges.free_many(a, b), exact)
     assert all(edges.free(p, q) == e for p, q, e in zip(a[:300], b[:300], exact[:300]))
-
-
-def test_grid_marks_a_touching_plate() -> None:
-    world = World((0, 0, 0), (10, 10, 10), (Box("plate", (5, 0, 0), (5, 10, 10)),))
-    grid = OccupancyGrid(world, *world.box_arrays())
-    assert not grid.clear(np.array([4.0, 5.0, 5.0]), np.array([5.0, 5.0, 5.0]))
-    assert grid.clear(np.array([1.0, 1.0, 1.0]), np.array([2.0, 2.0, 2.0]))
 
 
 def test_forest_queries_match_brute_force() -> None:
@@ -206,10 +188,10 @@ def test_reparent_shifts_the_subtree_cost() -> None:
 
 
 def test_push_out_moves_a_sample_through_the_nearest_face() -> None:
-    lo, hi = np.array([[0.0, 0.0, 0.0]]), np.array([[10.0, 10.0, 10.0]])
+    grid = build_grid(np.array([[0.0, 0.0, 0.0]]), np.array([[10.0, 10.0, 10.0]]), np.zeros(3), np.full(3, 20.0))
     p = np.array([9.0, 5.0, 4.0])
-    _push_out(p, lo, hi, 0.1)
+    _push_out(p, grid, 0.1)
     np.testing.assert_allclose(p, [10.1, 5.0, 4.0])
     q = np.array([11.0, 5.0, 5.0])  # outside: untouched
-    _push_out(q, lo, hi, 0.1)
+    _push_out(q, grid, 0.1)
     np.testing.assert_allclose(q, [11.0, 5.0, 5.0])

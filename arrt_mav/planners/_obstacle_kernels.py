@@ -4,13 +4,16 @@ They implement exactly the semantics documented there and in collision.py (close
 same slab arithmetic as `segments_hit_boxes`), one scalar leg at a time, which numpy cannot do
 without ~50 us of call overhead per tiny array operation.
 
-Arrays: lo, hi (M, 3) inflated boxes; center (M, 3); radius (M,); blo, bhi (3,) map bounds.
+Every box query goes through the broad phase (`arrt_mav.broad_phase`): g is the `BoxGrid` of
+the planning boxes (lo, hi, centres and bounding radii inside); blo, bhi (3,) the map bounds.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from arrt_mav.broad_phase import first_blocking_box, point_box, seg_free
 
 MAX_DETOURS_PER_LEG = 12
 MAX_RELOCATIONS = 4
@@ -20,79 +23,7 @@ BIG = 1e12
 
 
 @njit(cache=True)
-def seg_hits_box(a, b, lo, hi) -> bool:
-    t_in = 0.0
-    t_out = 1.0
-    for axis in range(3):
-        d = b[axis] - a[axis]
-        if d == 0.0:
-            if a[axis] < lo[axis] or a[axis] > hi[axis]:
-                return False
-        else:
-            t1 = (lo[axis] - a[axis]) / d
-            t2 = (hi[axis] - a[axis]) / d
-            if t1 > t2:
-                t1, t2 = t2, t1
-            if t1 > t_in:
-                t_in = t1
-            if t2 < t_out:
-                t_out = t2
-            if t_in > t_out:
-                return False
-    return True
-
-
-@njit(cache=True)
-def seg_free(a, b, lo, hi) -> bool:
-    for i in range(lo.shape[0]):
-        if seg_hits_box(a, b, lo[i], hi[i]):
-            return False
-    return True
-
-
-@njit(cache=True)
-def point_box(p, lo, hi) -> int:
-    """Index of the first box containing p (closed), or -1."""
-    for i in range(lo.shape[0]):
-        inside = True
-        for axis in range(3):
-            if p[axis] < lo[i, axis] or p[axis] > hi[i, axis]:
-                inside = False
-                break
-        if inside:
-            return i
-    return -1
-
-
-@njit(cache=True)
-def first_blocking_box(a, b, lo, hi, center, radius) -> int:
-    """The box nearest to a among those the leg a-b hits (sorting phase), or -1.
-
-    Bounding-sphere screen first (Algorithm 2: height h of the centre over the leg vs R)."""
-    d = b - a
-    length_sq = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-    best = -1
-    best_distance = np.inf
-    for i in range(lo.shape[0]):
-        c = center[i]
-        t = 0.0
-        if length_sq > 0.0:
-            t = ((c[0] - a[0]) * d[0] + (c[1] - a[1]) * d[1] + (c[2] - a[2]) * d[2]) / length_sq
-            t = min(max(t, 0.0), 1.0)
-        h = np.sqrt(((a[0] + t * d[0] - c[0]) ** 2) + ((a[1] + t * d[1] - c[1]) ** 2) + ((a[2] + t * d[2] - c[2]) ** 2))
-        if h > radius[i] + 1e-9:
-            continue
-        if not seg_hits_box(a, b, lo[i], hi[i]):
-            continue
-        distance = np.sqrt(((c[0] - a[0]) ** 2) + ((c[1] - a[1]) ** 2) + ((c[2] - a[2]) ** 2)) - radius[i]
-        if distance < best_distance:
-            best_distance = distance
-            best = i
-    return best
-
-
-@njit(cache=True)
-def detour_corners(box, a, b, lo, hi, blo, bhi, margin):
+def detour_corners(box, a, b, g, blo, bhi, margin):
     """Pushed-out corners of `box` for the leg a-b, inside the map and outside every box.
 
     Returns (corners (8, 3), count). An axis with no corner inside the map keeps the leg's
@@ -100,7 +31,7 @@ def detour_corners(box, a, b, lo, hi, blo, bhi, margin):
     options = np.empty((3, 2))
     n_options = np.zeros(3, dtype=np.int64)
     for axis in range(3):
-        for value in (lo[box, axis] - margin, hi[box, axis] + margin):
+        for value in (g.lo[box, axis] - margin, g.hi[box, axis] + margin):
             if blo[axis] <= value <= bhi[axis]:
                 options[axis, n_options[axis]] = value
                 n_options[axis] += 1
@@ -117,7 +48,7 @@ def detour_corners(box, a, b, lo, hi, blo, bhi, margin):
                 point[0] = options[0, i]
                 point[1] = options[1, j]
                 point[2] = options[2, k]
-                if point_box(point, lo, hi) < 0:
+                if point_box(point, g) < 0:
                     corners[count] = point
                     count += 1
     return corners, count
@@ -129,12 +60,12 @@ def _distance(a, b) -> float:
 
 
 @njit(cache=True)
-def corner_route(box, p, q, lo, hi, blo, bhi, margin):
+def corner_route(box, p, q, g, blo, bhi, margin):
     """Algorithm 2, line 3: the nearest corner to the current station (one in sight of it if
     any), then, unless the next station is in sight, the adjacent corner that brings it closest.
 
     Returns (points (2, 3), count); count 0 = no corner available."""
-    corners, n = detour_corners(box, p, q, lo, hi, blo, bhi, margin)
+    corners, n = detour_corners(box, p, q, g, blo, bhi, margin)
     route = np.empty((2, 3))
     if n == 0:
         return route, 0
@@ -142,13 +73,13 @@ def corner_route(box, p, q, lo, hi, blo, bhi, margin):
     first_score = np.inf
     for i in range(n):
         score = _distance(p, corners[i])
-        if not seg_free(p, corners[i], lo, hi):
+        if not seg_free(p, corners[i], g):
             score += BIG
         if score < first_score:
             first_score = score
             first = i
     route[0] = corners[first]
-    if seg_free(corners[first], q, lo, hi):
+    if seg_free(corners[first], q, g):
         return route, 1
     second = -1
     second_score = np.inf
@@ -160,7 +91,7 @@ def corner_route(box, p, q, lo, hi, blo, bhi, margin):
         if differing != 1:
             continue
         score = _distance(corners[first], corners[i]) + _distance(corners[i], q)
-        if not seg_free(corners[i], q, lo, hi):
+        if not seg_free(corners[i], q, g):
             score += BIG
         if score < second_score:
             second_score = score
@@ -172,7 +103,7 @@ def corner_route(box, p, q, lo, hi, blo, bhi, margin):
 
 
 @njit(cache=True)
-def detour_leg(a, b, lo, hi, center, radius, blo, bhi, margin):
+def detour_leg(a, b, g, blo, bhi, margin):
     """Points strictly between a and b that make the leg collision-free.
 
     Returns (points (LEG_CAPACITY, 3), count); count -1 = could not be cleared within
@@ -190,7 +121,7 @@ def detour_leg(a, b, lo, hi, center, radius, blo, bhi, margin):
         top -= 1
         p = stack[top, 0].copy()
         q = stack[top, 1].copy()
-        box = first_blocking_box(p, q, lo, hi, center, radius)
+        box = first_blocking_box(p, q, g)
         if box < 0:
             out[n_out] = q
             n_out += 1
@@ -198,7 +129,7 @@ def detour_leg(a, b, lo, hi, center, radius, blo, bhi, margin):
         detours += 1
         if detours > MAX_DETOURS_PER_LEG:
             return out, -1
-        route, n_route = corner_route(box, p, q, lo, hi, blo, bhi, margin)
+        route, n_route = corner_route(box, p, q, g, blo, bhi, margin)
         if n_route == 0:
             return out, -1
         # chain p, route..., q pushed in reverse so it is processed from p.
@@ -215,14 +146,14 @@ def detour_leg(a, b, lo, hi, center, radius, blo, bhi, margin):
 
 
 @njit(cache=True)
-def relocate(points, lo, hi, blo, bhi, margin):
+def relocate(points, g, blo, bhi, margin):
     """Algorithm 1 in place: a point inside a box moves to the nearest pushed-out corner."""
     for row in range(points.shape[0]):
         for _ in range(MAX_RELOCATIONS):
-            box = point_box(points[row], lo, hi)
+            box = point_box(points[row], g)
             if box < 0:
                 break
-            corners, n = detour_corners(box, points[row], points[row], lo, hi, blo, bhi, margin)
+            corners, n = detour_corners(box, points[row], points[row], g, blo, bhi, margin)
             if n == 0:
                 break
             best = 0
@@ -236,7 +167,7 @@ def relocate(points, lo, hi, blo, bhi, margin):
 
 
 @njit(cache=True)
-def mend_paths(stations, lo, hi, center, radius, blo, bhi, margin):
+def mend_paths(stations, g, blo, bhi, margin):
     """Detour every blocked leg of every path (n, k, 3).
 
     Returns (points (n, capacity, 3), counts (n,), costs (n,)); an unmendable path has count 0
@@ -253,8 +184,8 @@ def mend_paths(stations, lo, hi, center, radius, blo, bhi, margin):
         for leg in range(k - 1):
             p = stations[wolf, leg]
             q = stations[wolf, leg + 1]
-            if not seg_free(p, q, lo, hi):
-                via, n_via = detour_leg(p, q, lo, hi, center, radius, blo, bhi, margin)
+            if not seg_free(p, q, g):
+                via, n_via = detour_leg(p, q, g, blo, bhi, margin)
                 if n_via < 0:
                     ok = False
                     break
@@ -273,7 +204,7 @@ def mend_paths(stations, lo, hi, center, radius, blo, bhi, margin):
 
 
 @njit(cache=True)
-def grow_stations(start, goal, steps, azimuth_noise, elevation_noise, keep_height, lo, hi, blo, bhi, margin):
+def grow_stations(start, goal, steps, azimuth_noise, elevation_noise, keep_height, g, blo, bhi, margin):
     """Adapted-RRT station growth (Eqs. 21-24 with Algorithm 1) for a pack of wolves.
 
     steps (n, dim) step lengths; azimuth_noise, elevation_noise (n, dim) angle offsets in
@@ -299,7 +230,7 @@ def grow_stations(start, goal, steps, azimuth_noise, elevation_noise, keep_heigh
             current[2] = current[2] + step * np.sin(elevation)
             for axis in range(3):
                 current[axis] = min(max(current[axis], blo[axis]), bhi[axis])
-            relocate(current.reshape(1, 3), lo, hi, blo, bhi, margin)
+            relocate(current.reshape(1, 3), g, blo, bhi, margin)
             out[wolf, k + 1] = current
         out[wolf, dim + 1] = goal
     return out

@@ -21,22 +21,19 @@ shortest kept; without it (`--paper`) the result is the method alone.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from arrt_mav.collision import path_collision_free
 from arrt_mav.metaheuristics.exgwo import exgwo_update
 from arrt_mav.metaheuristics.gwo import gwo_update, select_leaders
 from arrt_mav.metaheuristics.igwo import igwo_update
 from arrt_mav.metaheuristics.schedules import A_SCHEDULES
-from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
-from arrt_mav.planners import _obstacle_kernels as kernels
-from arrt_mav.planners.obstacle_management import DETOUR_MARGIN_M, ObstacleManager
-from arrt_mav.planners.refine import refine_path
+from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem
+from arrt_mav.planners.checker import WorldChecker
+from arrt_mav.planners.finish import Deadline, finish_plan, problem_checker
+from arrt_mav.planners.obstacle_management import ObstacleManager
 from arrt_mav.planners.registry import register
-from arrt_mav.world import World
 
 STEP_MIN_R = 0.05
 STEP_MAX_R = 2.0
@@ -69,24 +66,20 @@ class AdaptedRrtOptions:
 class _PathGrower:
     """Grows every wolf's stations from S towards D and mends them into feasible paths."""
 
-    def __init__(self, problem: Problem, options: AdaptedRrtOptions) -> None:
+    def __init__(self, problem: Problem, options: AdaptedRrtOptions, checker: WorldChecker) -> None:
         self.start = np.ascontiguousarray(problem.start_m, dtype=float)
         self.goal = np.ascontiguousarray(problem.goal_m, dtype=float)
         self.options = options
         self.beta_rad = np.deg2rad(options.beta_deg)
-        self.obstacles = ObstacleManager(problem.world)
+        self.obstacles = ObstacleManager(problem.world, checker)
 
     def grow(self, steps_m: np.ndarray, a: float, rng: np.random.Generator) -> np.ndarray:
         """Stations (n, dim + 2, 3): S, s1..s_dim, D for step lengths (n, dim)."""
         spread = self.beta_rad * a
         azimuth_noise = rng.uniform(-spread, spread, steps_m.shape)
         elevation_noise = rng.uniform(-spread, spread, steps_m.shape)
-        manager = self.obstacles
-        return kernels.grow_stations(
-            self.start, self.goal, np.ascontiguousarray(steps_m, dtype=float), azimuth_noise, elevation_noise,
-            self.options.literal_eq24, manager.lo_m, manager.hi_m, manager.bounds_lo_m, manager.bounds_hi_m,
-            DETOUR_MARGIN_M,
-        )
+        return self.obstacles.grow_stations(
+            self.start, self.goal, steps_m, azimuth_noise, elevation_noise, self.options.literal_eq24)
 
     def mend(self, stations_m: np.ndarray) -> tuple[list[np.ndarray | None], np.ndarray]:
         """Detour every blocked leg (Algorithm 2). Returns paths (None = infeasible) and costs."""
@@ -145,15 +138,16 @@ class AdaptedRrt:
         return out
 
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
-        started = time.perf_counter()
+        deadline = Deadline(settings.time_limit_s)
         options = AdaptedRrtOptions.from_settings(self.variant, settings)
         schedule = A_SCHEDULES[options.a_schedule]
-        grower = _PathGrower(problem, options)
+        checker = problem_checker(problem)
+        grower = _PathGrower(problem, options, checker)
         n, dim, iterations = settings.population, settings.stations, settings.iterations
         r = float(np.linalg.norm(problem.goal_m - problem.start_m)) / (dim + 1)
         if r == 0.0:
             path = np.stack([problem.start_m, problem.goal_m])
-            return PlanResult("ok", path, 0.0, (0.0,) * iterations, time.perf_counter() - started)
+            return PlanResult("ok", path, 0.0, (0.0,) * iterations, deadline.elapsed_s())
         step_lo, step_hi = STEP_MIN_R * r, STEP_MAX_R * r
         archive = _Archive(max(1, options.refine_candidates))
 
@@ -163,6 +157,9 @@ class AdaptedRrt:
         archive.offer_pack(paths, fitness)
         convergence: list[float] = []
         for t in range(iterations):
+            if deadline.expired():  # the best so far stands; the convergence repeats it
+                convergence += [archive.best_cost] * (iterations - t)
+                break
             a = schedule(t, iterations)
             steps = self._update(steps, fitness, leader_steps, a, rng)
             steps = np.clip(_pull_towards_r(steps, r, rng), step_lo, step_hi)
@@ -172,23 +169,8 @@ class AdaptedRrt:
             convergence.append(archive.best_cost)
 
         stats: dict = {"r_m": r, "paper_cost_m": archive.best_cost}
-        if not archive.items:
-            return no_path(time.perf_counter() - started, tuple(convergence), **stats)
-        best_path = _refine_best(archive, problem.world) if settings.refine else archive.items[0][1]
-        if not path_collision_free(problem.world, best_path):
-            return no_path(time.perf_counter() - started, tuple(convergence), reason="final check failed", **stats)
-        return PlanResult("ok", best_path, path_length_m(best_path), tuple(convergence), time.perf_counter() - started, stats)
-
-
-def _refine_best(archive: _Archive, world: World) -> np.ndarray:
-    """Post-optimise every archived path and keep the shortest (refinement never lengthens)."""
-    best_cost, best_path = archive.items[0]
-    for _, candidate in archive.items:
-        refined = refine_path(candidate, world)
-        cost = path_length_m(refined)
-        if cost < best_cost:
-            best_cost, best_path = cost, refined
-    return best_path
+        candidates = [path for _, path in archive.items]
+        return finish_plan(problem, settings, candidates, tuple(convergence), deadline, stats, checker)
 
 
 for _variant in DEFAULT_A_SCHEDULE:

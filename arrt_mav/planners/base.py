@@ -14,11 +14,15 @@ Status = Literal["ok", "no_path"]
 
 @dataclass(frozen=True)
 class Problem:
-    """Plan from `start_m` to `goal_m` (map frame) inside `world` (its clearance applies)."""
+    """Plan from `start_m` to `goal_m` (map frame) inside `world` (its clearance applies).
+
+    `checker`: the world's `planners.checker.WorldChecker`, to share one across problems of
+    the same world; None = the planner takes `world_checker(world)` (built once per world)."""
 
     world: World
     start_m: np.ndarray
     goal_m: np.ndarray
+    checker: object | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start_m", np.asarray(self.start_m, dtype=float))

@@ -53,22 +53,22 @@ _INSERTION_MIN_GAIN = 1e-4  # a bend insertion is tried only where it may gain t
 
 @dataclass(frozen=True, eq=False)
 class EdgeSet:
-    """The offset, bounds-clipped edges of every box of a world.
+    """The offset, bounds-clipped edges of every box of a world, in box order.
 
-    `corner_edges[c]` lists (edge, end) pairs meeting at corner c, end 0 = t 0, 1 = t 1.
     Sides are -1 / +1 where a point sits on the low / high offset face of its own box in that
     axis (an outward normal), 0 where it does not (along the edge, collapsed or clipped).
+    `box_edge_start[j]:box_edge_start[j + 1]` are the edges of box j (`of_box`).
     """
 
     start_m: np.ndarray  # (E, 3)
     vector_m: np.ndarray  # (E, 3): end - start
-    box_index: np.ndarray  # (E,)
+    box_index: np.ndarray  # (E,), ascending
     edge_sides: np.ndarray  # (E, 3) int
     edge_corners: np.ndarray  # (E, 2) corner ids of t = 0 and t = 1
     corners_m: np.ndarray  # (C, 3)
     corner_sides: np.ndarray  # (C, 3) int
     corner_box: np.ndarray  # (C,)
-    corner_edges: tuple[tuple[tuple[int, int], ...], ...]
+    box_edge_start: np.ndarray  # (boxes + 1,)
 
     @property
     def count(self) -> int:
@@ -77,15 +77,42 @@ class EdgeSet:
     def points_m(self, edges: np.ndarray, t: np.ndarray) -> np.ndarray:
         return self.start_m[edges] + np.asarray(t, dtype=float)[..., None] * self.vector_m[edges]
 
+    def of_box(self, box: int) -> np.ndarray:
+        """The edge ids of one box."""
+        return np.arange(self.box_edge_start[box], self.box_edge_start[box + 1])
+
+    def of_boxes(self, boxes: np.ndarray) -> np.ndarray:
+        """The edge ids of several boxes, ascending for ascending boxes."""
+        boxes = np.asarray(boxes, dtype=int)
+        if len(boxes) == 0:
+            return np.zeros(0, dtype=int)
+        first, last = self.box_edge_start[boxes], self.box_edge_start[boxes + 1]
+        counts = last - first
+        offsets = np.repeat(first - np.cumsum(counts) + counts, counts)
+        return np.arange(int(counts.sum())) + offsets
+
+    @functools.cached_property
+    def corner_edges(self) -> tuple[tuple[tuple[int, int], ...], ...]:
+        """(edge, end) pairs meeting at each corner, end 0 = t 0, 1 = t 1 (built on first use)."""
+        incident: list[list[tuple[int, int]]] = [[] for _ in range(len(self.corners_m))]
+        for e, (c0, c1) in enumerate(self.edge_corners.tolist()):
+            incident[c0].append((e, 0))
+            incident[c1].append((e, 1))
+        return tuple(tuple(x) for x in incident)
+
 
 def planning_box_arrays(world: World) -> tuple[np.ndarray, np.ndarray]:
-    """The clearance boxes as the optimisation sees them: (lo, hi), each (n, 3).
+    """The boxes every planner plans against: (lo, hi), each (n, 3).
 
-    A box face closer than NODE_OFFSET_M to a bounds face (but inside the map) is extended to
-    it: a path threading such a sub-offset gap would be free only by a hair (FCL's answer
-    there depends on rounding), so the planners treat the gap as closed. These boxes contain
-    the world's, so whatever is free for them is free for `collision.NumpyChecker`."""
-    lo, hi = world.box_arrays()
+    Each clearance box grows by `checker.PLANNING_MARGIN_M` (1e-6 m) on every side, so a
+    path free for these boxes keeps that margin from the clearance boxes and an independent
+    checker can never call it touching (DESIGN.md §2). A face closer than NODE_OFFSET_M to
+    a bounds face (but inside the map) is extended to it: a path threading such a sub-offset
+    gap would be free only by a hair, so the planners treat the gap as closed. These boxes
+    contain the world's, so whatever is free for them is free for `collision.NumpyChecker`."""
+    from arrt_mav.planners.checker import PLANNING_MARGIN_M
+
+    lo, hi = world.box_arrays(world.clearance_m + PLANNING_MARGIN_M)
     bounds_lo = np.asarray(world.bounds_min_m, dtype=float)
     bounds_hi = np.asarray(world.bounds_max_m, dtype=float)
     lo = np.where((lo > bounds_lo) & (lo - bounds_lo < NODE_OFFSET_M), bounds_lo, lo)
@@ -154,63 +181,90 @@ def _box_corners_and_edges(
     return np.array(corners), np.array(sides), sorted(edges)
 
 
-@functools.lru_cache(maxsize=64)
 def box_edges(world: World) -> EdgeSet:
-    """The offset edges of every box of `world` (its clearance applies), cached per world."""
-    lo_c, hi_c = planning_box_arrays(world)
+    """The offset edges of every planning box of `world`, built once per world."""
+    from arrt_mav.planners.checker import world_checker
+
+    return world_checker(world).edges
+
+
+_TEMPLATE_CACHE: list = []
+
+
+def _template() -> tuple[np.ndarray, np.ndarray]:
+    """Corner bits (8, 3) and edges (12, 2) of a regular box, in `_box_corners_and_edges` order."""
+    if not _TEMPLATE_CACHE:
+        points, _, edges = _box_corners_and_edges(np.zeros(3), np.ones(3), np.ones(3, bool), np.ones(3, bool))
+        _TEMPLATE_CACHE.append((points.astype(bool), np.array(edges, dtype=int)))
+    return _TEMPLATE_CACHE[0]
+
+
+def build_box_edges(world: World, planning) -> EdgeSet:
+    """The offset edges of the planning boxes (`planning.lo_m`, `hi_m`), vectorised.
+
+    A regular box (extent in every axis after collapsing and clipping) has 8 distinct corners
+    and 12 edges in a fixed order; the others go through `offset_box_m` one by one. The result
+    is the same as building every box with `offset_box_m` and `_box_corners_and_edges`."""
+    lo_c, hi_c = planning.lo_m, planning.hi_m
+    m = len(lo_c)
     bounds_lo = np.asarray(world.bounds_min_m, dtype=float)
     bounds_hi = np.asarray(world.bounds_max_m, dtype=float)
-    corners: list[np.ndarray] = []
-    corner_sides: list[np.ndarray] = []
-    corner_box: list[int] = []
-    edge_rows: list[tuple[int, int, int]] = []
-    for j in range(len(lo_c)):
+    bits, template_edges = _template()
+    lo = np.maximum(lo_c - NODE_OFFSET_M, bounds_lo)
+    hi = np.minimum(hi_c + NODE_OFFSET_M, bounds_hi)
+    lo_valid = lo_c - NODE_OFFSET_M >= bounds_lo
+    hi_valid = hi_c + NODE_OFFSET_M <= bounds_hi
+    regular = np.all(hi_c - lo_c > _DEGENERATE_M, axis=1) & np.all(hi > lo, axis=1)
+    corners = np.where(bits[None], hi[:, None, :], lo[:, None, :])  # (m, 8, 3)
+    sides = np.where(bits[None], np.where(hi_valid[:, None, :], 1, 0), np.where(lo_valid[:, None, :], -1, 0))
+    corner_ok = np.repeat(regular[:, None], 8, axis=1)
+    edges = np.broadcast_to(template_edges, (m, 12, 2)).copy()
+    edge_ok = np.repeat(regular[:, None], 12, axis=1)
+    for j in np.flatnonzero(~regular):
         box = offset_box_m(lo_c[j], hi_c[j], bounds_lo, bounds_hi)
         if box is None:
             continue
-        points, sides, edges = _box_corners_and_edges(*box)
-        base = len(corners)
-        corners.extend(points)
-        corner_sides.extend(sides)
-        corner_box.extend([j] * len(points))
-        edge_rows.extend((base + a, base + b, j) for a, b in edges)
-    corners_m = np.array(corners, dtype=float).reshape(-1, 3)
-    sides_arr = np.array(corner_sides, dtype=int).reshape(-1, 3)
-    rows = np.array(edge_rows, dtype=int).reshape(-1, 3)
+        points, box_sides, pairs = _box_corners_and_edges(*box)
+        corners[j, : len(points)], sides[j, : len(points)], corner_ok[j, : len(points)] = points, box_sides, True
+        if pairs:
+            edges[j, : len(pairs)], edge_ok[j, : len(pairs)] = pairs, True
+    base = np.cumsum(corner_ok.sum(axis=1)) - corner_ok.sum(axis=1)
+    corners_m = corners[corner_ok].reshape(-1, 3)
+    sides_arr = sides[corner_ok].reshape(-1, 3).astype(int)
+    box_of_corner = np.repeat(np.arange(m), corner_ok.sum(axis=1))
+    rows = (edges + base[:, None, None])[edge_ok].reshape(-1, 2)
+    edge_box = np.repeat(np.arange(m), edge_ok.sum(axis=1))
     vector = corners_m[rows[:, 1]] - corners_m[rows[:, 0]]
     edge_sides = np.where(vector != 0.0, 0, sides_arr[rows[:, 0]])
     # An edge with no offset face across it (both across-axes clipped to the bounds, or one
     # clipped and one collapsed) lies on its own box (or within NODE_OFFSET_M of it): drop it.
     useful = np.any(edge_sides != 0, axis=1)
-    rows, vector, edge_sides = rows[useful], vector[useful], edge_sides[useful]
-    start = corners_m[rows[:, 0]]
-    incident: list[list[tuple[int, int]]] = [[] for _ in range(len(corners_m))]
-    for e, (c0, c1, _) in enumerate(rows):
-        incident[c0].append((e, 0))
-        incident[c1].append((e, 1))
+    rows, vector, edge_sides, edge_box = rows[useful], vector[useful], edge_sides[useful], edge_box[useful]
     return EdgeSet(
-        start_m=start,
+        start_m=corners_m[rows[:, 0]],
         vector_m=vector,
-        box_index=rows[:, 2],
+        box_index=edge_box,
         edge_sides=edge_sides,
-        edge_corners=rows[:, :2],
+        edge_corners=rows,
         corners_m=corners_m,
         corner_sides=sides_arr,
-        corner_box=np.array(corner_box, dtype=int),
-        corner_edges=tuple(tuple(x) for x in incident),
+        corner_box=box_of_corner,
+        box_edge_start=np.searchsorted(edge_box, np.arange(m + 1)),
     )
 
 
-@functools.lru_cache(maxsize=64)
-def slab_checker(world: World) -> NumpyChecker:
-    """The exact checker of a world's planning boxes (clearance boxes, gaps closed), cached."""
-    return NumpyChecker.from_box_arrays(*planning_box_arrays(world))
+def slab_checker(world: World):
+    """The exact checker of a world's planning boxes (`collision.GridChecker`), one per world."""
+    from arrt_mav.planners.checker import world_checker
+
+    return world_checker(world).planning
 
 
-@functools.lru_cache(maxsize=64)
-def exact_checker(world: World) -> NumpyChecker:
-    """The project's exact numpy checker of a world (its clearance), cached per world."""
-    return NumpyChecker(world)
+def exact_checker(world: World):
+    """The exact checker of a world's clearance boxes (`collision.GridChecker`), one per world."""
+    from arrt_mav.planners.checker import world_checker
+
+    return world_checker(world).exact
 
 
 # ------------------------------------------------------------------ 1-D exact minimiser
@@ -434,7 +488,7 @@ def switch_box_edges(bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker) ->
     for parity in (1, 0):
         idx = np.flatnonzero((bends.edge >= 0) & (positions % 2 == parity))
         if len(idx):
-            options = [np.flatnonzero(edges.box_index == edges.box_index[e]) for e in bends.edge[idx]]
+            options = [edges.of_box(edges.box_index[e]) for e in bends.edge[idx]]
             switched = move_to_best_edges(bends, edges, checker, idx, options) or switched
     return switched
 
@@ -483,7 +537,7 @@ def _best_insertion(
 ) -> tuple[int, float, np.ndarray, float] | None:
     """The best point q on an edge of `box` between `near` and `far` (exact 1-D optimum per
     edge) with both near-q and q-keep_to free: (edge, t, q, |near-q| + |q-far|), or None."""
-    options = np.flatnonzero(edges.box_index == box)
+    options = edges.of_box(box)
     if len(options) == 0:
         return None
     near = np.repeat(near_m[None], len(options), axis=0)

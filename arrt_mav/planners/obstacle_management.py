@@ -17,25 +17,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from arrt_mav.collision import NumpyChecker
 from arrt_mav.planners import _obstacle_kernels as kernels
+from arrt_mav.planners.checker import WorldChecker, world_checker
 from arrt_mav.world import World
 
 DETOUR_MARGIN_M = 0.01
 
 
 class ObstacleManager:
-    """Algorithms 1 and 2 for one world; build once per problem and reuse."""
+    """Algorithms 1 and 2 for one world, against its planning boxes (`checker.WorldChecker`:
+    clearance plus the 1e-6 m margin, through the broad phase)."""
 
-    def __init__(self, world: World) -> None:
+    def __init__(self, world: World, checker: WorldChecker | None = None) -> None:
         self.world = world
-        self.checker = NumpyChecker(world)
-        self.lo_m = np.ascontiguousarray(self.checker.lo_m, dtype=float).reshape(-1, 3)
-        self.hi_m = np.ascontiguousarray(self.checker.hi_m, dtype=float).reshape(-1, 3)
-        self.center_m = (self.lo_m + self.hi_m) / 2.0
-        self.radius_m = np.linalg.norm(self.hi_m - self.lo_m, axis=1) / 2.0
-        self.bounds_lo_m = np.asarray(world.bounds_min_m, dtype=float)
-        self.bounds_hi_m = np.asarray(world.bounds_max_m, dtype=float)
+        self.checker = world_checker(world) if checker is None else checker
+        self.grid = self.checker.planning.grid
+        self.lo_m, self.hi_m = self.grid.lo, self.grid.hi
+        self.bounds_lo_m = self.checker.bounds_lo_m
+        self.bounds_hi_m = self.checker.bounds_hi_m
 
     def relocate_stations(self, stations_m: np.ndarray) -> np.ndarray:
         """Algorithm 1: every station inside a box moves to the nearest detour corner of that box.
@@ -43,7 +42,7 @@ class ObstacleManager:
         stations (..., 3); returns a new array. A station no corner frees stays put (its legs
         then collide and the path is infeasible)."""
         points = np.array(stations_m, dtype=float).reshape(-1, 3)
-        kernels.relocate(points, self.lo_m, self.hi_m, self.bounds_lo_m, self.bounds_hi_m, DETOUR_MARGIN_M)
+        kernels.relocate(points, self.grid, self.bounds_lo_m, self.bounds_hi_m, DETOUR_MARGIN_M)
         return points.reshape(np.shape(stations_m))
 
     def mend_paths(self, stations_m: np.ndarray) -> tuple[list[np.ndarray | None], np.ndarray]:
@@ -56,5 +55,12 @@ class ObstacleManager:
         paths, _ = self.mend_paths(np.asarray(path_m, dtype=float)[None])
         return paths[0]
 
+    def grow_stations(self, start_m: np.ndarray, goal_m: np.ndarray, steps_m: np.ndarray, azimuth_noise: np.ndarray,
+                      elevation_noise: np.ndarray, keep_height: bool) -> np.ndarray:
+        """Adapted-RRT station growth (`_obstacle_kernels.grow_stations`) in this world."""
+        return kernels.grow_stations(
+            np.ascontiguousarray(start_m, dtype=float), np.ascontiguousarray(goal_m, dtype=float),
+            np.ascontiguousarray(steps_m, dtype=float), azimuth_noise, elevation_noise, keep_height, *self._kernel_world())
+
     def _kernel_world(self) -> tuple:
-        return (self.lo_m, self.hi_m, self.center_m, self.radius_m, self.bounds_lo_m, self.bounds_hi_m, DETOUR_MARGIN_M)
+        return (self.grid, self.bounds_lo_m, self.bounds_hi_m, DETOUR_MARGIN_M)

@@ -5,9 +5,9 @@ Importing this module raises ImportError when the `ompl` package (2.x, nanobind 
 not installed; the registry then simply has no `ompl-*` planners.
 
 - State space: RealVectorStateSpace(3) bounded by the map; objective: path length (Eq. 3).
-- Validity: a state is valid if NumpyChecker says the point is free; a motion is valid if our
-  exact edge check says the segment is free (`rrt_family.EdgeChecker`: the occupancy-grid
-  proof, else NumpyChecker's slab test). It is a Python `MotionValidator` subclass set on
+- Validity: a state is valid if the planning boxes leave the point free; a motion is valid if our
+  exact edge check says the segment is free (`checker.EdgeChecker`: the planning boxes'
+  broad phase and exact slab test). It is a Python `MotionValidator` subclass set on
   the SpaceInformation, so OMPL never samples along edges: its checks are exactly ours.
 - Budget: `settings.time_limit_s` (default DEFAULT_TIME_LIMIT_S); OMPL planners run on time,
   not on population x iterations. RRT-Connect stops at its first solution, which
@@ -34,10 +34,10 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from arrt_mav.collision import path_collision_free
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
+from arrt_mav.planners.checker import EdgeChecker
+from arrt_mav.planners.finish import Deadline, finish_plan, problem_checker
 from arrt_mav.planners.registry import register
-from arrt_mav.planners.rrt_family import EdgeChecker, endpoints_problem, refine_if_shorter
 
 DEFAULT_TIME_LIMIT_S = 0.1
 ENDPOINT_TOL_M = 1e-9
@@ -162,27 +162,23 @@ class OmplPeer:
         self._first_solution_only = first_solution_only  # RRT-Connect: stop, then simplify
 
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
-        started = time.perf_counter()
+        # The budget is the search's (OMPL's termination condition); the refine after it is not cut.
+        clock = Deadline(None)
         if settings.options:
             raise ValueError(f"{self.name} takes no options, got {sorted(settings.options)}")
         budget_s = settings.time_limit_s or DEFAULT_TIME_LIMIT_S
         seed = seed_ompl_once(rng)
-        edges = EdgeChecker(problem.world)
-        reason = endpoints_problem(problem, edges)
+        checker = problem_checker(problem)
+        edges = EdgeChecker(checker)
+        reason = checker.endpoint_problem(problem.start_m, problem.goal_m)
         if reason is not None:
-            return no_path(time.perf_counter() - started, (math.inf,) * settings.iterations, reason=reason)
+            return no_path(clock.elapsed_s(), (math.inf,) * settings.iterations, reason=reason)
         path, trace, status = self._plan(problem, edges, budget_s, settings.iterations)
         stats: dict = {"ompl_status": status, "ompl_seed": seed, "time_limit_s": budget_s, "edge_checks": edges.checks}
         if path is None:
-            return no_path(time.perf_counter() - started, (math.inf,) * settings.iterations, **stats)
-        stats["paper_cost_m"] = path_length_m(path)
-        convergence = trace.convergence(stats["paper_cost_m"])
-        if settings.refine:
-            path = refine_if_shorter(path, problem.world)
-        cost = path_length_m(path)
-        if not path_collision_free(problem.world, path):
-            return no_path(time.perf_counter() - started, convergence, reason="final check failed", **stats)
-        return PlanResult("ok", path, cost, convergence, time.perf_counter() - started, stats)
+            return no_path(clock.elapsed_s(), (math.inf,) * settings.iterations, **stats)
+        convergence = trace.convergence(path_length_m(path))
+        return finish_plan(problem, settings, [path], convergence, clock, stats, checker)
 
     def _plan(self, problem: Problem, edges: EdgeChecker, budget_s: float, slots: int) -> tuple[np.ndarray | None, CostTrace, str]:
         setup = OmplSetup(problem, edges)

@@ -32,8 +32,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from arrt_mav.collision import NumpyChecker
+from arrt_mav import broad_phase
+from arrt_mav.collision import GridChecker, NumpyChecker
 from arrt_mav.planners.edge_geometry import (
+    NODE_OFFSET_M,
     EdgeBends,
     EdgeSet,
     box_edges,
@@ -142,21 +144,48 @@ def _pull_free_vertices(bends: EdgeBends, checker: NumpyChecker, iterations: int
             break
 
 
-def _edge_options(bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker, idx: np.ndarray) -> list[np.ndarray]:
+def _edge_distances_m(point_m: np.ndarray, edges: EdgeSet, ids: np.ndarray) -> np.ndarray:
+    """Euclidean distance from one point to each edge segment `ids`."""
+    rel = point_m[None, :] - edges.start_m[ids]
+    vec = edges.vector_m[ids]
+    length2 = np.einsum("ij,ij->i", vec, vec)
+    s = np.clip(np.einsum("ij,ij->i", rel, vec) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    return np.linalg.norm(rel - s[:, None] * vec, axis=1)
+
+
+def _nearest_edges(point_m: np.ndarray, edges: EdgeSet, checker: GridChecker, k: int) -> np.ndarray:
+    """The k edges nearest to a point, exactly, through the broad phase: the edges of the boxes
+    within a growing radius (edges sit NODE_OFFSET_M outside their box, hence the slack) until
+    the k-th nearest of them lies within the radius, so no other edge can be nearer."""
+    grid = checker.grid
+    radius = 1.0 / float(grid.inv_cell.max())
+    scratch = np.empty(len(grid.lo), dtype=np.int64)
+    while True:
+        count = broad_phase.boxes_near_point(point_m, grid, radius + 2 * NODE_OFFSET_M, scratch)
+        ids = edges.of_boxes(np.sort(scratch[:count]))
+        dist = _edge_distances_m(point_m, edges, ids)
+        order = np.argsort(dist, kind="stable")[:k]
+        if (len(order) == k and dist[order[-1]] <= radius) or count == len(grid.lo):
+            return ids[order]
+        radius *= 2.0
+
+
+def _edge_options(bends: EdgeBends, edges: EdgeSet, checker: GridChecker, idx: np.ndarray) -> list[np.ndarray]:
     """Candidate edges per vertex, nearest to the vertex first: all edges of the boxes that
     block its neighbours' chord, and the edges nearest to the vertex."""
     a, v, b = bends.path_m[idx - 1], bends.path_m[idx], bends.path_m[idx + 1]
     blocking = checker.hits(a, b) if len(checker.lo_m) else np.zeros((len(idx), 0), bool)
-    # distance from each vertex to each edge segment
-    rel = v[:, None, :] - edges.start_m[None]
-    length2 = np.einsum("ij,ij->i", edges.vector_m, edges.vector_m)
-    s = np.clip(np.einsum("nej,ej->ne", rel, edges.vector_m) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
-    dist = np.linalg.norm(rel - s[..., None] * edges.vector_m[None], axis=2)
-    nearest = np.argsort(dist, axis=1)[:, :_NEAREST_EDGES]
+    all_edges = np.arange(edges.count)
+    one_cell = int(np.prod(checker.grid.shape)) == 1  # a small map: every edge is a neighbour anyway
     options = []
     for k in range(len(idx)):
-        chosen = np.union1d(np.flatnonzero(blocking[k][edges.box_index]), nearest[k])
-        options.append(chosen[np.argsort(dist[k, chosen], kind="stable")])
+        if one_cell:
+            dist = _edge_distances_m(v[k], edges, all_edges)
+            nearest = np.argsort(dist)[:_NEAREST_EDGES]
+        else:
+            nearest = _nearest_edges(v[k], edges, checker, _NEAREST_EDGES)
+        chosen = np.union1d(edges.of_boxes(np.flatnonzero(blocking[k])), nearest)
+        options.append(chosen[np.argsort(_edge_distances_m(v[k], edges, chosen), kind="stable")])
     return options
 
 

@@ -17,17 +17,17 @@ found are post-optimised (refine.py) and the shortest is kept, as the main plann
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import time
 
 import numpy as np
 
-from arrt_mav.collision import NumpyChecker, path_collision_free
 from arrt_mav.metaheuristics.base import OPTIMIZERS, Optimizer
-from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
+from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path
+from arrt_mav.planners.checker import WorldChecker
+from arrt_mav.planners.finish import Deadline, finish_plan, problem_checker
 from arrt_mav.planners.obstacle_management import ObstacleManager
 from arrt_mav.planners.registry import register
-from arrt_mav.world import World
 
 INFEASIBLE_OFFSET_M = 1e6
 REFINE_CANDIDATES = 4
@@ -55,18 +55,29 @@ class PathArchive:
         del self.items[self.size :]
 
 
-class WaypointFitness:
-    """Eq. 3 of S, waypoints, D after Algorithms 1 and 2, vectorised over a population."""
+class OutOfTime(Exception):
+    """Raised by the fitness once the deadline has passed: the optimiser's loop ends there."""
 
-    def __init__(self, problem: Problem, stations: int, archive: PathArchive) -> None:
+
+class WaypointFitness:
+    """Eq. 3 of S, waypoints, D after Algorithms 1 and 2, vectorised over a population.
+
+    It keeps the best feasible cost after each evaluated population (the convergence when the
+    deadline cuts the optimiser short) and raises OutOfTime once `deadline` has expired."""
+
+    def __init__(self, problem: Problem, stations: int, archive: PathArchive, checker: WorldChecker | None = None,
+                 deadline: Deadline | None = None) -> None:
+        checker = problem_checker(problem) if checker is None else checker
         self.problem = problem
         self.stations = stations
         self.archive = archive
-        self.obstacles = ObstacleManager(problem.world)
-        self.checker = NumpyChecker(problem.world)
-        lo, hi = np.asarray(problem.world.bounds_min_m), np.asarray(problem.world.bounds_max_m)
+        self.obstacles = ObstacleManager(problem.world, checker)
+        self.checker = checker.planning
+        lo, hi = checker.bounds_lo_m, checker.bounds_hi_m
         self.diagonal_m = float(np.linalg.norm(hi - lo))
         self.evaluations = 0
+        self.deadline = deadline
+        self.best_after_call: list[float] = []
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         world = self.problem.world
@@ -87,11 +98,14 @@ class WaypointFitness:
         return paths, np.asarray(costs, dtype=float), stations
 
     def __call__(self, positions: np.ndarray) -> np.ndarray:
+        if self.deadline is not None and self.deadline.expired() and self.evaluations:
+            raise OutOfTime
         paths, costs, stations = self.mend(positions)
         self.evaluations += len(positions)
         for path, cost in zip(paths, costs):
             if path is not None:
                 self.archive.offer(float(cost), path)
+        self.best_after_call.append(self.archive.items[0][0] if self.archive.items else math.inf)
         infeasible = np.flatnonzero(~np.isfinite(costs))
         if len(infeasible):
             costs[infeasible] = self.penalty_m(stations[infeasible])
@@ -110,18 +124,6 @@ def as_convergence(values: tuple[float, ...]) -> tuple[float, ...]:
     return tuple(v if v < INFEASIBLE_OFFSET_M else math.inf for v in values)
 
 
-def refine_best(archive: PathArchive, world: World, best_cost_m: float, best_path_m: np.ndarray) -> tuple[float, np.ndarray]:
-    """Post-optimise the archived candidates and keep the shortest (the main planner's rule)."""
-    from arrt_mav.planners.refine import refine_path
-
-    for _, candidate in archive.items:
-        refined = refine_path(candidate, world)
-        cost = path_length_m(refined)
-        if cost < best_cost_m:
-            best_cost_m, best_path_m = cost, refined
-    return best_cost_m, best_path_m
-
-
 class WaypointMetaheuristic:
     """A baseline optimiser searching waypoint positions directly."""
 
@@ -131,30 +133,34 @@ class WaypointMetaheuristic:
         self.name = name
 
     def optimizer(self, settings: PlannerSettings) -> Optimizer:
-        if settings.options:
-            raise ValueError(f"{self.name} takes no options, got {sorted(settings.options)}")
-        return OPTIMIZERS[self.name]()
+        options = dict(settings.options)
+        mean_of = options.pop("mean_of", None) if self.name in ("igwo", "exgwo") else None  # Eqs. 15 / 18 reading
+        if options:
+            raise ValueError(f"{self.name} takes no options but igwo/exgwo's mean_of, got {sorted(options)}")
+        optimizer = OPTIMIZERS[self.name]()
+        return optimizer if mean_of is None else dataclasses.replace(optimizer, mean_of=mean_of)
 
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
-        started = time.perf_counter()
+        deadline = Deadline(settings.time_limit_s)
         optimizer = self.optimizer(settings)
+        checker = problem_checker(problem)
         archive = PathArchive(REFINE_CANDIDATES)
-        fitness = WaypointFitness(problem, settings.stations, archive)
+        fitness = WaypointFitness(problem, settings.stations, archive, checker, deadline)
         lower, upper = fitness.bounds()
-        result = optimizer.minimize(fitness, lower, upper, settings.population, settings.iterations, rng)
+        try:
+            result = optimizer.minimize(fitness, lower, upper, settings.population, settings.iterations, rng)
+        except OutOfTime:  # the best so far is the archive's
+            stats: dict = {"evaluations": fitness.evaluations, "timed_out": True}
+            after = fitness.best_after_call[1:settings.iterations + 1] or fitness.best_after_call
+            convergence = tuple(after + after[-1:] * (settings.iterations - len(after)))
+            return finish_plan(problem, settings, [p for _, p in archive.items], convergence, deadline, stats, checker)
         convergence = as_convergence(result.convergence)
-        stats: dict = {"evaluations": fitness.evaluations, "best_fitness": float(result.best_f)}
-        paths, costs, _ = fitness.mend(result.best_x[None])
-        best_path = paths[0]
-        if best_path is None:
-            return no_path(time.perf_counter() - started, convergence, reason="no feasible waypoints found", **stats)
-        best_cost = float(costs[0])
-        stats["paper_cost_m"] = best_cost
-        if settings.refine:
-            best_cost, best_path = refine_best(archive, problem.world, best_cost, best_path)
-        if not path_collision_free(problem.world, best_path):
-            return no_path(time.perf_counter() - started, convergence, reason="final check failed", **stats)
-        return PlanResult("ok", best_path, path_length_m(best_path), convergence, time.perf_counter() - started, stats)
+        stats = {"evaluations": fitness.evaluations, "best_fitness": float(result.best_f)}
+        paths, _, _ = fitness.mend(result.best_x[None])
+        if paths[0] is None:
+            return no_path(deadline.elapsed_s(), convergence, reason="no feasible waypoints found", **stats)
+        candidates = [paths[0]] + [p for _, p in archive.items]
+        return finish_plan(problem, settings, candidates, convergence, deadline, stats, checker)
 
 
 for _name in ("gwo", "igwo", "exgwo", "pso", "woa", "iba"):

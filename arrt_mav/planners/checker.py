@@ -1,0 +1,122 @@
+"""The one collision-checking seam of the planners: built once per world, handed to every planner
+and to `refine`.
+
+`world_checker(world)` bundles what a planner asks of a map:
+
+- `bounds_lo_m`, `bounds_hi_m`: the map bounds;
+- `planning`: the exact closed tests (`collision.GridChecker`: broad phase + slab narrow
+  phase) against the *planning boxes* — each box inflated by the clearance plus
+  `PLANNING_MARGIN_M`, with sub-offset gaps to the bounds closed (`edge_geometry.
+  planning_box_arrays`). Every leg a planner returns is free for these boxes, so it keeps
+  more than PLANNING_MARGIN_M (1e-6 m) outside every clearance box, and an independent exact
+  check (FCL, numpy slabs, a distance computation) never calls it touching (DESIGN.md §2);
+- `exact`: the same tests against the clearance boxes themselves (the contract's reference);
+- `edges`: the offset box edges that `refine` and the visibility planner bend on;
+- `final_check(path)`: bounds, numpy slabs and FCL on the clearance boxes inflated by half the
+  margin, which a path that honours the contract always passes.
+
+It is cached per world object (`collision.cached_per_world`): building the grid, the edges
+and FCL's tree is per map, not per vehicle.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from arrt_mav.collision import GridChecker, cached_per_world, path_collision_free
+from arrt_mav.world import World
+
+PLANNING_MARGIN_M = 1e-6
+"""ε: how far outside every clearance box each returned leg stays (at least)."""
+
+
+class WorldChecker:
+    """Bounds, planning boxes with their broad phase, exact narrow phase and final check."""
+
+    def __init__(self, world: World) -> None:
+        from arrt_mav.planners.edge_geometry import planning_box_arrays
+
+        self.world = world
+        self.bounds_lo_m = np.asarray(world.bounds_min_m, dtype=float)
+        self.bounds_hi_m = np.asarray(world.bounds_max_m, dtype=float)
+        self.planning = GridChecker(*planning_box_arrays(world), self.bounds_lo_m, self.bounds_hi_m)
+
+    @cached_property
+    def exact(self) -> GridChecker:
+        """Closed tests against the clearance boxes (no margin)."""
+        return GridChecker.of_world(self.world)
+
+    @cached_property
+    def edges(self):
+        """The offset edges of the planning boxes (`edge_geometry.EdgeSet`)."""
+        from arrt_mav.planners.edge_geometry import build_box_edges
+
+        return build_box_edges(self.world, self.planning)
+
+    def in_bounds(self, path_m: np.ndarray) -> bool:
+        """Every point inside the bounds (with `World.in_bounds`' 1e-9 m tolerance)."""
+        path = np.asarray(path_m, dtype=float).reshape(-1, 3)
+        return bool(np.all((path >= self.bounds_lo_m - 1e-9) & (path <= self.bounds_hi_m + 1e-9)))
+
+    def endpoint_problem(self, start_m: np.ndarray, goal_m: np.ndarray) -> str | None:
+        """Why a start / goal pair cannot be planned at all, or None."""
+        for label, point in (("start", start_m), ("goal", goal_m)):
+            if not self.world.in_bounds(point):
+                return f"{label} outside the map"
+            if not self.exact.point_free(point):
+                return f"{label} inside an obstacle"
+            if not self.planning.point_free(point):
+                return f"{label} within {PLANNING_MARGIN_M:g} m of an obstacle"
+        return None
+
+    def final_check(self, path_m: np.ndarray) -> bool:
+        """Both independent checkers (numpy slabs over every box, FCL) and the bounds, on the
+        clearance boxes inflated by half the margin."""
+        return path_collision_free(self.world, path_m, clearance_m=self.world.clearance_m + PLANNING_MARGIN_M / 2)
+
+
+@cached_per_world
+def world_checker(world: World) -> WorldChecker:
+    """The checker of a world, built once per world object."""
+    return WorldChecker(world)
+
+
+class EdgeChecker:
+    """Counted point / segment checks on a world's planning boxes, for the planners that check
+    one edge at a time from Python (the greedy RRT, the OMPL peers' motion validator)."""
+
+    def __init__(self, world_or_checker: World | WorldChecker) -> None:
+        self.world_checker = world_or_checker if isinstance(world_or_checker, WorldChecker) else world_checker(world_or_checker)
+        self.planning = self.world_checker.planning
+        self.lo_m, self.hi_m = self.planning.lo_m, self.planning.hi_m
+        self.checks = 0
+
+    def point_free(self, point_m: np.ndarray) -> bool:
+        return self.planning.point_free(point_m)
+
+    def free(self, a_m: np.ndarray, b_m: np.ndarray) -> bool:
+        self.checks += 1
+        return self.planning.segment_free(a_m, b_m)
+
+    def free_many(self, starts_m: np.ndarray, ends_m: np.ndarray) -> np.ndarray:
+        """bool (k,) for the segments starts[i]-ends[i]; either side may be one point (3,)."""
+        k = len(starts_m) if starts_m.ndim == 2 else len(ends_m)
+        a = starts_m if starts_m.ndim == 2 else np.broadcast_to(starts_m, (k, 3))
+        b = ends_m if ends_m.ndim == 2 else np.broadcast_to(ends_m, (k, 3))
+        self.checks += k
+        return self.planning.segments_free(a, b)
+
+    def first_free(self, starts_m: np.ndarray, end_m: np.ndarray) -> int:
+        """Index of the first free segment starts[i]-end in order, -1 if none. Checked in
+        growing chunks (1, 4, 16, ...): the first is usually free, and a blocked first rarely
+        means all are blocked."""
+        lo, size = 0, 1
+        while lo < len(starts_m):
+            chunk = starts_m[lo : lo + size]
+            free = self.free_many(chunk, end_m)
+            if free.any():
+                return lo + int(np.argmax(free))
+            lo, size = lo + size, size * 4
+        return -1
