@@ -5,6 +5,7 @@ Also the airframe's corridor at the pipeline level: tight corners get a smaller 
 from __future__ import annotations
 
 import asyncio
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline
 from arrt_mav.mavlink.requests import PlanJob, Reason, RequestConfig, RequestServer, StartJob, VehicleState
 from arrt_mav.mavlink.uploader import from_wire
 from arrt_mav.mission import CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT
-from arrt_mav.world import Box, Mission, Origin, World
+from arrt_mav.world import Box, Mission, Origin, World, load_mission
 
 ORIGIN = Origin(47.3977419, 8.5455938, 488.0)
 ROOF = Box("roof", (20.0, 20.0, 0.0), (30.0, 30.0, 25.0))
@@ -151,3 +152,72 @@ def test_corners_hugging_a_box_get_a_smaller_acceptance_radius_on_px4_and_a_stop
     assert outcome.reason == Reason.OK, outcome
     holds = [i.param1 for i in items if i.command == CMD_NAV_WAYPOINT and i.seq > 0]
     assert max(holds) == pytest.approx(1.0) and min(holds) == 0.0
+
+
+# ------------------------------------------------------------------ end to end with the mock vehicle
+
+E2E_TIMEOUT_S = 60.0
+
+
+def _e2e_rig(autopilot, tmp_path, home_offset_m, roof):
+    """Mock vehicle (home `home_offset_m` above the paper-small origin, on a roof under home when
+    `roof`) + daemon + GCS; the rig's first request (46, 10, 10) must already be ACCEPTED."""
+    import yaml
+    from test_daemon_e2e import MAP, start_rig
+
+    from arrt_mav.mavlink.mock_vehicle import DEFAULT_HOME
+
+    map_path = MAP
+    if roof:
+        doc = yaml.safe_load(MAP.read_text())
+        doc["obstacles"] = str((MAP.parent / doc["obstacles"]).resolve())
+        doc["name"] = "paper-small-roof"
+        doc["vehicles"] = [{"id": "uav1", "start": [0, 10, 0], "goal": [50, 50, 50]}]  # off the roof
+        (tmp_path / "obstacles.yaml").write_text(yaml.safe_dump({"boxes": yaml.safe_load(
+            Path(doc["obstacles"]).read_text())["boxes"] + [{"name": "roof", "min": [0, 0, 0], "max": [4, 4, 25]}]}))
+        doc["obstacles"] = str(tmp_path / "obstacles.yaml")
+        map_path = tmp_path / "roof.yaml"
+        map_path.write_text(yaml.safe_dump(doc))
+    lat, lon, alt = DEFAULT_HOME
+    return start_rig(autopilot, tmp_path, map_path=map_path, vehicle_config={"home": (lat, lon, alt + home_offset_m)})
+
+
+def _goal_wire(rig, goal_xy, alt_above_home_m):
+    lat, lon, _ = rig.goal((*goal_xy, 0.0))
+    return lat, lon, alt_above_home_m
+
+
+@pytest.mark.parametrize("autopilot, home_offset_m, roof, home_z_m", [
+    ("px4", 2.0, False, 0.0),  # GPS drift on flat ground: home is the floor
+    ("ardupilot", 25.0, True, 25.0),  # a home on a 25 m roof
+    ("px4", 25.0, True, 25.0),
+])
+def test_e2e_home_above_the_origin_ends_accepted_with_the_right_altitudes(tmp_path, autopilot, home_offset_m, roof,
+                                                                          home_z_m):
+    from test_daemon_e2e import stop_rig
+
+    from arrt_mav.mission import items_to_stations
+    from arrt_mav.mavlink.uploader import from_wire
+
+    rig = _e2e_rig(autopilot, tmp_path, home_offset_m, roof)  # its first request was ACCEPTED
+    try:
+        r = rig.gcs.request_plan(_goal_wire(rig, (15, 40), 20.0), timeout_s=E2E_TIMEOUT_S)
+        assert r.accepted, (r, rig.log_path.read_text()[-2000:])
+        stored = [from_wire(w) for w in rig.vehicle.stored_items()]
+        real = stored[1:] if autopilot == "ardupilot" else stored  # ArduPilot's seq 0 is home
+        assert real[0].command == CMD_NAV_TAKEOFF and real[0].z == pytest.approx(5.0, abs=0.01)
+        goal_wp = [i for i in real if i.command == CMD_NAV_WAYPOINT][-1]
+        assert goal_wp.z == pytest.approx(20.0, abs=0.01)  # what was asked: 20 m above home
+        # in the map: item altitudes + home's map z, every point inside the map
+        rows = items_to_stations(real, ORIGIN_PAPER) + np.array([0.0, 0.0, home_z_m])
+        assert rows[0][2] == pytest.approx(home_z_m + 5.0, abs=0.01)  # 5 m above the roof (or floor)
+        world = load_mission(tmp_path / "roof.yaml" if roof else MAP_PAPER).world
+        assert path_collision_free(world, np.clip(rows, world.bounds_min_m, world.bounds_max_m))
+        events = [e for e in rig.log_events() if e.get("event") == "request_accepted"]
+        assert events[-1]["home_z_m"] == pytest.approx(home_z_m, abs=0.01)
+    finally:
+        stop_rig(rig)
+
+
+ORIGIN_PAPER = Origin(47.3977419, 8.5455938, 488.0)  # missions/paper-small.yaml's origin
+MAP_PAPER = Path(__file__).resolve().parents[1] / "missions" / "paper-small.yaml"
