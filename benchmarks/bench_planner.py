@@ -2,6 +2,7 @@
 
     python benchmarks/bench_planner.py            # core: 3 Adapted-RRT variants, 25x40, --paper and default
     python benchmarks/bench_planner.py --peer     # our default planner vs OMPL InformedRRT*, same budget
+    python benchmarks/bench_planner.py --hard     # the hard-map suite (arrt_mav/maps/hard.py)
 
 Core mode: for each Adapted-RRT variant, each of the 12 paper cases (4 maps x 3 UAVs) and
 each mode (--paper = the method alone; default = with post-optimisation), 10 seeded runs at
@@ -12,7 +13,16 @@ Peer mode: the mission's default planner, then OMPL InformedRRT* given, per case
 measured median plan time as its wall-clock budget, in the same run; cost over the optimum
 per case, in default mode (both post-optimised) and --paper mode (neither). Skipped cleanly when the OMPL peer is not registered (ompl not installed).
 
-Both print a Markdown table and replace their section of docs/benchmarks.md (--no-docs: don't).
+Hard mode: every case of the hard-map suite (the 1,000 and 10,000 building cities generated
+under out/maps), 10 seeds per case (--big-runs for the cities of 1,000 boxes and more): the
+default mode, --paper, the same pipeline with Adapted-RRT replaced by the straight line mended
+with Algorithm 2 (`straight-mended`: what Adapted-RRT adds), and OMPL InformedRRT* + our refine
+at the default mode's median time of the case; success rate, median / worst cost over the
+case's recorded reference (`arrt_mav/maps/references.py`), median plan time, and the peak
+memory of one default-mode plan (tracemalloc, a separate untimed run).
+
+Every mode prints a Markdown section and writes it to out/bench_planner-<mode>.md; only with
+--docs does it also replace its section of docs/benchmarks.md (`make bench-docs`).
 """
 
 from __future__ import annotations
@@ -43,6 +53,9 @@ CORE_ALGORITHMS = ("adapted-rrt-exgwo", "adapted-rrt-gwo", "adapted-rrt-igwo")
 CONFIG = (25, 40)
 PEER = "ompl-informed-rrtstar"
 DOCS = REPO / "docs" / "benchmarks.md"
+OUT = REPO / "out"
+HARD_ALGORITHM = "adapted-rrt-exgwo"
+BIG_CASE_BOXES = 1000
 
 
 def _f(x: float, digits: int = 2) -> str:
@@ -215,25 +228,148 @@ def run_peer(args: argparse.Namespace, command: str) -> str | None:
     )
 
 
+def _solve_case(algorithm: str, mission, vehicle, settings, seed: int) -> tuple[bool, float, float, str]:
+    """(valid, cost, time, winner) of one plan; valid = ok, collision-free (both checkers), endpoints kept."""
+    from arrt_mav.collision import path_collision_free
+    from arrt_mav.planners.base import Problem, path_length_m
+
+    problem = Problem(mission.world, np.asarray(vehicle.start_m), np.asarray(vehicle.goal_m))
+    t0 = time.perf_counter()
+    result = registry.get(algorithm).solve(problem, settings, np.random.default_rng(seed))
+    elapsed = time.perf_counter() - t0
+    path = np.asarray(result.path_m)
+    valid = bool(
+        result.status == "ok" and len(path) >= 2 and np.allclose(path[0], problem.start_m) and np.allclose(path[-1], problem.goal_m)
+        and path_collision_free(mission.world, path)
+    )
+    return valid, path_length_m(path) if valid else math.inf, elapsed, str(result.stats.get("winner_source", ""))
+
+
+def _peak_mb(algorithm: str, mission, vehicle, settings) -> float:
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        _solve_case(algorithm, mission, vehicle, settings, 0)
+        return tracemalloc.get_traced_memory()[1] / 1e6
+    finally:
+        tracemalloc.stop()
+
+
+def _summary(runs: list[tuple[bool, float, float, str]], ref: float) -> dict[str, float]:
+    costs = np.array([c for ok, c, _, _ in runs if ok])
+    return {
+        "success": len(costs) / len(runs) if runs else math.nan,
+        "median": float(np.median(costs)) / ref if len(costs) else math.nan,
+        "worst": float(costs.max()) / ref if len(costs) else math.nan,
+        "time": float(np.median([t for _, _, t, _ in runs])) if runs else math.nan,
+    }
+
+
+def run_hard(args: argparse.Namespace, command: str) -> str:
+    from arrt_mav.maps.hard import CASE_NAMES, ensure_mission_files
+    from arrt_mav.maps.references import reference_for
+    from arrt_mav.planners.base import PlannerSettings
+
+    names = [n for n in (args.cases.split(",") if args.cases else CASE_NAMES) if n]
+    has_peer = PEER in registry.available()
+    t0 = time.perf_counter()
+    rows, totals = [], {"default": [], "paper": [], "straight": [], "peer": []}
+    default, paper = PlannerSettings(), PlannerSettings(refine=False)
+    for path in ensure_mission_files(names, OUT / "maps"):
+        mission = load_mission(path)
+        big = len(mission.world.boxes) >= BIG_CASE_BOXES
+        runs = args.big_runs if big else args.runs
+        for vehicle in mission.vehicles:
+            ref_row = reference_for(mission.name, vehicle.id)
+            ref = ref_row.cost_m if ref_row is not None and ref_row.cost_m is not None else math.nan
+            seeds = [10_000 * args.seed + k for k in range(runs)]
+            _solve_case(HARD_ALGORITHM, mission, vehicle, default, 99)  # warm-up: imports, compilation, graphs cached per world
+            results = {
+                "default": [_solve_case(HARD_ALGORITHM, mission, vehicle, default, s) for s in seeds],
+                "paper": [_solve_case(HARD_ALGORITHM, mission, vehicle, paper, s) for s in seeds],
+                "straight": [_solve_case("straight-mended", mission, vehicle, default, s) for s in seeds],
+            }
+            budget = float(np.median([t for _, _, t, _ in results["default"]]))
+            if has_peer:
+                peer_settings = PlannerSettings(time_limit_s=max(budget, 0.01))
+                results["peer"] = [_solve_case(PEER, mission, vehicle, peer_settings, s) for s in seeds]
+            peak = _peak_mb(HARD_ALGORITHM, mission, vehicle, default)
+            stats = {k: _summary(v, ref) for k, v in results.items()}
+            for k, v in stats.items():
+                totals[k].append(v)
+            winners = [w for ok, _, _, w in results["default"] if ok]
+            won_global = sum(w == "global" for w in winners)
+            peer = stats.get("peer")
+            method = f"{ref_row.method}{' (certified)' if ref_row.certified_optimum_m is not None else ''}" if ref_row else "—"
+            rows.append(
+                f"| {mission.name}/{vehicle.id} | {len(mission.world.boxes)} | {_f(ref)} | {method} | {runs} "
+                f"| {stats['default']['success']:.0%} | {_f(stats['default']['median'], 4)} | {_f(stats['default']['worst'], 4)} "
+                f"| {_f(stats['default']['time'], 3)} | {_f(peak, 1)} | {won_global}/{len(winners)} "
+                f"| {stats['paper']['success']:.0%} | {_f(stats['paper']['median'], 4)} | {_f(stats['paper']['time'], 3)} "
+                f"| {stats['straight']['success']:.0%} | {_f(stats['straight']['median'], 4)} | {_f(stats['straight']['time'], 3)} "
+                + (f"| {_f(budget, 3)} | {peer['success']:.0%} | {_f(peer['median'], 4)} |" if peer else "| — | — | — |")
+            )
+            print(rows[-1], file=sys.stderr, flush=True)
+    wall = time.perf_counter() - t0
+
+    def overall(key: str) -> str:
+        xs = totals[key]
+        if not xs:
+            return "—"
+        full = sum(x["success"] == 1.0 for x in xs)
+        med = [x["median"] for x in xs if math.isfinite(x["median"])]
+        worst = max(med) if med else math.nan
+        return f"every run succeeded on {full} of {len(xs)} cases; the largest median/ref over the cases is {_f(worst, 4)}"
+
+    return (
+        "## Hard maps: the planner beyond the paper's maps\n\n"
+        f"Command: `{command}`\n\n{machine_line(1, wall, [])} Maps from `arrt_mav/maps/hard.py` (seed 0); "
+        "reference = the best path any method found (`arrt_mav/maps/hard_references.json`, certified = the "
+        "global stage's lazy obstacle inclusion finished, so it is the optimum). Default and --paper = "
+        f"{HARD_ALGORITHM} at 25 x 40; straight-mended = the same default pipeline with Adapted-RRT replaced "
+        "by the straight line mended with Algorithm 2 (what Adapted-RRT adds is the difference); OMPL = "
+        "InformedRRT* + our refine at the default mode's median time of the case. Success = a valid path "
+        "(collision-free by both checkers, endpoints kept) in that many of the runs; ratios over the reference; "
+        "times are medians per vehicle in one process; peak memory = tracemalloc peak of one default-mode "
+        "plan; 'global won' = runs whose returned path came from the global stage's candidate.\n\n"
+        f"- default: {overall('default')}\n- --paper: {overall('paper')}\n- straight-mended: {overall('straight')}\n"
+        f"- OMPL InformedRRT* + refine: {overall('peer')}\n\n"
+        "| Case | Boxes | Reference (m) | Found by | Runs | Default success | median/ref | worst/ref | time (s) | peak MB "
+        "| global won | --paper success | median/ref | time (s) | straight-mended success | median/ref | time (s) "
+        "| OMPL budget (s) | OMPL success | median/ref |\n"
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+        + "\n".join(rows) + "\n"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--peer", action="store_true", help="our default planner vs OMPL InformedRRT* at the same budget")
+    parser.add_argument("--hard", action="store_true", help="the hard-map suite")
+    parser.add_argument("--cases", default="", help="hard mode: comma-separated case names (default: all)")
+    parser.add_argument("--big-runs", type=int, default=3, help="hard mode: runs per case of the cities of 1,000+ boxes (default 3)")
     parser.add_argument("--algorithms", default=",".join(CORE_ALGORITHMS), help="core mode: variants to run")
     parser.add_argument("--runs", type=int, default=10)
     # One process by default: the speed targets are per vehicle in a single process.
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="base seed")
-    parser.add_argument("--no-docs", action="store_true", help="print only; leave docs/benchmarks.md alone")
+    parser.add_argument("--docs", action="store_true", help="also replace this mode's section of docs/benchmarks.md")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     command = "python benchmarks/bench_planner.py " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
     command = command.strip()
-    section = run_peer(args, command) if args.peer else run_core(args, command)
+    mode = "hard" if args.hard else "peer" if args.peer else "core"
+    section = {"hard": run_hard, "peer": run_peer, "core": run_core}[mode](args, command)
     if section is None:
         return 0
     print(section)
-    if not args.no_docs:
-        replace_section(DOCS, "bench_planner:peer" if args.peer else "bench_planner:core", section)
+    OUT.mkdir(parents=True, exist_ok=True)
+    out_file = OUT / f"bench_planner-{mode}.md"
+    out_file.write_text(section)
+    print(f"wrote {out_file.relative_to(REPO)}", file=sys.stderr)
+    if args.docs:
+        replace_section(DOCS, f"bench_planner:{mode}", section)
         print(f"wrote {DOCS.relative_to(REPO)}", file=sys.stderr)
     return 0
 

@@ -22,7 +22,7 @@ def cases(maps, prefix=""):
             yield pytest.param(mission, vehicle, id=f"{name}-{vehicle.id}")
 
 
-def check_result(mission, vehicle, result):
+def check_result(mission, vehicle, result, refined=False):
     assert result.status == "ok", result.stats
     path = result.path_m
     np.testing.assert_array_equal(path[0], vehicle.start_m)
@@ -31,7 +31,11 @@ def check_result(mission, vehicle, result):
     assert result.cost_m == pytest.approx(path_length_m(path))
     assert result.cost_m >= np.linalg.norm(np.subtract(vehicle.goal_m, vehicle.start_m)) - 1e-9
     curve = np.array(result.convergence)
-    assert len(curve) == 40 and np.all(np.diff(curve[np.isfinite(curve)]) <= 1e-12)
+    assert np.all(np.diff(curve[np.isfinite(curve)]) <= 1e-12)
+    if refined:  # default mode: the 40 iterations, then the refined (reported) cost
+        assert len(curve) == 41 and curve[-1] == pytest.approx(result.cost_m)
+    else:
+        assert len(curve) == 40
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -47,7 +51,7 @@ def test_paper_cases_at_25x40_paper_mode(variant, mission, vehicle):
 def test_default_mode_with_refine(mission, vehicle):
     planner = registry.get("adapted-rrt-exgwo")
     result = planner.solve(Problem(mission.world, vehicle.start_m, vehicle.goal_m), PlannerSettings(), np.random.default_rng(2))
-    check_result(mission, vehicle, result)
+    check_result(mission, vehicle, result, refined=True)
     assert result.cost_m <= result.stats["paper_cost_m"] + 1e-9  # refinement never lengthens
 
 
@@ -111,3 +115,39 @@ def test_eq20_pulls_towards_r():
     y = _pull_towards_r(x, 10.0, rng)
     assert 0.0 <= y[0] <= 10.0 and 5.0 <= y[1] <= 10.0 and y[2] == 10.0 and 10.0 <= y[3] <= 30.0
     assert STEP_MAX_R > 1
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_optimised_angles_stay_within_beta_a_and_plan(variant):
+    mission = load_mission(ROOT / "missions/paper-medium.yaml")
+    v = mission.vehicles[0]
+    settings = PlannerSettings(refine=False, options={"angles": "optimised"})
+    result = registry.get(variant).solve(Problem(mission.world, v.start_m, v.goal_m), settings, np.random.default_rng(4))
+    check_result(mission, v, result)
+    drawn = registry.get(variant).solve(
+        Problem(mission.world, v.start_m, v.goal_m), PlannerSettings(refine=False, options={"angles": "drawn"}), np.random.default_rng(4))
+    assert not np.array_equal(result.path_m, drawn.path_m)  # the option changes the search
+
+
+def test_angle_offsets_are_clipped_to_beta_a(monkeypatch):
+    from arrt_mav.planners import adapted_rrt
+
+    seen = []
+    original = adapted_rrt._PathGrower.grow
+
+    def spy(self, positions, a, rng, dim):
+        seen.append((np.abs(positions[:, dim:]).max(), self.beta_rad * a))
+        return original(self, positions, a, rng, dim)
+
+    monkeypatch.setattr(adapted_rrt._PathGrower, "grow", spy)
+    world = World((0, 0, 0), (50, 50, 50), (Box("b", (20, 20, 0), (30, 30, 40)),))
+    registry.get("adapted-rrt-exgwo").solve(Problem(world, (0, 0, 0), (50, 50, 50)),
+                                            PlannerSettings(refine=False, options={"angles": "optimised"}), np.random.default_rng(0))
+    assert len(seen) == 41 and all(m <= bound + 1e-12 for m, bound in seen)
+
+
+def test_bad_angle_and_mean_options_are_refused():
+    problem = Problem(World((0, 0, 0), (1, 1, 1)), (0, 0, 0), (1, 1, 1))
+    for options, match in (({"angles": "random"}, "angles must be one of"), ({"mean_of": "old"}, "mean_of must be one of")):
+        with pytest.raises(ValueError, match=match):
+            registry.get("adapted-rrt-igwo").solve(problem, PlannerSettings(options=options), np.random.default_rng(0))

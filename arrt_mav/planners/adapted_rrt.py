@@ -8,30 +8,42 @@ variables are the dim step lengths (Table 2; DESIGN.md §4 decisions 1-8):
   15 or 18), then Eq. 20 pulls each towards r; the step is then kept within
   [STEP_MIN_R * r, STEP_MAX_R * r] and never beyond the remaining distance to D.
 - Direction: the heading from the current station to D, azimuth and elevation (our reading of
-  the paper's "two angles"), each resampled uniformly in +-beta*a (Eqs. 21-23, beta = 15 deg).
-  `literal_eq24` keeps Z constant as Eq. 24 is written (the last leg then makes the climb).
+  the paper's "two angles"), offset within +-beta*a (beta = 15 deg). Two readings (option
+  `angles`): "drawn", the offsets resampled uniformly each time (Eqs. 21-23), or "optimised"
+  (§3.5.2, the direction "defined and optimized by metaheuristic algorithms"): each wolf's two
+  offsets per station are search variables beside its step lengths, moved by the same grey-wolf
+  rule and clipped to +-beta*a. Default: optimised for GWO and Ex-GWO, drawn for I-GWO (measured,
+  docs/benchmarks.md). `literal_eq24` keeps Z constant as Eq. 24 is written (the last leg then
+  makes the climb).
+- I-GWO / Ex-GWO (Eqs. 15, 18): option `mean_of`, "new" (DESIGN.md decision 8, the default:
+  measured as good or better here) or "current" (as printed).
 - A station inside a box moves to its nearest corner (Algorithm 1); stations are clamped to
   the map; the leg to D is always appended; blocked legs detour via box corners (Algorithm 2).
 - Fitness is Eq. 3 per wolf; a path that cannot be cleared is infeasible (inf). Wolves are
   ranked, and the best path so far is kept (Algorithm 3, line 17).
 
-With `settings.refine` the best few distinct paths found are post-optimised (refine.py) and the
-shortest kept; without it (`--paper`) the result is the method alone.
+With `settings.refine` (the default mode) the complete global stage (global_stage.py: the exact
+shortest path by lazy obstacle inclusion) adds its candidate: when it is certified it is the
+optimum and the only one refined, otherwise it joins the best few distinct Adapted-RRT paths, all
+are post-optimised (refine.py) and the shortest kept; `stats["winner_source"]` says which won and
+the convergence curve ends with the reported cost. Without it (`--paper`) the result is the
+method alone. Options `global_stage` (bool), `global_time_s`, `global_max_boxes` bound the stage.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from arrt_mav.metaheuristics.exgwo import exgwo_update
 from arrt_mav.metaheuristics.gwo import gwo_update, select_leaders
-from arrt_mav.metaheuristics.igwo import igwo_update
+from arrt_mav.metaheuristics.igwo import check_mean_of, igwo_update
 from arrt_mav.metaheuristics.schedules import A_SCHEDULES
-from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem
+from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, path_length_m
 from arrt_mav.planners.checker import WorldChecker
 from arrt_mav.planners.finish import Deadline, finish_plan, problem_checker
+from arrt_mav.planners.global_stage import global_shortest_path
 from arrt_mav.planners.obstacle_management import ObstacleManager
 from arrt_mav.planners.registry import register
 
@@ -40,6 +52,13 @@ STEP_MAX_R = 2.0
 BETA_DEG = 15.0
 REFINE_CANDIDATES = 4
 DEFAULT_A_SCHEDULE = {"gwo": "linear", "igwo": "quadratic", "exgwo": "linear"}
+ANGLE_READINGS = ("drawn", "optimised")
+# Measured in --paper mode on the paper's 12 cases (docs/benchmarks.md): optimised angles are better
+# for GWO and Ex-GWO, drawn ones for I-GWO; a tie on the hard maps.
+DEFAULT_ANGLES = {"gwo": "optimised", "igwo": "drawn", "exgwo": "optimised"}
+DEFAULT_MEAN_OF = "new"
+GLOBAL_STAGE_TIME_S = 2.0  # the global stage's own budget (within settings.time_limit_s)
+GLOBAL_STAGE_MAX_BOXES = 64  # it gives up beyond this many included boxes (each round costs ~ nodes^2 x boxes)
 
 
 @dataclass(frozen=True)
@@ -50,6 +69,11 @@ class AdaptedRrtOptions:
     beta_deg: float = BETA_DEG
     literal_eq24: bool = False
     refine_candidates: int = REFINE_CANDIDATES
+    angles: str = "drawn"  # "drawn" (Eqs. 22-23) or "optimised" (search variables, +-beta*a); default per variant
+    mean_of: str = DEFAULT_MEAN_OF  # I-GWO / Ex-GWO Eqs. 15, 18: mean of the "new" or "current" positions
+    global_stage: bool = True  # default mode only: add the complete global stage's candidate
+    global_time_s: float = GLOBAL_STAGE_TIME_S
+    global_max_boxes: int = GLOBAL_STAGE_MAX_BOXES
 
     @classmethod
     def from_settings(cls, variant: str, settings: PlannerSettings) -> "AdaptedRrtOptions":
@@ -57,9 +81,13 @@ class AdaptedRrtOptions:
         schedule = raw.pop("a_schedule", DEFAULT_A_SCHEDULE[variant])
         if schedule not in A_SCHEDULES:
             raise ValueError(f"a_schedule must be one of {sorted(A_SCHEDULES)}, got {schedule!r}")
+        raw.setdefault("angles", DEFAULT_ANGLES[variant])
         options = cls(a_schedule=schedule, **{k: raw.pop(k) for k in list(raw) if k in cls.__dataclass_fields__})
         if raw:
             raise ValueError(f"unknown adapted-rrt options: {sorted(raw)}")
+        if options.angles not in ANGLE_READINGS:
+            raise ValueError(f"angles must be one of {list(ANGLE_READINGS)}, got {options.angles!r}")
+        check_mean_of(options.mean_of)
         return options
 
 
@@ -73,11 +101,17 @@ class _PathGrower:
         self.beta_rad = np.deg2rad(options.beta_deg)
         self.obstacles = ObstacleManager(problem.world, checker)
 
-    def grow(self, steps_m: np.ndarray, a: float, rng: np.random.Generator) -> np.ndarray:
-        """Stations (n, dim + 2, 3): S, s1..s_dim, D for step lengths (n, dim)."""
-        spread = self.beta_rad * a
-        azimuth_noise = rng.uniform(-spread, spread, steps_m.shape)
-        elevation_noise = rng.uniform(-spread, spread, steps_m.shape)
+    def grow(self, positions: np.ndarray, a: float, rng: np.random.Generator, dim: int) -> np.ndarray:
+        """Stations (n, dim + 2, 3): S, s1..s_dim, D for the wolves' positions: step lengths
+        (n, dim), and with optimised angles also the azimuth and elevation offsets (n, 3 dim)."""
+        steps_m = positions[:, :dim]
+        if self.options.angles == "optimised":
+            azimuth_noise = np.ascontiguousarray(positions[:, dim : 2 * dim])
+            elevation_noise = np.ascontiguousarray(positions[:, 2 * dim :])
+        else:
+            spread = self.beta_rad * a
+            azimuth_noise = rng.uniform(-spread, spread, steps_m.shape)
+            elevation_noise = rng.uniform(-spread, spread, steps_m.shape)
         return self.obstacles.grow_stations(
             self.start, self.goal, steps_m, azimuth_noise, elevation_noise, self.options.literal_eq24)
 
@@ -125,14 +159,14 @@ class AdaptedRrt:
         self.variant = variant
         self.name = f"adapted-rrt-{variant}"
 
-    def _update(self, steps: np.ndarray, fitness: np.ndarray, leaders: np.ndarray, a: float, rng) -> np.ndarray:
+    def _update(self, steps: np.ndarray, fitness: np.ndarray, leaders: np.ndarray, a: float, rng, mean_of: str) -> np.ndarray:
         if self.variant == "gwo":
             return gwo_update(steps, leaders, a, rng)
         order = np.argsort(fitness, kind="stable")
         if self.variant == "igwo":
-            updated = igwo_update(steps[order], leaders[0], a, rng)
+            updated = igwo_update(steps[order], leaders[0], a, rng, mean_of)
         else:
-            updated = exgwo_update(steps[order], leaders, a, rng)
+            updated = exgwo_update(steps[order], leaders, a, rng, mean_of)
         out = np.empty_like(updated)
         out[order] = updated
         return out
@@ -152,7 +186,10 @@ class AdaptedRrt:
         archive = _Archive(max(1, options.refine_candidates))
 
         steps = rng.uniform(step_lo, step_hi, (n, dim))
-        paths, fitness = grower.mend(grower.grow(steps, schedule(0, iterations), rng))
+        if options.angles == "optimised":  # two angle offsets per station join the search variables
+            spread = grower.beta_rad * schedule(0, iterations)
+            steps = np.concatenate([steps, rng.uniform(-spread, spread, (n, 2 * dim))], axis=1)
+        paths, fitness = grower.mend(grower.grow(steps, schedule(0, iterations), rng, dim))
         leader_steps, leader_fitness = select_leaders(steps[:0], fitness[:0], steps, fitness)
         archive.offer_pack(paths, fitness)
         convergence: list[float] = []
@@ -161,17 +198,82 @@ class AdaptedRrt:
                 convergence += [archive.best_cost] * (iterations - t)
                 break
             a = schedule(t, iterations)
-            steps = self._update(steps, fitness, leader_steps, a, rng)
-            steps = np.clip(_pull_towards_r(steps, r, rng), step_lo, step_hi)
-            paths, fitness = grower.mend(grower.grow(steps, a, rng))
+            steps = self._update(steps, fitness, leader_steps, a, rng, options.mean_of)
+            steps[:, :dim] = np.clip(_pull_towards_r(steps[:, :dim], r, rng), step_lo, step_hi)
+            if options.angles == "optimised":
+                spread = grower.beta_rad * a
+                steps[:, dim:] = np.clip(steps[:, dim:], -spread, spread)
+            paths, fitness = grower.mend(grower.grow(steps, a, rng, dim))
             leader_steps, leader_fitness = select_leaders(leader_steps, leader_fitness, steps, fitness)
             archive.offer_pack(paths, fitness)
             convergence.append(archive.best_cost)
 
         stats: dict = {"r_m": r, "paper_cost_m": archive.best_cost}
         candidates = [path for _, path in archive.items]
-        return finish_plan(problem, settings, candidates, tuple(convergence), deadline, stats, checker)
+        return finish_with_global_stage(problem, settings, options, candidates, convergence, deadline, stats, checker)
+
+
+def finish_with_global_stage(
+    problem: Problem,
+    settings: PlannerSettings,
+    options: AdaptedRrtOptions,
+    candidates: list[np.ndarray],
+    convergence: list[float],
+    deadline: Deadline,
+    stats: dict,
+    checker: WorldChecker,
+    source: str = "adapted-rrt",
+) -> PlanResult:
+    """The default mode's ending: the global stage's path joins the candidates, all go to
+    refine, the shortest wins; stats say which (`winner_source`). In --paper mode the
+    candidates are the method's alone. In default mode the convergence curve ends with the
+    reported (refined) cost."""
+    sources = [source] * len(candidates)
+    if settings.refine and options.global_stage:
+        budget = options.global_time_s
+        if settings.time_limit_s is not None:
+            budget = min(budget, max(0.0, settings.time_limit_s - deadline.elapsed_s()))
+        found = global_shortest_path(
+            problem.world, problem.start_m, problem.goal_m, time_limit_s=budget, max_boxes=options.global_max_boxes
+        )
+        stats["global_stage"] = {
+            "found": found.path_m is not None, "certified": found.certified, "connected": found.connected,
+            "rounds": found.rounds, "boxes_included": found.boxes_included, "time_s": found.time_s,
+        }
+        if found.certified:  # the optimum (global_stage.py): refining the others cannot beat it
+            candidates, sources = [found.path_m], ["global"]
+        elif found.path_m is not None:
+            candidates = [*candidates, found.path_m]
+            sources.append("global")
+    method_cost_m = stats.get("paper_cost_m")
+    result = finish_plan(problem, settings, candidates, tuple(convergence), deadline, stats, checker)
+    if method_cost_m is not None:
+        result.stats["paper_cost_m"] = method_cost_m  # the method's own best, before refine and global stage
+    if "winner" in result.stats and candidates:
+        result.stats["winner_source"] = sources[result.stats["winner"]]
+    if settings.refine and result.status == "ok":
+        result = replace(result, convergence=(*result.convergence, result.cost_m))
+    return result
+
+
+class StraightMended:
+    """Adapted-RRT's pipeline with its search replaced by the straight line S -> D mended with
+    Algorithm 2 (the corner detours): what the default mode finds without Adapted-RRT."""
+
+    name = "straight-mended"
+
+    def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
+        deadline = Deadline(settings.time_limit_s)
+        options = AdaptedRrtOptions.from_settings("exgwo", settings)
+        checker = problem_checker(problem)
+        mended = ObstacleManager(problem.world, checker).detour_path(np.stack([problem.start_m, problem.goal_m]))
+        candidates = [] if mended is None else [mended]
+        convergence = [path_length_m(mended) if mended is not None else np.inf]
+        return finish_with_global_stage(
+            problem, settings, options, candidates, convergence, deadline, {}, checker, source="straight-mended"
+        )
 
 
 for _variant in DEFAULT_A_SCHEDULE:
     register(f"adapted-rrt-{_variant}", lambda v=_variant: AdaptedRrt(v))
+register("straight-mended", StraightMended)
