@@ -182,6 +182,7 @@ class _Blocked:
     pieces: Pieces
     hits: Hits
     why: str
+    first: int  # the hit that could not be cleared (the earliest)
 
 
 def _delay_search(
@@ -202,9 +203,9 @@ def _delay_search(
         qi, fi = int(hits.query[k]), int(hits.fixed[k])
         kind, base = int(pieces.kind[qi]), int(pieces.base[qi])
         if not np.isfinite(checker.pieces.t1_s[fi]):
-            return _Blocked(timed, pieces, hits, "the other vehicle stands there from then on")
+            return _Blocked(timed, pieces, hits, "the other vehicle stands there from then on", k)
         if kind == PRE or (kind == HOLD and base == 0) or len(route_m) < 2:
-            return _Blocked(timed, pieces, hits, "it comes too close while this vehicle is still at its start")
+            return _Blocked(timed, pieces, hits, "it comes too close while this vehicle is still at its start", k)
         if kind == HOLD:
             holds[base - 1] += holds[base]
             holds[base] = 0.0
@@ -219,8 +220,8 @@ def _delay_search(
             wait_s = _clearing_delay_s(pieces.take(q_same), checker.pieces.take(f_same), settings)
         holds[target] += wait_s
         if holds.sum() > settings.max_delay_s:
-            return _Blocked(timed, pieces, hits, f"waiting would take more than max_delay_s = {settings.max_delay_s} s")
-    return _Blocked(timed, pieces, hits, f"no schedule found in {settings.max_rounds} rounds of holds")
+            return _Blocked(timed, pieces, hits, f"waiting would take more than max_delay_s = {settings.max_delay_s} s", k)
+    return _Blocked(timed, pieces, hits, f"no schedule found in {settings.max_rounds} rounds of holds", k)
 
 
 def _hold_early(
@@ -244,11 +245,18 @@ def _hold_early(
 
 
 def _error(blocked: _Blocked, checker: FleetChecker, ids: Sequence[str], vehicle: str, reason: str) -> FleetConflictError:
-    k = int(np.argmin(blocked.hits.distance_m))
+    k = blocked.first
     qi, fi = int(blocked.hits.query[k]), int(blocked.hits.fixed[k])
     point = blocked.pieces.take(np.array([qi])).positions_at(np.array([blocked.hits.query_time_s[k]]))[0]
     other = ids[int(checker.pieces.vehicle[fi])]
     return FleetConflictError(vehicle, other, point, float(blocked.hits.query_time_s[k]), reason)
+
+
+def _blocking_pieces(blocked: _Blocked, checker: FleetChecker) -> np.ndarray:
+    """The pieces of the vehicle that blocked, wherever this route comes too close to them."""
+    culprit = checker.pieces.vehicle[blocked.hits.fixed[blocked.first]]
+    fixed = blocked.hits.fixed
+    return np.unique(fixed[checker.pieces.vehicle[fixed] == culprit])
 
 
 def _volume_boxes(pieces: Pieces, world: World, separation_m: float, tag: str) -> list[Box]:
@@ -300,11 +308,18 @@ def deconflict(
                 break
             if replans == settings.max_replans:
                 raise _error(found, checker, ids, vehicle.id, f"{found.why}, and {settings.max_replans} re-plans around the others did not help")
-            boxes = _volume_boxes(others.take(np.unique(found.hits.fixed)), world, settings.separation_m, f"fleet{replans}")
-            replan_world = replace(replan_world, boxes=replan_world.boxes + tuple(boxes))
-            for name, point in (("start", vehicle.start_m), ("goal", vehicle.goal_m)):
-                if replan_world.boxes_containing(np.asarray(point)):
-                    raise _error(found, checker, ids, vehicle.id, f"{found.why}, and its {name} lies in the other's space")
+            # the pieces that blocked, and on the first re-plan every other vehicle's stand for ever
+            # (at its goal, or at its start when not planned yet): obstacles that never leave
+            chosen = _blocking_pieces(found, checker)
+            if replans == 0:
+                chosen = np.union1d(chosen, np.flatnonzero(~np.isfinite(others.t1_s)))
+            boxes = _volume_boxes(others.take(chosen), world, settings.separation_m, f"fleet{replans}")
+            # a box over this vehicle's own start or goal cannot be flown around: keep the others
+            ends = np.array([vehicle.start_m, vehicle.goal_m], dtype=float)
+            free = [b for b in boxes if not np.any(np.all((ends >= b.min_m) & (ends <= b.max_m), axis=1))]
+            if not free:
+                raise _error(found, checker, ids, vehicle.id, f"{found.why}, and the other's space covers this vehicle's start or goal")
+            replan_world = replace(replan_world, boxes=replan_world.boxes + tuple(free))
             try:
                 route = distinct_points(plan_route(replan_world, np.asarray(vehicle.start_m, float), np.asarray(vehicle.goal_m, float)))
             except NoRouteError as exc:
