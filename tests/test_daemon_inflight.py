@@ -86,3 +86,57 @@ def test_flight_mode_changes_are_logged_once():
     assert srv.on_flight_mode(HOLDING) == []
     (log,) = srv.on_flight_mode(FLYING_MISSION["px4"])
     assert log.event == "flight_mode" and log.fields["executing_mission"] is True
+
+
+# ------------------------------------------------------------------ end to end: the mock flying a mission
+
+E2E_TIMEOUT_S = 60.0
+
+
+def _wait(predicate, timeout_s, what):
+    import time
+
+    end = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > end:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_e2e_mission_being_flown_is_replaced_only_when_asked_and_flown_from_the_new_start(tmp_path, autopilot):
+    import time
+
+    from test_daemon_e2e import start_rig, stop_rig
+
+    from arrt_mav.mavlink.flight_model import MISSION_MODE
+    from arrt_mav.mavlink.uploader import from_wire
+    from arrt_mav.mission import CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, items_to_stations
+
+    rig = start_rig(autopilot, tmp_path, vehicle_config={"speed_m_s": 2.0})  # (46, 10, 10) already uploaded
+    try:
+        assert rig.vehicle.start_mission()
+        _wait(lambda: rig.vehicle.mode == MISSION_MODE[autopilot] and rig.vehicle.position[2] > MISSION.origin.alt_amsl_m + 3,
+              E2E_TIMEOUT_S, "the vehicle to climb in its mission mode")
+        time.sleep(1.5)  # a HEARTBEAT in the mission mode reaches the daemon (1 Hz)
+        refused = rig.request((15, 40, 20))
+        assert refused.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and refused.reason == Reason.MISSION_RUNNING, refused
+        assert any("param2 = 1" in t for t in refused.texts)
+        old = rig.vehicle.stored_items()
+        r = rig.request((15, 40, 20), replace_in_flight=True)
+        assert r.accepted, (r, rig.log_path.read_text()[-2000:])
+        new = [from_wire(w) for w in rig.vehicle.stored_items()]
+        assert new != [from_wire(w) for w in old]
+        real = new[1:] if autopilot == "ardupilot" else new
+        assert real[0].command == CMD_NAV_WAYPOINT and all(i.command != CMD_NAV_TAKEOFF for i in real)
+        first_seq = 1 if autopilot == "ardupilot" else 0
+        assert any(f"flying it from item {first_seq}" in t for t in r.texts), r.texts
+        # the vehicle flies the new route: still in its mission mode, on the new mission's items
+        assert rig.vehicle.mode == MISSION_MODE[autopilot]
+        assert first_seq <= rig.vehicle.current_seq < len(new)  # (it may have reached a station since)
+        # and the route starts where the vehicle was, in the air: its first point is near the vehicle
+        first = items_to_stations(real[:1], MISSION.origin)[0]
+        assert first[2] > 3.0
+        assert any(e.get("event") == "mission_current_set" for e in rig.log_events())
+    finally:
+        stop_rig(rig)
