@@ -10,6 +10,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from test_uploader import ScriptedTransport
 
+from arrt_mav.mavlink.autopilot_storage import storage_for
 from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline, upload_failure
 from arrt_mav.mavlink.requests import PlanJob, Reason
@@ -73,8 +74,22 @@ def test_planned_uploaded_and_verified(mission):
     assert progress == sorted(progress) and progress[-1] >= 98
 
 
+class ArduPilotTransport(ScriptedTransport):
+    """The scripted transport, read back as ArduPilot Copter stores and reports items."""
+
+    def __init__(self, home):
+        super().__init__()
+        self.home = home
+        self.storage = storage_for("ardupilot")
+
+    async def download(self):
+        self.calls.append("download")
+        return [self.storage.report(self.storage.store(w)[1], home=self.home) for w in self.stored]
+
+
 def test_ardupilot_mission_starts_with_home(mission):
-    transport = ScriptedTransport()
+    o = mission.origin
+    transport = ArduPilotTransport((o.lat_deg, o.lon_deg, o.alt_amsl_m))
     outcome, _ = run_job(mission, transport, kind="ardupilot")
     assert outcome.ok, outcome
     stored = [from_wire(w) for w in transport.stored]

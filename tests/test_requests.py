@@ -430,3 +430,21 @@ def test_logs_are_structured(mission):
     out = feed(srv, cmd_int(mission, (50, 50, 50)))
     (log,) = [a for a in out if isinstance(a, Log)]
     assert log.event == "request_accepted" and log.fields["request_id"] == 7
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_sparse_legacy_item_with_non_finite_position_is_refused_not_raised(mission, bad):
+    # A legacy MISSION_ITEM (floats) whose x is NaN or inf: a NACK with a reason on the first try and
+    # on every resend, never an exception.
+    srv = server(mission)
+    item = mavlink.MAVLink_mission_item_message(SYS, COMP, 0, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                                mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, math.nan, bad, 8.5, 10.0, 0)
+    feed(srv, mavlink.MAVLink_mission_count_message(SYS, COMP, 1, 0), 1.0)
+    for t in (1.1, 1.5, 2.0):  # the GCS resends the item it thinks was lost
+        out = feed(srv, item, t)
+        assert not jobs(out)
+        nacks = [m.type for m in sent(out, "MISSION_ACK")]
+        assert all(n != mavlink.MAV_MISSION_ACCEPTED for n in nacks), nacks
+    srv.tick(3.0)
+    srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=3.0))
+    assert jobs(feed(srv, cmd_int(mission, (46, 10, 10), request_id=9), 3.1))  # still serving

@@ -86,6 +86,11 @@ from arrt_mav.world import Mission, MissionError, load_mission
 _TICK_S = 0.1
 _DROP_LOG_INTERVAL_S = 5.0
 _REQUEST_TYPES = frozenset({"COMMAND_INT", "COMMAND_LONG"})
+# What MAVSDK gets of the autopilot's traffic: enough to discover it and run MissionRaw (plus the
+# MISSION_* messages). Nothing else, so a misbehaving autopilot-side sender cannot reach MAVSDK's
+# other plugins (its parameter server logged binary parameter names raw to the journal).
+_FOR_MAVSDK = frozenset({"HEARTBEAT", "COMMAND_ACK", "COMMAND_LONG", "COMMAND_INT", "AUTOPILOT_VERSION",
+                         "PROTOCOL_VERSION", "TIMESYNC", "PING"})
 
 __all__ = ["COMPONENT_ID", "Daemon", "DaemonConfig", "DaemonConfigError", "SdNotify", "add_arguments", "close_pool",
            "config_from_args", "load_daemon_config", "main", "run_daemon"]
@@ -187,7 +192,7 @@ class Daemon:
         except Exception:
             log.exception("message handling failed", extra={"event": "message_error", "fields": {
                 "link": "autopilot", "message": frame.name}})
-        if self.mavsdk_link is not None:
+        if self.mavsdk_link is not None and (frame.name in _FOR_MAVSDK or frame.name.startswith("MISSION_")):
             self.mavsdk_link.send(frame.raw)
         if self.gcs_link is not None and _target(frame.msg) != (self.config.system_id, COMPONENT_ID):
             self._send_raw_to_gcs(self.gcs_link, frame.raw)

@@ -108,21 +108,35 @@ def event(level: str, name: str, **fields_: Any) -> None:
 
 
 def route_mavsdk_logs() -> None:
-    from mavsdk import LogLevel, log_subscribe
+    """MAVSDK's log lines into ours (JSON, with priorities), never raw onto stderr.
+
+    The binding's own ``log_subscribe`` decodes each line as strict UTF-8 and, when that fails
+    (a STATUSTEXT or parameter name of random bytes from the link), lets MAVSDK print the line
+    raw; so the C callback is registered here with a decoding that replaces bad bytes.
+    """
+    from mavsdk import LogLevel
+    from mavsdk import logging as mavsdk_logging
 
     levels = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.INFO, LogLevel.WARN: logging.WARNING,
               LogLevel.ERROR: logging.ERROR}
     mlog = logging.getLogger("mavsdk")
 
-    def on_log(level: Any, message: str, file: str | None, line: int) -> bool:
-        py_level = levels.get(level, logging.INFO)
-        if py_level == logging.INFO:
-            py_level = logging.DEBUG  # MAVSDK's info is chatty (every PING, every component)
-        if mlog.isEnabledFor(py_level):
-            mlog.log(py_level, "mavsdk", extra={"event": "mavsdk", "fields": {"message": message, "where": f"{file}:{line}"}})
-        return True  # never print to stdout
+    def on_log(level: int, message: bytes | None, file: bytes | None, line: int, _user: Any) -> bool:
+        try:
+            py_level = levels.get(LogLevel(level), logging.INFO)
+            if py_level == logging.INFO:
+                py_level = logging.DEBUG  # MAVSDK's info is chatty (every PING, every component)
+            if mlog.isEnabledFor(py_level):
+                text = (message or b"").decode("utf-8", "replace")
+                where = f"{(file or b'').decode('utf-8', 'replace')}:{line}"
+                mlog.log(py_level, "mavsdk", extra={"event": "mavsdk", "fields": {"message": text, "where": where}})
+        except Exception:  # a logging failure must not make MAVSDK print the raw line
+            pass
+        return True  # never printed by MAVSDK itself
 
-    log_subscribe(on_log)
+    callback = mavsdk_logging.LogCallback(on_log)
+    mavsdk_logging._log_callback_ref = callback  # kept alive as the binding does
+    mavsdk_logging._cmavsdk_lib.mavsdk_log_subscribe(callback, None)
 
 
 # ------------------------------------------------------------------ systemd

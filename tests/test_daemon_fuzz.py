@@ -1,0 +1,201 @@
+"""Seeded fuzzing of the daemon's two links: at least 10,000 frames at the GCS link and 10,000
+from a hostile sender on the autopilot link (random message types with random fields, NaN and
+inf included, garbage, truncated frames, bad CRCs). The daemon must stay up, every ACCEPTED
+meanwhile must be a mission the vehicle holds, and a valid request afterwards is ACCEPTED."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from arrt_mav.frames import enu_to_geodetic
+from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
+from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
+from arrt_mav.mavlink.requests import Reason
+from arrt_mav.mavlink.uploader import compare_items, to_wire
+from arrt_mav.mission import MissionItem
+from arrt_mav.world import load_mission
+
+ROOT = Path(__file__).resolve().parents[1]
+MAP = ROOT / "missions" / "paper-small.yaml"
+MISSION = load_mission(MAP)
+FRAMES_PER_LINK = 10_000
+TIMEOUT_S = 60.0
+
+_INTERESTING = ["COMMAND_INT", "COMMAND_LONG", "MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT", "MISSION_REQUEST",
+                "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_REQUEST_LIST", "HEARTBEAT", "GLOBAL_POSITION_INT",
+                "HOME_POSITION", "EXTENDED_SYS_STATE", "STATUSTEXT"]
+_INT_RANGES = {"uint8_t": (0, 2**8), "int8_t": (-2**7, 2**7), "uint16_t": (0, 2**16), "int16_t": (-2**15, 2**15),
+               "uint32_t": (0, 2**32), "int32_t": (-2**31, 2**31), "uint64_t": (0, 2**63), "int64_t": (-2**63, 2**63)}
+
+
+def goal(enu):
+    lat, lon, alt = enu_to_geodetic(np.asarray(enu, dtype=float), MISSION.origin)
+    return float(lat), float(lon), float(alt)
+
+
+class Fuzzer:
+    """Random frames from a seeded generator."""
+
+    def __init__(self, seed: int, src_systems: list[int], reach_autopilot: bool) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.src_systems = src_systems
+        # False: never address the autopilot (1, 1) nor broadcast, so the fuzz cannot change the
+        # vehicle's mission behind the daemon's back; the daemon itself is still fuzzed fully.
+        self.reach_autopilot = reach_autopilot
+        self.classes = sorted(mavlink.mavlink_map.values(), key=lambda c: c.msgname)
+        self.interesting = [c for c in self.classes if c.msgname in _INTERESTING]
+        self.valid = 0
+
+    def _value(self, ftype: str) -> object:
+        rng = self.rng
+        if ftype in ("float", "double"):
+            return float(rng.choice([math.nan, math.inf, -math.inf, 0.0, rng.normal() * 1e7, rng.normal()]))
+        low, high = _INT_RANGES[ftype]
+        if rng.random() < 0.3:
+            return int(rng.choice([low, high - 1, 0, 1]))
+        return int(rng.integers(low, high, dtype=np.int64 if high <= 2**63 else np.uint64))
+
+    def message(self) -> object:
+        pool = self.interesting if self.rng.random() < 0.5 else self.classes
+        cls = pool[int(self.rng.integers(len(pool)))]
+        args = []
+        for name, ftype, length in zip(cls.fieldnames, cls.fieldtypes, cls.array_lengths):
+            if ftype == "char":
+                args.append(bytes(self.rng.integers(0, 256, size=max(length, 1), dtype=np.uint8)))
+            elif length:
+                args.append([self._value(ftype) for _ in range(length)])
+            elif name == "target_system":
+                others = int(self.rng.integers(2, 256))
+                args.append(int(self.rng.choice([1, 1, 1, 0, others] if self.reach_autopilot else [1, 1, 1, others])))
+            elif name == "target_component":
+                args.append(int(self.rng.choice([191, 191, 1, 0, int(self.rng.integers(256))]
+                                                if self.reach_autopilot else [191])))
+            else:
+                args.append(self._value(ftype))
+        return cls(*args)
+
+    def frame(self) -> bytes:
+        mav = mavlink.MAVLink(None, int(self.rng.choice(self.src_systems)), int(self.rng.integers(256)))
+        mav.seq = int(self.rng.integers(256))
+        while True:
+            try:
+                raw = self.message().pack(mav)
+                break
+            except Exception:  # a random value pymavlink cannot pack: draw another message
+                continue
+        kind = self.rng.random()
+        if kind < 0.6:
+            self.valid += 1
+            return raw
+        if kind < 0.7:  # truncated
+            return raw[:int(self.rng.integers(1, len(raw)))]
+        if kind < 0.8:  # bad CRC / corrupted payload
+            b = bytearray(raw)
+            i = int(self.rng.integers(1, len(b)))
+            b[i] ^= int(self.rng.integers(1, 256))
+            return bytes(b)
+        if kind < 0.9:  # garbage
+            return bytes(self.rng.integers(0, 256, size=int(self.rng.integers(1, 300)), dtype=np.uint8))
+        self.valid += 1  # a frame with garbage around it
+        return bytes(self.rng.integers(0, 256, size=5, dtype=np.uint8)) + raw + b"\xfd\x09"
+
+
+def blast(port: int, fuzzer: Fuzzer, count: int, stop: threading.Event) -> None:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        for i in range(count):
+            if stop.is_set():
+                return
+            sock.sendto(fuzzer.frame(), ("127.0.0.1", port))
+            if i % 25 == 24:
+                time.sleep(0.004)  # paced, so the kernel's socket buffer does not drop most of it
+    finally:
+        sock.close()
+
+
+def differences(vehicle: MockVehicle, state_dir: Path) -> list[str]:
+    """Where the mission the vehicle holds differs from the one the daemon planned."""
+    doc = json.loads((state_dir / "last-mission.json").read_text())
+    planned = [MissionItem(*(math.nan if v is None else v for v in values)) for values in doc["items"]]
+    return compare_items([to_wire(i) for i in planned], vehicle.stored_items(0))
+
+
+def test_fuzzed_links_never_crash_nor_accept_a_mission_not_held(tmp_path):
+    t_start = time.monotonic()
+    ap_port, gcs_port = free_udp_port(), free_udp_port()
+    vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap_port}")).start()
+    log_path = tmp_path / "daemon.log"
+    state_dir = tmp_path / "state"
+    daemon = subprocess.Popen(
+        [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{ap_port}",
+         "--gcs", f"udpin://127.0.0.1:{gcs_port}", "--map", str(MAP), "--planner", "visibility"],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log_path.open("w"),
+        env={**os.environ, "STATE_DIRECTORY": str(state_dir)})
+    gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
+    stop = threading.Event()
+    try:
+        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        gcs.wait_heartbeat(1, 1, TIMEOUT_S)
+        gcs_fuzz = Fuzzer(2026, [255, 254, 1, 42, 0], reach_autopilot=False)
+        hostile = Fuzzer(7, [1], reach_autopilot=True)  # claims to be the vehicle, on the autopilot link
+        threads = [threading.Thread(target=blast, args=(gcs_port, gcs_fuzz, FRAMES_PER_LINK, stop)),
+                   threading.Thread(target=blast, args=(ap_port, hostile, FRAMES_PER_LINK, stop))]
+        for t in threads:
+            t.start()
+        accepted_meanwhile = 0
+        while any(t.is_alive() for t in threads):  # requests while the fuzz runs
+            try:
+                r = gcs.request_plan(goal((46, 10, 10)), timeout_s=10.0)
+            except GcsError:
+                continue  # a lost final under the flood is no failure; a false ACCEPTED is
+            if r.accepted:
+                accepted_meanwhile += 1
+                diffs = differences(vehicle, state_dir)
+                assert not diffs, f"ACCEPTED for a mission the vehicle does not hold: {diffs[:3]}"
+        for t in threads:
+            t.join()
+        assert daemon.poll() is None, log_path.read_text(errors="replace")[-3000:]
+        time.sleep(1.5)  # the real vehicle's next home, landed state and position replace the fuzzed ones
+        deadline = time.monotonic() + TIMEOUT_S
+        while True:
+            r = gcs.request_plan(goal((15, 40, 20)), timeout_s=TIMEOUT_S)
+            if r.accepted or time.monotonic() > deadline:
+                break
+            assert r.reason in (Reason.NO_POSITION, Reason.NO_VEHICLE, Reason.START_INVALID, Reason.BUSY,
+                                Reason.UPLOAD_FAILED, Reason.UPLOAD_TIMEOUT, Reason.VERIFY_MISMATCH), r
+            time.sleep(0.5)
+        assert r.accepted, (r, log_path.read_text(errors="replace")[-3000:])
+        assert not differences(vehicle, state_dir)
+    finally:
+        stop.set()
+        gcs.close()
+        daemon.send_signal(signal.SIGTERM)
+        try:
+            rc = daemon.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            daemon.kill()
+            rc = daemon.wait()
+        vehicle.stop()
+    assert rc == 0, log_path.read_text(errors="replace")[-3000:]
+    stopping = [json.loads(line) for line in log_path.read_text(errors="replace").splitlines() if '"stopping"' in line]
+    links = stopping[-1]["links"]
+    # The daemon really read the fuzz: most of the valid frames sent arrived and were decoded.
+    assert links["gcs"]["frames_in"] >= 0.8 * gcs_fuzz.valid, links
+    assert links["gcs"]["bad_in"] > 1000 and links["autopilot"]["bad_in"] > 1000, links
+    assert links["autopilot"]["frames_in"] >= 0.8 * hostile.valid, links
+    text = log_path.read_text(errors="replace")
+    assert "Traceback" not in text and "message_error" not in text
+    assert "\ufffd" not in text  # nothing undecodable reached the log (hostile STATUSTEXT)
+    assert time.monotonic() - t_start < 60.0
