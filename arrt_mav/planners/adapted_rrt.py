@@ -36,9 +36,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from arrt_mav.metaheuristics.exgwo import exgwo_update
-from arrt_mav.metaheuristics.gwo import gwo_update, select_leaders
-from arrt_mav.metaheuristics.igwo import check_mean_of, igwo_update
+from arrt_mav.metaheuristics.gwo import select_leaders
+from arrt_mav.metaheuristics.igwo import check_mean_of
+from arrt_mav.metaheuristics.update_rules import UPDATE_RULES
 from arrt_mav.metaheuristics.schedules import A_SCHEDULES
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, path_length_m
 from arrt_mav.planners.checker import WorldChecker
@@ -160,16 +160,7 @@ class AdaptedRrt:
         self.name = f"adapted-rrt-{variant}"
 
     def _update(self, steps: np.ndarray, fitness: np.ndarray, leaders: np.ndarray, a: float, rng, mean_of: str) -> np.ndarray:
-        if self.variant == "gwo":
-            return gwo_update(steps, leaders, a, rng)
-        order = np.argsort(fitness, kind="stable")
-        if self.variant == "igwo":
-            updated = igwo_update(steps[order], leaders[0], a, rng, mean_of)
-        else:
-            updated = exgwo_update(steps[order], leaders, a, rng, mean_of)
-        out = np.empty_like(updated)
-        out[order] = updated
-        return out
+        return UPDATE_RULES[self.variant](steps, fitness, leaders, a, rng, mean_of)
 
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
         deadline = Deadline(settings.time_limit_s)
