@@ -6,6 +6,7 @@ Exit codes: 0 done; 2 bad input (one line on stderr, no traceback); 3 no path fo
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import sys
 from pathlib import Path
@@ -13,6 +14,9 @@ from pathlib import Path
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_NO_PATH = 3
+
+
+EXIT_CODES_HELP = "exit codes: 0 done; 2 bad input (one line on stderr, no traceback); 3 no path / no room to fly"
 
 
 class BadInput(Exception):
@@ -49,20 +53,78 @@ def _positive_float(text: str) -> float:
 # ---------------------------------------------------------------------------- plan
 
 
+def _bounded_int(name: str, minimum: int, maximum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if not minimum <= value <= maximum:
+            raise argparse.ArgumentTypeError(f"must be within [{minimum}, {maximum}], got {value}")
+        return value
+
+    parse.__name__ = name  # argparse names the type in its messages
+    return parse
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 (numpy seeds are non-negative), got {value}")
+    return value
+
+
+def _plan_epilog() -> str:
+    from arrt_mav.planners import registry
+
+    return ("planners (--algorithm): " + ", ".join(registry.available()) + "\n\n"
+            "exit codes: 0 every vehicle planned; 2 bad input (one line on stderr naming the file and field);\n"
+            "3 a vehicle has no path, or no room to take off, fly or land (the reason on stderr and in --json)")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argparse parser whose epilog may be a function, called only when help is printed
+    (the planner list imports every planner)."""
+
+    def format_help(self) -> str:
+        if callable(self.epilog):
+            self.epilog = self.epilog()
+        return super().format_help()
+
+    def error(self, message: str):  # type: ignore[override]
+        """Bad arguments: one line on stderr and exit 2, like every other bad input."""
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def _add_plan(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("plan", help="plan a mission offline", description="Plan every vehicle of a mission file.")
-    p.add_argument("mission", type=Path, help="mission YAML file")
-    p.add_argument("--algorithm", help="planner name (default: the mission's, else adapted-rrt-exgwo)")
-    p.add_argument("--population", type=_positive_int, help="search agents (default: the mission's, else 25)")
-    p.add_argument("--iterations", type=_positive_int, help="iterations (default: the mission's, else 40)")
-    p.add_argument("--stations", type=_positive_int, help="intermediate stations per path (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--clearance", type=_non_negative_float, metavar="M", help="vehicle clearance in metres")
+    from arrt_mav.world import LIMITS
+
+    p = sub.add_parser(
+        "plan", help="plan a mission offline", epilog=_plan_epilog, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Plan every vehicle of a mission file (or a shipped map's name, see `arrt-mav maps`): takeoff "
+        "above a start on the ground, the route from there to the goal, the landing; every leg is checked. "
+        "Options left out take the mission file's planner settings, then the defaults shown.")
+    p.add_argument("mission", type=Path, help="mission YAML file, or the name of a shipped map")
+    p.add_argument("--algorithm", metavar="NAME", help="planner name, listed below (default: the mission's, else adapted-rrt-exgwo)")
+    p.add_argument("--population", type=_bounded_int("population", 4, LIMITS.population), metavar="N",
+                   help=f"search agents, 4..{LIMITS.population} (default: the mission's, else 25)")
+    p.add_argument("--iterations", type=_bounded_int("iterations", 1, LIMITS.iterations), metavar="N",
+                   help=f"iterations, 1..{LIMITS.iterations} (default: the mission's, else 40)")
+    p.add_argument("--stations", type=_bounded_int("stations", 1, LIMITS.stations), metavar="N",
+                   help=f"intermediate stations per path, 1..{LIMITS.stations} (default: the mission's, else 5)")
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="random seed, >= 0 (default 0)")
+    p.add_argument("--clearance", type=_non_negative_float, metavar="M",
+                   help="vehicle clearance in metres (default: the mission's planner.clearance_m, else 0)")
     p.add_argument("--paper", action="store_true", help="the paper's method alone, no post-optimisation")
     p.add_argument("--vehicle", action="append", metavar="ID", help="plan only this vehicle (repeatable)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.add_argument("--plan-out", type=Path, metavar="FILE.plan", help="write a QGroundControl .plan")
-    p.add_argument("--png", type=Path, metavar="FILE.png", help="write a 3D view and convergence plot")
+    p.add_argument("--plan-out", type=Path, metavar="FILE.plan",
+                   help="write a QGroundControl .plan (FILE-<id>.plan for each of several vehicles)")
+    p.add_argument("--png", type=Path, metavar="FILE.png",
+                   help="write a 3D view and convergence plot (.png is appended when missing)")
     p.add_argument("--takeoff-alt", type=_positive_float, default=5.0, metavar="M",
                    help="climb above a start on the ground when that is free, else the 2.5 m minimum (default 5)")
     p.add_argument("--airborne", action="store_true",
@@ -76,6 +138,16 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=_run_plan)
 
 
+def _mission_path(path: Path) -> Path:
+    """The path itself, or a shipped map when a bare name like `paper-small` is no file here."""
+    if path.exists() or len(path.parts) != 1:
+        return path
+    from arrt_mav.resources import shipped_mission
+
+    shipped = shipped_mission(path.name)
+    return shipped if shipped.is_file() else path
+
+
 def _run_plan(args: argparse.Namespace) -> int:
     from rich.console import Console
 
@@ -86,12 +158,15 @@ def _run_plan(args: argparse.Namespace) -> int:
     from arrt_mav.report import plan_json, print_plan_table
     from arrt_mav.world import load_mission
 
-    mission = load_mission(args.mission)
+    mission = load_mission(_mission_path(args.mission))
     if args.clearance is not None:
         mission = with_clearance(mission, args.clearance)
     algorithm = args.algorithm or mission.planner.algorithm
     if algorithm not in registry.available():
-        raise BadInput(f"--algorithm: unknown {algorithm!r}; choose one of: {', '.join(registry.available())}")
+        where = "--algorithm" if args.algorithm else f"{mission.source}: planner.algorithm"
+        close = difflib.get_close_matches(algorithm, registry.available(), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise BadInput(f"{where}: unknown {algorithm!r}{hint}; choose one of: {', '.join(registry.available())}")
     known_ids = [v.id for v in mission.vehicles]
     for vid in args.vehicle or []:
         if vid not in known_ids:
@@ -174,7 +249,9 @@ def _write_plans(target: Path, mission, plans, flight) -> tuple[list, list[Path]
 
 
 def _add_show(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("show", help="summarise a mission YAML or a .plan file")
+    p = sub.add_parser("show", help="summarise a mission YAML or a .plan file",
+                       description="Print a mission file's bounds, boxes and vehicles, or a QGroundControl .plan's "
+                       "items (command, frame, position) as this tool reads them.")
     p.add_argument("file", type=Path, help="mission .yaml or QGroundControl .plan")
     p.set_defaults(run=_run_show)
 
@@ -193,7 +270,7 @@ def _run_show(args: argparse.Namespace) -> int:
         return EXIT_OK
     from arrt_mav.world import load_mission
 
-    mission = load_mission(args.file)
+    mission = load_mission(_mission_path(args.file))
     world = mission.world
     console.print(f"{mission.name}: bounds {list(world.bounds_min_m)}..{list(world.bounds_max_m)} m, "
                   f"{len(world.boxes)} boxes, clearance {world.clearance_m} m, origin {mission.origin}")
@@ -256,7 +333,10 @@ def _run_serve(args: argparse.Namespace) -> int:
 
 
 def _add_demo(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="mock vehicle + daemon + one request end to end on loopback")
+    p = sub.add_parser("demo", help="mock vehicle + daemon + one request end to end on loopback",
+                       description="Start the mock autopilot and the daemon on 127.0.0.1, send one planning request "
+                       "as a GCS would, wait for the verified upload and write the downloaded mission as a .plan "
+                       "(and the daemon's log) into --out. Exit 0 when the mission was accepted.")
     p.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder (default demo-out)")
     p.add_argument("--autopilot", choices=["px4", "ardupilot"], default="px4")
     p.set_defaults(run=_run_demo)
@@ -271,7 +351,10 @@ def _run_demo(args: argparse.Namespace) -> int:
 def _add_bench(sub: argparse._SubParsersAction) -> None:
     from arrt_mav.bench.cli import add_bench_arguments
 
-    p = sub.add_parser("bench", help="reproduce the paper's evaluation (tables, figures, CSV)")
+    p = sub.add_parser("bench", help="reproduce the paper's evaluation (tables, figures, CSV)",
+                       description="Run maps x vehicles x algorithms x configurations x seeds in parallel and write "
+                       "the tables, figures and raw CSV under --out; --paper plans with the paper's method alone, "
+                       "as its Tables 7-11 did.")
     add_bench_arguments(p)
     p.set_defaults(run=_run_bench)
 
@@ -285,15 +368,76 @@ def _run_bench(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------- main
 
 
+def _add_systemd_unit(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("systemd-unit", help="print the systemd unit (or the example daemon config) to install",
+                       description="Print the shipped systemd unit with ExecStart pointing at this installation's "
+                       "arrt-mav, or with --config the example settings, e.g.\n"
+                       "  arrt-mav systemd-unit | sudo tee /etc/systemd/system/arrt-mav.service\n"
+                       "  arrt-mav systemd-unit --config | sudo tee /etc/arrt-mav/arrt-mav.yaml",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", action="store_true", help="print the example /etc/arrt-mav/arrt-mav.yaml instead")
+    p.add_argument("--exec", dest="executable", type=Path, metavar="PATH",
+                   help="the arrt-mav executable for ExecStart (default: the one beside this Python)")
+    p.set_defaults(run=_run_systemd_unit)
+
+
+def _run_systemd_unit(args: argparse.Namespace) -> int:
+    from arrt_mav.resources import CONFIG_FILE, UNIT_FILE, systemd_file
+
+    if args.config:
+        sys.stdout.write(systemd_file(CONFIG_FILE).read_text())
+        return EXIT_OK
+    executable = args.executable or Path(sys.executable).parent / "arrt-mav"
+    lines = []
+    for line in systemd_file(UNIT_FILE).read_text().splitlines(keepends=True):
+        if line.startswith("ExecStart="):
+            command = line.removeprefix("ExecStart=").split(maxsplit=1)
+            line = f"ExecStart={executable.absolute()} {command[1] if len(command) > 1 else chr(10)}"
+        lines.append(line)
+    sys.stdout.write("".join(lines))
+    return EXIT_OK
+
+
+def _add_maps(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("maps", help="list the mission maps shipped with arrt-mav",
+                       description="The shipped mission maps; `plan` and `show` take their names, e.g. "
+                       "`arrt-mav plan paper-small`.")
+    p.set_defaults(run=_run_maps)
+
+
+def _run_maps(args: argparse.Namespace) -> int:
+    from arrt_mav.resources import data_dir, shipped_missions
+
+    print(f"{data_dir('missions')}:")
+    for name in shipped_missions():
+        print(f"  {name}")
+    return EXIT_OK
+
+
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("arrt-mav")
+    except metadata.PackageNotFoundError:  # run from a checkout that is not installed
+        from arrt_mav import __version__
+
+        return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="arrt-mav", description="MAVLink mission planner with Adapted-RRT.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser = _Parser(prog="arrt-mav", description="MAVLink mission planner with Adapted-RRT.",
+                                     epilog=EXIT_CODES_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"arrt-mav {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     _add_plan(sub)
     _add_show(sub)
+    _add_maps(sub)
     _add_mock_vehicle(sub)
     _add_serve(sub)
     _add_demo(sub)
     _add_bench(sub)
+    _add_systemd_unit(sub)
     return parser
 
 

@@ -4,11 +4,14 @@ Everything is in the map frame: ENU metres from the mission origin (x east, y no
 Boxes are closed (touching is a collision) and their corners are normalised per axis, so a
 reversed box in a file is read as the box it spans and a zero-thickness plate still blocks.
 Errors in input files raise `MissionError` with one line naming the file, the field and what
-to fix; the CLI prints that line and exits 2.
+to fix; the CLI prints that line and exits 2. Unknown keys are errors too (with a "did you mean"
+suggestion), so is a box lying entirely outside the bounds (a box partly outside is fine: only
+its part inside matters), and sizes above `LIMITS` are refused before anything is allocated.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -22,6 +25,35 @@ Vec3 = tuple[float, float, float]
 
 class MissionError(ValueError):
     """Bad mission or obstacle input; the message says where and what to fix."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Upper bounds on sizes in mission files and `plan` options, checked before anything is allocated.
+
+    They keep a typo (stations: 100000000) from taking a companion computer's memory down with the
+    planner; each is far above what any of the shipped maps or benchmarks use.
+    """
+
+    stations: int = 200  # intermediate stations per path
+    population: int = 1000  # search agents
+    iterations: int = 10_000
+    vehicles: int = 100  # per mission file
+    boxes: int = 200_000  # per mission (inline or obstacle file)
+
+
+LIMITS = Limits()
+
+# Keys a mission file may hold, per section. The fleet keys are read by arrt_mav.fleet.config.
+TOP_LEVEL_KEYS = ("name", "origin", "bounds", "obstacles", "vehicles", "planner", "separation_m", "time_margin_s")
+ORIGIN_KEYS = ("lat", "lon", "alt")
+BOUNDS_KEYS = ("min", "max")
+BOX_KEYS = ("name", "min", "max")
+OBSTACLE_FILE_KEYS = ("boxes",)
+VEHICLE_KEYS = ("id", "start", "goal", "speed_mps", "climb_mps", "start_time_s", "priority")
+PLANNER_KEYS = ("algorithm", "population", "iterations", "stations", "clearance_m")
+_ALL_SECTIONS = {"": TOP_LEVEL_KEYS, "origin.": ORIGIN_KEYS, "bounds.": BOUNDS_KEYS, "obstacles[i].": BOX_KEYS,
+                 "vehicles[i].": VEHICLE_KEYS, "planner.": PLANNER_KEYS}
 
 
 @dataclass(frozen=True)
@@ -141,17 +173,45 @@ class _Where:
             raise self.fail(f"{field_name}.{key}" if field_name else key, "missing; add it")
         return mapping[key]
 
-    def positive_int(self, value: Any, field_name: str, minimum: int = 1) -> int:
+    def positive_int(self, value: Any, field_name: str, minimum: int = 1, maximum: int | None = None) -> int:
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
             raise self.fail(field_name, f"expected a whole number >= {minimum}, got {value!r}")
+        if maximum is not None and value > maximum:
+            raise self.fail(field_name, f"{value} is above the limit of {maximum}")
         return value
+
+    def known_keys(self, mapping: dict, known: tuple[str, ...], field_name: str) -> None:
+        """Refuse keys outside `known`, suggesting the closest known one (here or in another section)."""
+        for key in mapping:
+            if key in known:
+                continue
+            where = f"{field_name}.{key}" if field_name else str(key)
+            raise self.fail(where, f"unknown key{_suggestion(str(key), known)}; known here: {', '.join(known)}")
+
+
+def _suggestion(key: str, known: tuple[str, ...]) -> str:
+    """' (did you mean 'x'?)' from this section's keys, else from another section's, else ''."""
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+    if close:
+        return f" (did you mean {close[0]!r}?)"
+    others = {prefix + k: k for prefix, keys in _ALL_SECTIONS.items() for k in keys if k not in known}
+    close = difflib.get_close_matches(key, list(set(others.values())), n=1, cutoff=0.6)
+    if close:
+        paths = sorted(path for path, k in others.items() if k == close[0])
+        return f" (did you mean {paths[0]!r}?)"
+    return ""
 
 
 def _read_yaml(path: Path) -> Any:
+    if path.is_dir():
+        raise MissionError(f"{path}: is a folder, not a YAML file")
     if not path.is_file():
         raise MissionError(f"{path}: file not found")
     try:
-        return yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text())
+        if data is None:
+            raise MissionError(f"{path}: the file is empty")
+        return data
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -164,10 +224,13 @@ def _read_yaml(path: Path) -> Any:
 def parse_boxes(entries: Any, where: _Where, field_name: str) -> tuple[Box, ...]:
     if not isinstance(entries, list):
         raise where.fail(field_name, f"expected a list of boxes, got {type(entries).__name__}")
+    if len(entries) > LIMITS.boxes:
+        raise where.fail(field_name, f"{len(entries)} boxes are above the limit of {LIMITS.boxes}")
     boxes = []
     for i, entry in enumerate(entries):
         name_field = f"{field_name}[{i}]"
         entry = where.mapping(entry, name_field)
+        where.known_keys(entry, BOX_KEYS, name_field)
         a = np.array(where.vec3(where.key(entry, "min", name_field), f"{name_field}.min"))
         b = np.array(where.vec3(where.key(entry, "max", name_field), f"{name_field}.max"))
         name = str(entry.get("name", f"box{i + 1}"))
@@ -180,11 +243,13 @@ def load_obstacles(path: str | Path) -> tuple[Box, ...]:
     data = _read_yaml(path)
     where = _Where(str(path))
     data = where.mapping(data, "(top level)")
+    where.known_keys(data, OBSTACLE_FILE_KEYS, "")
     return parse_boxes(where.key(data, "boxes", ""), where, "boxes")
 
 
 def _parse_bounds(data: dict, where: _Where) -> tuple[Vec3, Vec3]:
     bounds = where.mapping(where.key(data, "bounds", ""), "bounds")
+    where.known_keys(bounds, BOUNDS_KEYS, "bounds")
     lo = where.vec3(where.key(bounds, "min", "bounds"), "bounds.min")
     hi = where.vec3(where.key(bounds, "max", "bounds"), "bounds.max")
     for axis, (a, b) in enumerate(zip(lo, hi)):
@@ -197,6 +262,7 @@ def _parse_origin(data: dict, where: _Where) -> Origin:
     if "origin" not in data:
         return PX4_SITL_HOME
     origin = where.mapping(data["origin"], "origin")
+    where.known_keys(origin, ORIGIN_KEYS, "origin")
     lat = where.number(where.key(origin, "lat", "origin"), "origin.lat")
     lon = where.number(where.key(origin, "lon", "origin"), "origin.lon")
     alt = where.number(origin.get("alt", 0.0), "origin.alt")
@@ -210,19 +276,18 @@ def _parse_origin(data: dict, where: _Where) -> Origin:
 def _parse_planner(data: dict, where: _Where) -> PlannerConfig:
     raw = data.get("planner", {}) or {}
     raw = where.mapping(raw, "planner")
-    known = {"algorithm", "population", "iterations", "stations", "clearance_m"}
-    unknown = sorted(set(raw) - known)
-    if unknown:
-        raise where.fail(f"planner.{unknown[0]}", f"unknown key; known keys: {', '.join(sorted(known))}")
+    where.known_keys(raw, PLANNER_KEYS, "planner")
     defaults = PlannerConfig()
     algorithm = raw.get("algorithm", defaults.algorithm)
     if not isinstance(algorithm, str):
         raise where.fail("planner.algorithm", f"expected a name, got {algorithm!r}")
     return PlannerConfig(
         algorithm=algorithm,
-        population=where.positive_int(raw.get("population", defaults.population), "planner.population", 4),
-        iterations=where.positive_int(raw.get("iterations", defaults.iterations), "planner.iterations"),
-        stations=where.positive_int(raw.get("stations", defaults.stations), "planner.stations"),
+        population=where.positive_int(raw.get("population", defaults.population), "planner.population", 4,
+                                      LIMITS.population),
+        iterations=where.positive_int(raw.get("iterations", defaults.iterations), "planner.iterations", 1,
+                                      LIMITS.iterations),
+        stations=where.positive_int(raw.get("stations", defaults.stations), "planner.stations", 1, LIMITS.stations),
     )
 
 
@@ -246,28 +311,50 @@ def check_free_endpoint(world: World, point_m: Vec3, label: str, source: str = "
         raise where.fail(label, f"{list(point_m)} is inside obstacle '{hits[0].name}'{extra}; move it out")
 
 
+def _load_obstacle_file(reference: str, where: _Where, base_dir: Path) -> tuple[Box, ...]:
+    path = base_dir / reference
+    if not path.is_file():
+        what = "is a folder" if path.is_dir() else "not found"
+        raise where.fail("obstacles", f"obstacle file {str(path)!r} {what} (a path relative to this mission file)")
+    return load_obstacles(path)
+
+
+def _check_boxes_in_bounds(boxes: tuple[Box, ...], lo: Vec3, hi: Vec3, where: _Where, field_name: str) -> None:
+    """A box entirely outside the bounds is an error: it would silently never matter (a typo in its corners)."""
+    for i, box in enumerate(boxes):
+        if any(box.max_m[k] < lo[k] or box.min_m[k] > hi[k] for k in range(3)):
+            raise where.fail(f"{field_name}[{i}]", f"box '{box.name}' {list(box.min_m)}..{list(box.max_m)} lies entirely "
+                             f"outside the map bounds {list(lo)}..{list(hi)}; fix its corners or the bounds")
+
+
 def parse_mission(data: Any, source: str, base_dir: Path) -> Mission:
     where = _Where(source)
     data = where.mapping(data, "(top level)")
+    where.known_keys(data, TOP_LEVEL_KEYS, "")
     name = str(where.key(data, "name", ""))
     origin = _parse_origin(data, where)
     lo, hi = _parse_bounds(data, where)
     obstacles = data.get("obstacles", [])
     if isinstance(obstacles, str):
-        boxes = load_obstacles(base_dir / obstacles)
+        boxes = _load_obstacle_file(obstacles, where, base_dir)
+        _check_boxes_in_bounds(boxes, lo, hi, _Where(str(base_dir / obstacles)), "boxes")
     elif obstacles is None:
         boxes = ()
     else:
         boxes = parse_boxes(obstacles, where, "obstacles")
+        _check_boxes_in_bounds(boxes, lo, hi, where, "obstacles")
     world = World(lo, hi, boxes, _parse_clearance(data, where))
     raw_vehicles = where.key(data, "vehicles", "")
     if not isinstance(raw_vehicles, list) or not raw_vehicles:
         raise where.fail("vehicles", "expected a non-empty list of {id, start, goal}")
+    if len(raw_vehicles) > LIMITS.vehicles:
+        raise where.fail("vehicles", f"{len(raw_vehicles)} vehicles are above the limit of {LIMITS.vehicles}")
     vehicles = []
     seen: set[str] = set()
     for i, raw in enumerate(raw_vehicles):
         field_name = f"vehicles[{i}]"
         raw = where.mapping(raw, field_name)
+        where.known_keys(raw, VEHICLE_KEYS, field_name)
         vid = str(where.key(raw, "id", field_name))
         if vid in seen:
             raise where.fail(f"{field_name}.id", f"duplicate vehicle id {vid!r}")
@@ -276,6 +363,8 @@ def parse_mission(data: Any, source: str, base_dir: Path) -> Mission:
         goal = where.vec3(where.key(raw, "goal", field_name), f"{field_name}.goal")
         check_free_endpoint(world, start, f"{field_name}.start", source)
         check_free_endpoint(world, goal, f"{field_name}.goal", source)
+        if start == goal:
+            raise where.fail(f"{field_name}.goal", f"{list(goal)} is the start itself; nothing to plan")
         vehicles.append(Vehicle(vid, start, goal))
     return Mission(name, origin, world, tuple(vehicles), _parse_planner(data, where), source)
 

@@ -190,3 +190,83 @@ def test_cli_plan_file_is_accepted_by_mavsdk_importer(tmp_path, mavsdk_importer)
     assert [i.command for i in imported] == [i.command for i in ours]
     assert [(i.x, i.y) for i in imported] == [(i.x, i.y) for i in ours]
     assert [i.z for i in imported] == pytest.approx([i.z for i in ours], abs=1e-3)
+
+
+# ---------------------------------------------------------------- help, version, messages
+
+
+def test_plan_help_lists_planners_exit_codes_and_truthful_defaults(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["plan", "--help"])
+    assert done.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "adapted-rrt-exgwo" in text and "visibility" in text and "rrt-star" in text
+    assert "exit codes: 0" in text and "3 a vehicle has no path" in text
+    assert "(default: the mission's, else 5)" in text  # --stations: the mission's value wins
+
+
+@pytest.mark.parametrize("command", ["plan", "show", "maps", "mock-vehicle", "serve", "demo", "bench", "systemd-unit"])
+def test_every_subcommand_has_a_description(command):
+    from arrt_mav.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    assert len(sub.choices[command].description or "") > 30, command
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0 and capsys.readouterr().out.strip() == "arrt-mav 0.1.0"
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["plan", SMALL, "--seed", "-5"], "argument --seed: must be >= 0"),
+        (["plan", SMALL, "--stations", "1000000000"], "argument --stations: must be within [1, 200], got 1000000000"),
+        (["plan", SMALL, "--population", "100000000"], "argument --population: must be within [4, 1000]"),
+        (["plan", SMALL, "--nope"], "unrecognized arguments: --nope"),
+    ],
+)
+def test_bad_arguments_are_one_line_naming_the_option(argv, fragment, capsys):
+    with pytest.raises(SystemExit) as done:
+        main(argv)
+    err = capsys.readouterr().err.strip()
+    assert done.value.code == 2 and fragment in err and len(err.splitlines()) == 1
+
+
+def test_messages_name_the_real_culprit(tmp_path, capsys):
+    typo = tmp_path / "typo.yaml"
+    typo.write_text(Path(SMALL).read_text().replace("algorithm: adapted-rrt-exgwo", "algorithm: adapted-rrt-exgw")
+                    .replace("../obstacles/", str(ROOT / "obstacles") + "/"))
+    assert main(["plan", str(typo)]) == 2
+    err = capsys.readouterr().err
+    assert f"{typo}: planner.algorithm: unknown 'adapted-rrt-exgw' (did you mean 'adapted-rrt-exgwo'?)" in err
+    assert "--algorithm" not in err
+    assert main(["plan", str(tmp_path)]) == 2
+    assert "is a folder, not a YAML file" in capsys.readouterr().err
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    assert main(["plan", str(empty)]) == 2
+    err = capsys.readouterr().err
+    assert "the file is empty" in err and "NoneType" not in err
+    assert main(["plan", SMALL, "--vehicle", "uav1", "--plan-out", str(tmp_path / "no" / "x.plan")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"--plan-out: folder '{tmp_path / 'no'}' does not exist") and ".x.plan." not in err
+
+
+def test_plan_and_show_take_a_shipped_map_by_name(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["show", "paper-small"]) == 0
+    assert "4 boxes" in capsys.readouterr().out
+    assert main(["maps"]) == 0
+    assert "paper-small" in capsys.readouterr().out.split()
+
+
+def test_systemd_unit_points_at_this_installation(capsys):
+    assert main(["systemd-unit", "--exec", "/usr/local/bin/arrt-mav"]) == 0
+    unit = capsys.readouterr().out
+    assert "ExecStart=/usr/local/bin/arrt-mav serve --config /etc/arrt-mav/arrt-mav.yaml\n" in unit
+    assert "[Service]" in unit and unit.count("ExecStart=") == 1
+    assert main(["systemd-unit", "--config"]) == 0
+    assert (ROOT / "systemd/arrt-mav.yaml").read_text() == capsys.readouterr().out

@@ -60,7 +60,7 @@ def test_good_mission_defaults(tmp_path):
         (GOOD.replace("goal: [10, 10, 10]", "goal: [4, 4, 4]"), "inside obstacle 'b'"),  # closed boxes
         (GOOD.replace("goal: [10, 10, 10]", 'goal: [1, "x", 2]'), "expected a number"),
         (GOOD.replace("{id: u, ", "{"), "vehicles[0].id: missing"),
-        (GOOD.replace("obstacles: [{name: b, min: [4, 4, 4], max: [6, 6, 6]}]", "obstacles: missing.yaml"), "file not found"),
+        (GOOD.replace("obstacles: [{name: b, min: [4, 4, 4], max: [6, 6, 6]}]", "obstacles: missing.yaml"), "obstacles: obstacle file"),
         (GOOD + "planner: {population: 2}\n", "planner.population"),
         (GOOD + "planner: {colour: red}\n", "planner.colour: unknown key"),
         (GOOD + "planner: {clearance_m: -1}\n", "planner.clearance_m"),
@@ -89,3 +89,99 @@ def test_world_helpers():
     assert world.boxes_containing(np.array([0.5, 0.5, 0.5]))
     assert not world.boxes_containing(np.array([0.49, 0.5, 0.5]))
     assert world.in_bounds(np.array([10, 0, 0])) and not world.in_bounds(np.array([10.1, 0, 0]))
+
+
+# ---------------------------------------------------------------- unknown keys, limits, located messages
+
+
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        (GOOD + "clearence: 2\n", "clearence: unknown key (did you mean 'planner.clearance_m'?)"),
+        (GOOD.replace("{name: b, min:", "{name: b, mn:"), "obstacles[0].mn: unknown key (did you mean 'min'?)"),
+        (GOOD.replace("goal: [10, 10, 10]}", "goal: [10, 10, 10], sped: 3}"),
+         "vehicles[0].sped: unknown key (did you mean 'speed_mps'?)"),
+        (GOOD + "planner: {stattions: 4}\n", "planner.stattions: unknown key (did you mean 'stations'?)"),
+        (GOOD.replace("bounds: {min", "bounds: {mini: [0, 0, 0], min"), "bounds.mini: unknown key (did you mean 'min'?)"),
+        (GOOD + "origin: {lat: 1, lon: 2, altitude: 3}\n", "origin.altitude: unknown key"),
+    ],
+)
+def test_unknown_keys_are_refused_with_a_suggestion(tmp_path, text, fragment):
+    with pytest.raises(MissionError, match=None) as err:
+        load_mission(write(tmp_path, text))
+    assert fragment in str(err.value) and str(err.value).startswith(str(tmp_path / "m.yaml"))
+
+
+def test_unknown_key_in_an_obstacle_file(tmp_path):
+    write(tmp_path, "boxes: [{name: b, min: [4, 4, 4], max: [6, 6, 6], colour: red}]\n", "obs.yaml")
+    mission = write(tmp_path, GOOD.replace("obstacles: [{name: b, min: [4, 4, 4], max: [6, 6, 6]}]", "obstacles: obs.yaml"))
+    with pytest.raises(MissionError, match=r"obs.yaml: boxes\[0\].colour: unknown key"):
+        load_mission(mission)
+
+
+def test_fleet_keys_are_known(tmp_path):
+    text = GOOD.replace("goal: [10, 10, 10]}", "goal: [10, 10, 10], speed_mps: 3, priority: 1}") + "separation_m: 4\n"
+    assert load_mission(write(tmp_path, text)).vehicles[0].id == "u"
+
+
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        (GOOD + "planner: {stations: 100000000}\n", "planner.stations: 100000000 is above the limit of 200"),
+        (GOOD + "planner: {population: 100000000}\n", "planner.population: 100000000 is above the limit of 1000"),
+        (GOOD + "planner: {iterations: 10000001}\n", "planner.iterations: 10000001 is above the limit of 10000"),
+    ],
+)
+def test_sizes_above_the_limits_are_refused(tmp_path, text, fragment):
+    with pytest.raises(MissionError, match=None) as err:
+        load_mission(write(tmp_path, text))
+    assert fragment in str(err.value)
+
+
+def test_too_many_vehicles_and_boxes_are_refused_before_parsing_them(tmp_path):
+    from arrt_mav.world import LIMITS
+
+    vehicles = ", ".join(f"{{id: u{i}, start: [0, 0, 0], goal: [9, 9, 9]}}" for i in range(LIMITS.vehicles + 1))
+    text = "name: t\nbounds: {min: [0, 0, 0], max: [10, 10, 10]}\nvehicles: [" + vehicles + "]\n"
+    with pytest.raises(MissionError, match=f"vehicles: {LIMITS.vehicles + 1} vehicles are above the limit"):
+        load_mission(write(tmp_path, text))
+    # boxes: the count is checked first, so even entries that are not boxes never get parsed
+    text = "name: t\nbounds: {min: [0, 0, 0], max: [10, 10, 10]}\nobstacles: [" + ", ".join(["x"] * (LIMITS.boxes + 1)) \
+        + "]\nvehicles: [{id: u, start: [0, 0, 0], goal: [9, 9, 9]}]\n"
+    with pytest.raises(MissionError, match=f"obstacles: {LIMITS.boxes + 1} boxes are above the limit"):
+        load_mission(write(tmp_path, text))
+
+
+def test_a_box_entirely_outside_the_bounds_is_an_error_and_one_partly_outside_is_kept(tmp_path):
+    outside = GOOD.replace("{name: b, min: [4, 4, 4], max: [6, 6, 6]}", "{name: far, min: [40, 4, 4], max: [60, 6, 6]}")
+    with pytest.raises(MissionError, match=r"obstacles\[0\]: box 'far' .* lies entirely outside the map bounds"):
+        load_mission(write(tmp_path, outside))
+    partly = GOOD.replace("{name: b, min: [4, 4, 4], max: [6, 6, 6]}", "{name: edge, min: [8, 4, 4], max: [60, 6, 6]}")
+    assert load_mission(write(tmp_path, partly)).world.boxes[0].name == "edge"
+
+
+def test_located_messages_for_folders_empty_files_and_missing_obstacle_files(tmp_path):
+    with pytest.raises(MissionError, match="is a folder, not a YAML file"):
+        load_mission(tmp_path)
+    with pytest.raises(MissionError, match=r"empty.yaml: the file is empty"):
+        load_mission(write(tmp_path, "", "empty.yaml"))
+    missing = GOOD.replace("obstacles: [{name: b, min: [4, 4, 4], max: [6, 6, 6]}]", "obstacles: nope.yaml")
+    with pytest.raises(MissionError) as err:
+        load_mission(write(tmp_path, missing))
+    assert str(err.value).startswith(f"{tmp_path / 'm.yaml'}: obstacles: obstacle file")
+    assert "nope.yaml" in str(err.value) and "not found" in str(err.value)
+
+
+def test_start_equal_to_goal_is_refused(tmp_path):
+    same = GOOD.replace("goal: [10, 10, 10]", "goal: [0, 0, 0]")
+    with pytest.raises(MissionError, match=r"vehicles\[0\].goal: \[0.0, 0.0, 0.0\] is the start itself"):
+        load_mission(write(tmp_path, same))
+
+
+def test_every_shipped_mission_loads():
+    from arrt_mav.resources import data_dir, shipped_missions
+
+    names = shipped_missions()
+    assert {"paper-small", "paper-large", "city"} <= set(names)
+    for name in names:
+        assert load_mission(data_dir("missions") / f"{name}.yaml").vehicles

@@ -22,8 +22,10 @@ REFERENCE_ONLY = ("visibility",)  # exact reference planners: not competitors, l
 
 
 def paper_mission_paths() -> list[Path]:
-    """missions/paper-{small,medium,crowded,large}.yaml of this checkout."""
-    root = Path(__file__).resolve().parents[2] / "missions"
+    """missions/paper-{small,medium,crowded,large}.yaml: the checkout's or, installed, the wheel's copies."""
+    from arrt_mav.resources import data_dir
+
+    root = data_dir("missions")
     return [root / f"paper-{m}.yaml" for m in PAPER_MAPS]
 
 

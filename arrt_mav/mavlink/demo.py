@@ -20,8 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from arrt_mav.resources import shipped_mission
+
 ROOT = Path(__file__).resolve().parents[2]
-MAP = ROOT / "missions" / "paper-small.yaml"
+MAP = shipped_mission("paper-small")  # the checkout's missions/ or, installed, the wheel's copy
 GOAL_ENU_M = (50.0, 50.0, 50.0)
 
 
