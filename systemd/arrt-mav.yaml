@@ -29,7 +29,19 @@ worker: process           # process | thread
 # Mission items
 end_action: land          # land | loiter | rtl | none
 takeoff_alt_m: 5.0        # climb above the start when the vehicle is on the ground
-acceptance_radius_m: 1.0
+acceptance_radius_m: 1.0  # NAV_WAYPOINT param2 (PX4); on ArduPilot corners use max(this, 2 m = WPNAV_RADIUS default)
+
+# The airframe: every flown leg and corner cut keeps radius + uncertainty beyond the map's clearance
+vehicle_radius_m: 0.3        # half the span with propellers
+position_uncertainty_m: 1.0  # GNSS + tracking error off the commanded line
+min_acceptance_radius_m: 0.2 # the smallest radius a tight corner may be given (PX4 param2; ArduPilot: a stop)
+
+# Home: landed, the surface under the vehicle nearest its GPS height is home's height in the map
+home_alt_tolerance_m: 10.0   # farther than this from any surface: refused (START_INVALID)
+max_home_offset_m: 1000.0    # home farther than this above or below the origin: refused
+
+# A mission being flown (PX4 AUTO.MISSION, ArduPilot AUTO) is replaced only:
+replace_in_flight: on_request  # on_request (param2 = 1) | never | always (also sparse missions)
 
 # Upload to the autopilot
 upload_deadline_s: 30     # everything: all attempts, uploads and read-backs
