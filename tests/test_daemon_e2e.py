@@ -286,6 +286,33 @@ def test_vehicle_nack_gives_upload_failed(px4):
     assert px4.request((46, 10, 10)).accepted
 
 
+@pytest.mark.parametrize("code", [mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_OPERATION_CANCELLED])
+def test_vehicle_ending_the_transfer_is_upload_failed_not_timeout(px4, code):
+    px4.vehicle.update_faults(forced_result=code, forced_result_after_items=2)
+    try:
+        r = px4.request((15, 40, 20))
+    finally:
+        px4.vehicle.update_faults(forced_result=None, forced_result_after_items=0)
+    assert r.result == mavlink.MAV_RESULT_FAILED and r.reason == Reason.UPLOAD_FAILED, r
+    name = mavlink.enums["MAV_MISSION_RESULT"][code].name.removeprefix("MAV_MISSION_")
+    assert any(name in t for t in r.texts), r.texts
+    assert px4.request((46, 10, 10)).accepted
+
+
+def test_corrupted_read_back_fails_and_restores_the_previous_mission(px4):
+    assert px4.request((46, 10, 10)).accepted
+    before = [to_wire(from_wire(i)) for i in px4.vehicle.stored_items(0)]
+    px4.vehicle.update_faults(corrupt_uploads=3)  # every attempt is stored 1 m off; the restore is not
+    try:
+        r = px4.request((15, 40, 20))
+    finally:
+        px4.vehicle.update_faults(corrupt_uploads=0)
+    assert r.result == mavlink.MAV_RESULT_FAILED and r.reason == Reason.VERIFY_MISMATCH, r
+    assert any("previous mission restored" in t for t in r.texts), r.texts
+    after = [to_wire(from_wire(i)) for i in px4.vehicle.stored_items(0)]
+    assert compare_items(before, after) == []
+
+
 def test_silent_vehicle_fails_within_deadline_then_recovers(px4):
     px4.vehicle.silent = True
     try:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -139,3 +140,25 @@ def test_same_request_plans_the_same_route(mission):
     pipeline = JobPipeline(cfg, "rrt-star")
     a, b = np.zeros(3), np.array([50.0, 50.0, 50.0])
     assert pipeline.leg_seed(mission, mission.world, a, b, 0) != pipeline.leg_seed(mission, mission.world, a, b + 1, 0)
+
+
+def test_aborted_transfer_is_upload_failed_with_the_recovery(mission):
+    from arrt_mav.mavlink.uploader import TransportError
+
+    aborted = [TransportError("PROTOCOL_ERROR", mavlink.MAV_MISSION_OPERATION_CANCELLED)] * 3
+    outcome, _ = run_job(mission, ScriptedTransport(aborted), cfg=config(on_failure="clear"))
+    assert outcome.reason == Reason.UPLOAD_FAILED, outcome
+    assert "cleared" in outcome.text, outcome.text
+
+
+def test_failed_verify_restores_the_previous_mission(mission):
+    previous, _ = run_job(mission, first := ScriptedTransport())
+    assert previous.ok
+    held = list(first.stored)
+    corrupt = lambda got: [dataclasses.replace(w, z=w.z + 1.0) for w in got]  # noqa: E731
+    transport = ScriptedTransport(downloads=[None, corrupt, corrupt, corrupt])  # backup, then 3 bad read-backs
+    transport.stored = list(held)
+    outcome, _ = run_job(mission, transport, plan_job=job(goals=((15.0, 40.0, 20.0),)))
+    assert outcome.reason == Reason.VERIFY_MISMATCH, outcome
+    assert "previous mission restored" in outcome.text, outcome.text
+    assert transport.stored == held

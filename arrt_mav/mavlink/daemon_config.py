@@ -77,6 +77,7 @@ class DaemonConfig:
     upload_deadline_s: float = 30.0
     upload_attempts: int = 3
     max_items: int = 500
+    on_failure: str = "restore"  # after a failed upload or verify: restore the previous mission, or clear
     # protocol
     progress_interval_s: float = 1.0
     link_timeout_s: float = 3.0  # no autopilot heartbeat this long = link down (a running upload fails)
@@ -106,6 +107,7 @@ class DaemonConfig:
             raise DaemonConfigError(f"system_id: must be a whole number 1..255, got {self.system_id!r}")
         choices = {"autopilot": ("auto", "px4", "ardupilot"), "worker": ("process", "thread"),
                    "end_action": ("land", "loiter", "rtl", "none"), "log_format": ("json", "text"),
+                   "on_failure": ("restore", "clear"),
                    "log_level": ("debug", "info", "warning", "error")}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:

@@ -36,6 +36,7 @@ from arrt_mav.mavlink.uploader import (
     MissionTransport,
     ReadbackMismatchError,
     Tolerance,
+    TransferAbortedError,
     UploadError,
     UploadPolicy,
     UploadPrecheckError,
@@ -133,17 +134,32 @@ def _without(world: World, box: Any) -> World:
     return replace(world, boxes=tuple(b for b in world.boxes if b is not box))
 
 
+_MAX_ERROR_TEXT = 160  # the uploader's detail is cut here, so what was done about the mission stays in view
+
+
 def upload_failure(exc: UploadError) -> JobFailed:
-    """The uploader's typed failure -> the request's reason code and text."""
-    if isinstance(exc, VehicleNackError):
-        return JobFailed(Reason.UPLOAD_FAILED, f"upload failed: {exc.message}")
-    if isinstance(exc, UploadTimeoutError):
-        return JobFailed(Reason.UPLOAD_TIMEOUT, f"upload: {exc.message}")
-    if isinstance(exc, ReadbackMismatchError):
-        return JobFailed(Reason.VERIFY_MISMATCH, f"read-back: {exc.message}")
-    if isinstance(exc, UploadPrecheckError):
-        return JobFailed(Reason.TOO_MANY_ITEMS if exc.too_many else Reason.INTERNAL_ERROR, exc.message)
-    return JobFailed(Reason.UPLOAD_FAILED, exc.message)
+    """The uploader's typed failure -> the request's reason code and text, which ends with what
+    happened to the vehicle's mission (restored, cleared, or left unverified)."""
+    detail = exc.message if len(exc.message) <= _MAX_ERROR_TEXT else exc.message[:_MAX_ERROR_TEXT - 3] + "..."
+    if isinstance(exc, TransferAbortedError):
+        # The vehicle itself ended the transfer (MAV_MISSION_ERROR / OPERATION_CANCELLED): a refusal, not a timeout.
+        reason, text = Reason.UPLOAD_FAILED, f"vehicle aborted the upload: {detail}"
+    elif isinstance(exc, VehicleNackError):
+        reason, text = Reason.UPLOAD_FAILED, f"upload failed: {detail}"
+    elif isinstance(exc, UploadTimeoutError):
+        reason, text = Reason.UPLOAD_TIMEOUT, f"upload: {detail}"
+    elif isinstance(exc, ReadbackMismatchError):
+        reason, text = Reason.VERIFY_MISMATCH, f"read-back: {detail}"
+    elif isinstance(exc, UploadPrecheckError):
+        reason, text = (Reason.TOO_MANY_ITEMS if exc.too_many else Reason.INTERNAL_ERROR), detail
+    else:
+        reason, text = Reason.UPLOAD_FAILED, detail
+    recovery = getattr(exc, "recovery", None)
+    if recovery is not None:
+        event("warning" if recovery.ok else "error", "mission_recovery_after_failure", action=recovery.action,
+              ok=recovery.ok, detail=recovery.detail, items=recovery.item_count)
+        text = f"{text}; {recovery.text}"
+    return JobFailed(reason, text)
 
 
 # ------------------------------------------------------------------ the pipeline
@@ -297,7 +313,7 @@ class JobPipeline:
         if len(items) > self.config.max_items:
             raise JobFailed(Reason.TOO_MANY_ITEMS, f"{len(items)} items exceed the limit of {self.config.max_items}")
         # upload and verify (60-100 %)
-        report = await self.upload(job, ctx, items, Tolerance(ignore_home=ardupilot))
+        report = await self.upload(job, ctx, items, Tolerance.for_autopilot("ardupilot" if ardupilot else "px4"))
         event("info", "mission_verified", job_id=job.job_id, items=report.item_count, attempts=report.attempts,
               upload_s=round(report.upload_s, 3), verify_s=round(report.verify_s, 3),
               recovered_by_readback=report.recovered_by_readback)
@@ -364,7 +380,7 @@ class JobPipeline:
         if transport is None:
             raise JobFailed(Reason.NO_VEHICLE, "autopilot not discovered yet")
         policy = UploadPolicy(deadline_s=self.config.upload_deadline_s, attempts=self.config.upload_attempts,
-                              max_items=self.config.max_items, tolerance=tolerance)
+                              max_items=self.config.max_items, tolerance=tolerance, on_failure=self.config.on_failure)
         ctx.progress(62, "uploading")
         upload = asyncio.ensure_future(upload_verified(
             transport, items, policy, progress=lambda f: ctx.progress(62 + 36 * f, "uploading")))
@@ -382,7 +398,8 @@ class JobPipeline:
             upload.cancel()
             await asyncio.gather(upload, return_exceptions=True)
             await transport.cancel()
-            raise JobFailed(Reason.UPLOAD_TIMEOUT, f"vehicle silent for {ctx.link_timeout_s:g} s during the upload")
+            raise JobFailed(Reason.UPLOAD_TIMEOUT, f"vehicle silent for {ctx.link_timeout_s:g} s during the upload; "
+                                                   f"its mission is unknown until the link is back")
         try:
             return upload.result()
         except UploadError as exc:
