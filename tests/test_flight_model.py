@@ -128,3 +128,20 @@ def test_mission_mode_needs_a_mission_and_leaving_it_pauses():
     assert m.mission_state == mavlink.MISSION_STATE_PAUSED and not m.executing_mission
     assert not m.arm(False)  # no disarming in the air
     assert not m.set_mode(12345, items)
+
+
+def test_px4_feasibility_rejects_a_low_takeoff_and_will_not_fly_it():
+    from arrt_mav.mavlink.flight_model import px4_feasibility
+
+    low = route()
+    low[0] = item(0, mavlink.MAV_CMD_NAV_TAKEOFF, z=2.5)  # NAV_ACC_RAD 2 m + 1 m needed
+    assert px4_feasibility(low, True, HOME[2]) == "Mission rejected: Takeoff altitude too low!"
+    assert px4_feasibility(route(), True, HOME[2]) is None
+    assert "starts with landing" in px4_feasibility([item(0, mavlink.MAV_CMD_NAV_LAND, z=0.0)], True, HOME[2])
+    late = [item(0, mavlink.MAV_CMD_NAV_WAYPOINT)] + route(1)
+    assert "takeoff not first" in px4_feasibility(late, True, HOME[2])
+    m = FlightModel(FlightSettings("px4", HOME))
+    m.step(0.0, [], 0)
+    m.step(0.1, low, 1)  # the upload: accepted, then rejected by the navigator
+    assert m.mission_rejected and m.texts[0].startswith("Mission rejected")
+    assert not m.start_mission(low) and not m.armed

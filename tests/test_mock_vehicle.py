@@ -24,6 +24,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.mavlink.faults import INCOMING, OUTGOING, FaultSettings, LinkFaults
+from arrt_mav.mavlink.mission_protocol import MissionItemInt
 from arrt_mav.mavlink.mock_vehicle import (
     DEFAULT_HOME,
     MockVehicle,
@@ -561,3 +562,52 @@ def test_mavsdk_fence_rally_and_clear():
         assert len(vehicle.stored_items(1)) == 4 and len(vehicle.stored_items(2)) == 2
     finally:
         vehicle.stop()
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_flies_a_mission_commanded_over_mavlink(autopilot):
+    from arrt_mav.mavlink.flight_model import MODES
+
+    gcs = RawGcs()
+    vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{gcs.port}", autopilot=autopilot,
+                                            speed_m_s=15.0)).start()
+    try:
+        lat, lon, alt = vehicle.home
+        ap = autopilot == "ardupilot"
+        items = [MissionItemInt(0, mavlink.MAV_FRAME_GLOBAL_INT, 16, 0, 1, 0, 0, 0, 0, round(lat * 1e7),
+                                round(lon * 1e7), alt)] if ap else []
+        north = [(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 6.0), (16, 2700, 6.0), (16, 5400, 6.0), (16, 8100, 6.0),
+                 (mavlink.MAV_CMD_NAV_LAND, 8100, 0.0)]  # 30 m legs north
+        for cmd, dlat, z in north:
+            items.append(MissionItemInt(len(items), mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, cmd, int(not items), 1,
+                                        0.0, 0.0, 0.0, float("nan"), round(lat * 1e7) + dlat, round(lon * 1e7), z))
+        vehicle.set_stored_items(0, items)
+        gcs.receive("HEARTBEAT")
+
+        def command(cmd, *params):
+            params = list(params) + [0.0] * (7 - len(params))
+            gcs.send(mavlink.MAVLink_command_long_message(1, 1, cmd, 0, *params))
+            return gcs.receive("COMMAND_ACK", where=lambda m: m.command == cmd).result
+
+        assert command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == mavlink.MAV_RESULT_ACCEPTED
+        mission_mode = MODES[autopilot]["AUTO" if ap else "AUTO.MISSION"]
+        params = (1.0, float(mission_mode)) if ap else (1.0, 4.0, 4.0)  # PX4: main AUTO, sub MISSION
+        assert command(mavlink.MAV_CMD_DO_SET_MODE, *params) == mavlink.MAV_RESULT_ACCEPTED
+        first = 1 if ap else 0
+        cur = gcs.receive("MISSION_CURRENT", where=lambda m: m.seq == first + 1)  # past the takeoff
+        assert cur.mission_state == mavlink.MISSION_STATE_ACTIVE and cur.total == len(items)
+        assert vehicle.reached[0] == first
+        hb = gcs.receive("HEARTBEAT", where=lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        assert hb.custom_mode == mission_mode and hb.system_status == mavlink.MAV_STATE_ACTIVE
+        gcs.send(mavlink.MAVLink_mission_set_current_message(1, 1, len(items) - 2))
+        gcs.receive("MISSION_CURRENT", where=lambda m: m.seq == len(items) - 2)
+        gcs.receive("MISSION_ITEM_REACHED", where=lambda m: m.seq == len(items) - 1, timeout_s=30.0)
+        skipped = first + 2  # jumped over by the set-current
+        assert skipped not in vehicle.reached
+        gcs.receive("EXTENDED_SYS_STATE", where=lambda m: m.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
+        assert not vehicle.armed and vehicle.mission_state == mavlink.MISSION_STATE_COMPLETE
+        pos = vehicle.position
+        assert abs(pos[0] * 1e7 - (round(lat * 1e7) + 8100)) < 1.0  # landed at the last waypoint
+    finally:
+        vehicle.stop()
+        gcs.close()

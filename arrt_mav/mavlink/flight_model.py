@@ -35,6 +35,14 @@ What each does when the mission is replaced while it flies it (read in their sou
   while the mission runs. So a GCS replacing an ArduPilot mission in flight must set the
   current item itself (MISSION_SET_CURRENT) to fly the new route from its start.
 
+PX4 also runs its navigator's feasibility checks on every new mission
+(``MissionFeasibility/FeasibilityChecker.cpp``), which do not refuse the upload (it was
+ACCEPTED) but mark the mission invalid with a "Mission rejected: ..." STATUSTEXT; an invalid
+mission is not flown ("No valid mission available"). Modelled for a multicopter
+(:func:`px4_feasibility`): a mission starting with a landing while landed, a takeoff whose
+altitude is less than 1 m above the acceptance radius (NAV_ACC_RAD), a takeoff that is not the
+first position item.
+
 Mission state in MISSION_CURRENT: NOT_STARTED, ACTIVE (flying it), PAUSED (left the mission
 mode before the end), COMPLETE; mission_mode 1 in the mission mode, 2 otherwise.
 """
@@ -88,6 +96,37 @@ _RELATIVE_FRAMES = frozenset({
     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
     mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
 })
+
+
+_NO_POSITION_COMMANDS = frozenset({
+    mavlink.MAV_CMD_NAV_DELAY, mavlink.MAV_CMD_DO_JUMP, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_DO_SET_HOME,
+    mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_DO_LAND_START, mavlink.MAV_CMD_DO_TRIGGER_CONTROL,
+    mavlink.MAV_CMD_DO_DIGICAM_CONTROL, mavlink.MAV_CMD_IMAGE_START_CAPTURE, mavlink.MAV_CMD_IMAGE_STOP_CAPTURE,
+    mavlink.MAV_CMD_VIDEO_START_CAPTURE, mavlink.MAV_CMD_VIDEO_STOP_CAPTURE, mavlink.MAV_CMD_DO_CONTROL_VIDEO,
+    mavlink.MAV_CMD_DO_MOUNT_CONFIGURE, mavlink.MAV_CMD_DO_MOUNT_CONTROL, mavlink.MAV_CMD_DO_SET_ROI,
+    mavlink.MAV_CMD_DO_SET_ROI_LOCATION, mavlink.MAV_CMD_DO_SET_ROI_NONE, mavlink.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
+    mavlink.MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL, mavlink.MAV_CMD_DO_VTOL_TRANSITION,
+})
+
+
+def px4_feasibility(items: Sequence[MissionItemInt | None], landed: bool, home_alt_m: float,
+                    nav_acc_rad_m: float = 2.0) -> str | None:
+    """PX4's multicopter feasibility checks (module docstring): None, or the STATUSTEXT rejecting it."""
+    found_position = False
+    for index, item in enumerate(items):
+        if item is None:
+            continue
+        if index == 0 and item.command == mavlink.MAV_CMD_NAV_LAND and landed:
+            return "Mission rejected: starts with landing"
+        if item.command in (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF):
+            alt = item.z if item.frame in _RELATIVE_FRAMES else item.z - home_alt_m
+            if alt - 1.0 < nav_acc_rad_m:
+                return "Mission rejected: Takeoff altitude too low!"
+            if found_position:
+                return "Mission rejected: takeoff not first waypoint item"
+        if item.command not in _NO_POSITION_COMMANDS:
+            found_position = True
+    return None
 
 
 def mode_name(autopilot: str, custom_mode: int) -> str | None:
@@ -151,6 +190,8 @@ class FlightModel:
         self._last_s: float | None = None
         self._mission_version: int | None = None
         self._watched: tuple[MissionItemInt | None, ...] = ()
+        #: PX4: why the navigator rejected the stored mission (None: feasible or ArduPilot).
+        self.mission_rejected: str | None = None
 
     # ------------------------------------------------------------ state
 
@@ -211,7 +252,7 @@ class FlightModel:
         if name is None:
             return False
         entering_mission = name == MISSION_MODE[self.autopilot] and not self.in_mission_mode
-        if entering_mission and self._first_real(items) is None:
+        if entering_mission and (self._first_real(items) is None or self.mission_rejected):
             self.texts.append("No valid mission available")
             return False
         was_mission = self.in_mission_mode
@@ -224,7 +265,9 @@ class FlightModel:
 
     def start_mission(self, items: Sequence[MissionItemInt | None]) -> bool:
         """MAV_CMD_MISSION_START: fly the mission from its first item (arms if needed)."""
-        if self._first_real(items) is None:
+        if self._first_real(items) is None or self.mission_rejected:
+            self.texts.append("No valid mission available, refusing takeoff" if self.landed
+                              else "No valid mission available, loitering")
             return False
         self.armed = True
         self.current_seq = 0
@@ -264,6 +307,16 @@ class FlightModel:
     def mission_replaced(self, items: Sequence[MissionItemInt | None], current_seq: int) -> list[Any]:
         """The stored mission changed (an upload, a clear); `current_seq` is the protocol's."""
         out: list[Any] = []
+        if self.autopilot == "px4":
+            self.mission_rejected = px4_feasibility(items, self.landed, self.home[2],
+                                                    self.settings.acceptance_radius_m) if items else None
+            if self.mission_rejected:
+                self.texts.append(self.mission_rejected)
+                if self.executing_mission:  # the navigator holds where it is
+                    self.custom_mode = MODES["px4"]["AUTO.LOITER"]
+                    self.mission_state = mavlink.MISSION_STATE_PAUSED
+                    self.texts.append("No valid mission available, loitering")
+                return out
         if not items:
             self.current_seq = 0
             if self.mission_state == mavlink.MISSION_STATE_ACTIVE:
