@@ -1,0 +1,79 @@
+"""Mission items that fly the schedule: the holds and the cruise speed of a timed route.
+
+Standard MAVLink items only, so QGroundControl's loader and MAVSDK's importer take the `.plan`:
+
+- DO_CHANGE_SPEED (178) after the takeoff (airborne: before the first waypoint): param1 = 1 (ground speed), param2 = the
+  vehicle's speed_mps, param3 = -1 (throttle unchanged). The vertical speeds are parameters of
+  the autopilot (docs/fleet.md says which).
+- a wait at the start (a later departure): NAV_DELAY (93) before the first item, param1 = the
+  seconds, params 2-4 = -1 (no time of day). PX4 and ArduPilot hold on the ground until it ends.
+- a wait at a point in the air: NAV_LOITER_TIME (19) at that point right after the item that
+  flies there, param1 = the seconds (param2 0: no heading needed, param3 0: the default radius).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Sequence
+
+import numpy as np
+
+from arrt_mav.fleet.timing import TimedRoute
+from arrt_mav.mission import CMD_NAV_TAKEOFF, FRAME_MISSION, MissionItem, has_home_item, items_to_stations, validate_items
+from arrt_mav.world import Origin
+
+CMD_NAV_LOITER_TIME = 19
+CMD_NAV_DELAY = 93
+CMD_DO_CHANGE_SPEED = 178
+SPEED_TYPE_GROUND = 1.0
+_SAME_POINT_M = 0.05  # items carry lat/lon x 1e7 (~1 cm) and mm altitudes
+
+
+def _command(command: int, p1: float, p2: float, p3: float, p4: float) -> MissionItem:
+    return MissionItem(0, FRAME_MISSION, command, 0, 1, float(p1), float(p2), float(p3), float(p4), 0, 0, 0.0)
+
+
+def scheduled_items(items: Sequence[MissionItem], route: TimedRoute, origin: Origin, speed_mps: float) -> list[MissionItem]:
+    """`items` (from stations_to_items for this route) with the speed item and the route's holds.
+
+    A hold whose point no item flies to raises ValueError: the items are not this route's.
+    """
+    if not (math.isfinite(speed_mps) and speed_mps > 0):
+        raise ValueError(f"speed_mps must be > 0, got {speed_mps}")
+    items = list(items)
+    home = has_home_item(items)
+    head, body = (items[:1], items[1:]) if home else ([], items)
+    holds = route.holds()
+    start_hold_s = sum(s for i, s in holds if i == 0)
+    air = [(route.points_m[i], s) for i, s in holds if i != 0]
+    out: list[MissionItem] = []
+    if start_hold_s > 0:
+        out.append(_command(CMD_NAV_DELAY, round(start_hold_s, 3), -1, -1, -1))
+    speed_item = _command(CMD_DO_CHANGE_SPEED, SPEED_TYPE_GROUND, speed_mps, -1, 0)
+    placed_speed = False
+    next_hold = 0
+    for item in body:
+        if item.is_positional and not placed_speed and item.command != CMD_NAV_TAKEOFF:
+            out.append(speed_item)  # airborne: before the first leg
+            placed_speed = True
+        out.append(item)
+        if not item.is_positional:
+            continue
+        if not placed_speed:
+            out.append(speed_item)  # after the takeoff climb (which flies at the climb speed)
+            placed_speed = True
+        position = items_to_stations([item], origin, skip_home=False)[0]
+        while next_hold < len(air) and np.linalg.norm(position - air[next_hold][0]) <= _SAME_POINT_M:
+            out.append(replace(item, command=CMD_NAV_LOITER_TIME, param1=float(round(air[next_hold][1], 3)), param2=0.0, param3=0.0, param4=0.0))
+            next_hold += 1
+    if next_hold < len(air):
+        p = air[next_hold][0]
+        raise ValueError(f"{route.vehicle_id}: no mission item flies to the hold at ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m")
+    if not placed_speed:
+        out.insert(0, speed_item)
+    result = head + out
+    first = 1 if home and len(result) > 1 else 0
+    result = [replace(item, seq=i, current=int(i == first)) for i, item in enumerate(result)]
+    validate_items(result)
+    return result
