@@ -405,3 +405,17 @@ def test_legacy_mission_item_is_converted_to_int():
     assert_ack(gcs.send(local), mavlink.MAV_MISSION_ACCEPTED)
     it = proto.stored_items()[0]
     assert (it.x, it.y, it.z) == (402500, -155000, -20.0)
+
+
+@pytest.mark.parametrize("bad_x", [float("nan"), float("inf"), -float("inf"), 1e30])
+def test_legacy_item_with_unusable_x_is_refused_at_once_not_raised(bad_x):
+    proto = MissionProtocol()
+    gcs = Gcs(proto)
+    assert_request(gcs.send(count_msg(2)), 0)
+    legacy = mavlink.MAVLink_mission_item_message(
+        VEHICLE[0], VEHICLE[1], 0, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_CMD_NAV_WAYPOINT,
+        1, 1, 0.0, 0.0, 0.0, float("nan"), bad_x, 8.5, 10.0)
+    assert_ack(gcs.send(legacy), mavlink.MAV_MISSION_INVALID_PARAM5_X)
+    assert not proto.upload_in_progress and proto.stored_items() == ()
+    assert gcs.send(legacy) == []  # a resend after the refusal is a stray item, not an error
+    assert_ack(upload(gcs, 2), mavlink.MAV_MISSION_ACCEPTED)  # and the next upload works

@@ -611,3 +611,21 @@ def test_flies_a_mission_commanded_over_mavlink(autopilot):
     finally:
         vehicle.stop()
         gcs.close()
+
+
+def test_vehicle_survives_nan_and_inf_fields(raw_px4):
+    gcs, vehicle, _ = raw_px4
+    gcs.receive("HEARTBEAT")
+    nan, inf = float("nan"), float("inf")
+    gcs.send(mavlink.MAVLink_mission_count_message(1, 1, 1, 0))
+    gcs.receive("MISSION_REQUEST_INT")
+    gcs.send(mavlink.MAVLink_mission_item_message(1, 1, 0, 3, 16, 1, 1, 0, 0, 0, nan, inf, nan, nan))
+    ack = gcs.receive("MISSION_ACK")
+    assert ack.type == mavlink.MAV_MISSION_INVALID_PARAM5_X
+    for cmd in (mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_CMD_REQUEST_MESSAGE):
+        gcs.send(mavlink.MAVLink_command_long_message(1, 1, cmd, 0, nan, inf, nan, nan, nan, nan, nan))
+        assert gcs.receive("COMMAND_ACK", where=lambda m: m.command == cmd).result != mavlink.MAV_RESULT_ACCEPTED
+    assert vehicle.running and vehicle.error is None
+    gcs.send(mavlink.MAVLink_ping_message(1, 2, 0, 0))
+    gcs.receive("PING")
