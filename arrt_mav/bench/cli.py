@@ -47,7 +47,7 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--runs", type=int, default=10, help="runs per cell (default: 10, as the paper)")
     parser.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: CPU count)")
-    parser.add_argument("--out", type=Path, default=Path("bench-out"), help="output folder (default: bench-out)")
+    parser.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder (default: out/bench)")
     parser.add_argument("--paper", action="store_true", help="the paper's method alone: no post-optimisation")
     parser.add_argument(
         "--time-limit", type=float, default=None, metavar="S", dest="time_limit",
@@ -92,7 +92,7 @@ def resolve_algorithms(text: str) -> list[str]:
     return out
 
 
-def resolve_maps(items: list[str], out_dir: Path = Path("bench-out")) -> list[Mission]:
+def resolve_maps(items: list[str], out_dir: Path = Path("out/bench")) -> list[Mission]:
     """Mission files of --maps; the hard suite's generated cases go under out_dir/maps."""
     from arrt_mav.maps import hard
 

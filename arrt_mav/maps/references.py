@@ -59,6 +59,7 @@ def compute_reference(map_name: str, vehicle_id: str, cache_root: Path) -> Refer
     from arrt_mav.planners import registry
     from arrt_mav.planners.base import PlannerSettings, Problem, path_length_m
     from arrt_mav.planners.global_stage import global_shortest_path
+    from arrt_mav.planners.visibility import default_edge_spacing_m
     from arrt_mav.planners.refine import refine_path
     from arrt_mav.world import load_mission
 
@@ -70,7 +71,10 @@ def compute_reference(map_name: str, vehicle_id: str, cache_root: Path) -> Refer
     certified = None
     if len(mission.world.boxes) <= GLOBAL_MAX_BOXES:
         t0 = time.perf_counter()
-        g = global_shortest_path(mission.world, start, goal, time_limit_s=GLOBAL_TIME_S, max_rounds=10_000)
+        g = global_shortest_path(
+            mission.world, start, goal, time_limit_s=GLOBAL_TIME_S, max_rounds=10_000,
+            edge_spacing_m=default_edge_spacing_m(mission.world),  # the full graph: a certified answer
+        )
         if g.path_m is not None and path_collision_free(mission.world, g.path_m):
             cost = path_length_m(g.path_m)
             found.append((cost, "global stage (lazy visibility graph)", f"{time.perf_counter() - t0:.1f} s, {g.rounds} rounds"))

@@ -19,8 +19,11 @@ in the world. Each round adds at least one box, so it ends after at most as many
 are boxes; in practice a few, because only the boxes around the answer are ever included.
 
 The result carries `certified`: True when the path is the shortest among the included boxes and
-free in the whole world (the relaxation argument above); False when the time budget or the round
-limit ran out first (then there is no path from this stage and the caller relies on the others).
+free in the whole world (the relaxation argument above) on the visibility planner's default
+graph. Above `COARSE_ABOVE_BOXES` included boxes (unless a spacing is given) the graph keeps only
+corners and gap nodes, to stay fast: its path is then a candidate, not certified. When the time
+budget, the box limit or the round limit runs out first there is no path from this stage and the
+caller relies on its other candidates.
 """
 
 from __future__ import annotations
@@ -76,19 +79,21 @@ def global_shortest_path(
     goal = np.asarray(goal_m, dtype=float)
     included = set(_boxes_hit(world, np.stack([start, goal])).tolist())
     rounds = 0
+    coarse = False  # a coarse graph's path is a good candidate but not certified: its graph may miss the best bends
     while True:
         rounds += 1
         sub = World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in sorted(included)), world.clearance_m)
         spacing = edge_spacing_m
         if spacing is None and len(included) > COARSE_ABOVE_BOXES:
             spacing = COARSE_SPACING_M  # corners and gap nodes only; the bends then slide along their edges
+            coarse = True
         path = shortest_path_m(sub, start, goal, edge_spacing_m=spacing)
         elapsed = time.perf_counter() - t0
         if path is None:
             return GlobalResult(None, False, False, rounds, len(included), elapsed)
         new = set(_boxes_hit(world, path).tolist()) - included
         if not new:
-            return GlobalResult(path, True, True, rounds, len(included), elapsed)
+            return GlobalResult(path, not coarse, True, rounds, len(included), elapsed)
         included |= new
         too_many = max_boxes is not None and len(included) > max_boxes
         if too_many or rounds >= max_rounds or (time_limit_s is not None and elapsed >= time_limit_s):
