@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= demo-out
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench bench-docs clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,9 +23,17 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
+# Benchmarks write under out/ only; `make bench-docs` reruns the planner benchmarks and replaces their
+# sections of the tracked docs/benchmarks.md (the daemon's figures in docs/daemon.md are recorded by hand).
 bench: $(STAMP)
+	mkdir -p out
 	$(BIN)/python benchmarks/bench_planner.py
-	$(BIN)/python benchmarks/bench_daemon.py
+	$(BIN)/python benchmarks/bench_daemon.py --json out/bench_daemon.json
+
+bench-docs: $(STAMP)
+	$(BIN)/python benchmarks/bench_planner.py --docs
+	$(BIN)/python benchmarks/bench_planner.py --peer --docs
+	$(BIN)/python benchmarks/bench_planner.py --hard --docs
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -21,6 +21,8 @@ from arrt_mav.bench.runner import BenchResult, Config
 from arrt_mav.bench.tables import config_label, group_cells, is_paper_map, label
 
 PATHS_GRID_COLUMNS = 4
+PANEL_TEXT_PT = 8  # ticks, axis labels and legends of the Fig. 9 panels
+PANEL_TITLE_PT = 11
 
 
 def _algorithm_colors(result: BenchResult) -> dict[str, object]:
@@ -160,7 +162,7 @@ def paths_figure(result: BenchResult, map_name: str, config: Config, path_png: P
         return None
     cols = min(PATHS_GRID_COLUMNS, len(algorithms))
     rows = math.ceil(len(algorithms) / cols)
-    fig = plt.figure(figsize=(4.6 * cols, 4.3 * rows))
+    fig = plt.figure(figsize=(5.4 * cols, 5.0 * rows))
     starts = {v.id: v.start_m for v in mission.vehicles}
     goals = {v.id: v.goal_m for v in mission.vehicles}
     for i, a in enumerate(algorithms):
@@ -169,19 +171,21 @@ def paths_figure(result: BenchResult, map_name: str, config: Config, path_png: P
         for v in vehicles:
             stats = cells.get((map_name, v, a, *config))
             rec = stats.best_record if stats else None
-            name = f"{v} {rec.cost_m:.1f}" if rec else f"{v} none"
+            name = f"{v} {rec.cost_m:.1f} m" if rec else f"{v} none"
             paths[name] = np.array(rec.path_m) if rec else None
             s_by[name], g_by[name] = starts[v], goals[v]
         plots.plot_paths_3d(mission.world, paths, starts=s_by, goals=g_by, title=label(a), ax=ax)
-        ax.set_xlabel("")
-        ax.set_ylabel("")
-        ax.set_zlabel("")
-        ax.tick_params(labelsize=6)
+        # readable at the saved size: axis labels kept (x east, y north, z up, metres), text >= 8 pt
+        ax.title.set_fontsize(PANEL_TITLE_PT)
+        for axis_label in (ax.xaxis.label, ax.yaxis.label, ax.zaxis.label):
+            axis_label.set_fontsize(PANEL_TEXT_PT)
+        ax.tick_params(labelsize=PANEL_TEXT_PT, pad=1)
         for text in ax.get_legend().get_texts():
-            text.set_fontsize(6)
-    fig.suptitle(f"{mission.name}: best run of each algorithm, population {config[0]}, iterations {config[1]}")
-    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=1.0 - 0.75 / fig.get_figheight(), wspace=0.05, hspace=0.15)
-    return plots.save_figure(fig, path_png, dpi=100)
+            text.set_fontsize(PANEL_TEXT_PT)
+    fig.suptitle(f"{mission.name}: best run of each algorithm, population {config[0]}, iterations {config[1]}",
+                 fontsize=PANEL_TITLE_PT + 2)
+    fig.subplots_adjust(left=0.02, right=0.97, bottom=0.04, top=1.0 - 0.8 / fig.get_figheight(), wspace=0.12, hspace=0.18)
+    return plots.save_figure(fig, path_png, dpi=110)
 
 
 def write_all_figures(result: BenchResult, fig_dir: Path) -> list[Path]:
