@@ -136,30 +136,30 @@ def priority_order(vehicles: Sequence[FleetVehicle]) -> list[int]:
     return sorted(range(len(vehicles)), key=lambda i: (-vehicles[i].priority, i))
 
 
-def check_endpoints(vehicles: Sequence[FleetVehicle], separation_m: float) -> None:
-    """Vehicles stand at their starts before leaving and at their goals after arriving, so no two
-    of those points (and no goal and another's start) may be closer than the separation."""
-    for i, a in enumerate(vehicles):
-        for b in vehicles[i + 1 :]:
+def check_endpoints(ids: Sequence[str], firsts_m: Sequence, lasts_m: Sequence, separation_m: float) -> None:
+    """Vehicles stand at their first point before leaving and at their last after arriving, so no
+    two of those points (and no last point and another's first) may be closer than the separation."""
+    for i in range(len(ids)):
+        for j in range(i + 1, len(ids)):
             for name_a, pa, name_b, pb in (
-                ("start", a.start_m, "start", b.start_m),
-                ("goal", a.goal_m, "goal", b.goal_m),
-                ("goal", a.goal_m, "start", b.start_m),
-                ("start", a.start_m, "goal", b.goal_m),
+                ("start", firsts_m[i], "start", firsts_m[j]),
+                ("end", lasts_m[i], "end", lasts_m[j]),
+                ("end", lasts_m[i], "start", firsts_m[j]),
+                ("start", firsts_m[i], "end", lasts_m[j]),
             ):
                 gap = float(np.linalg.norm(np.subtract(pa, pb)))
                 if gap < separation_m:
-                    where = (np.asarray(pa) + np.asarray(pb)) / 2
+                    where = (np.asarray(pa, dtype=float) + np.asarray(pb, dtype=float)) / 2
                     raise FleetConflictError(
-                        a.id, b.id, where, None,
-                        f"{a.id}'s {name_a} and {b.id}'s {name_b} are {gap:.2f} m apart, less than "
+                        ids[i], ids[j], where, None,
+                        f"{ids[i]}'s {name_a} and {ids[j]}'s {name_b} are {gap:.2f} m apart, less than "
                         f"separation_m = {separation_m} m, and a vehicle stands at both; move one",
                     )
 
 
-def _placeholder(vehicle: FleetVehicle, index: int) -> Pieces:
+def _placeholder(start_m: np.ndarray, index: int) -> Pieces:
     """A vehicle not planned yet: standing at its start for all time."""
-    p = np.asarray(vehicle.start_m, dtype=float).reshape(1, 3)
+    p = np.asarray(start_m, dtype=float).reshape(1, 3)
     return Pieces(np.array([index]), np.array([PRE]), np.array([0]), p, p.copy(), np.array([-np.inf]), np.array([np.inf]))
 
 
@@ -289,9 +289,10 @@ def deconflict(
     """Schedule (and where needed re-plan) the vehicles' routes so no two come closer than the separation."""
     if len(routes_m) != len(vehicles):
         raise ValueError("one route per vehicle")
-    check_endpoints(vehicles, settings.separation_m)
+    routes_m = [distinct_points(r) for r in routes_m]
+    check_endpoints([v.id for v in vehicles], [r[0] for r in routes_m], [r[-1] for r in routes_m], settings.separation_m)
     ids = [v.id for v in vehicles]
-    fixed: dict[int, Pieces] = {i: _placeholder(v, i) for i, v in enumerate(vehicles)}
+    fixed: dict[int, Pieces] = {i: _placeholder(routes_m[i][0], i) for i in range(len(vehicles))}
     outcomes: dict[int, VehicleOutcome] = {}
     for index in priority_order(vehicles):
         vehicle = vehicles[index]
@@ -315,7 +316,7 @@ def deconflict(
                 chosen = np.union1d(chosen, np.flatnonzero(~np.isfinite(others.t1_s)))
             boxes = _volume_boxes(others.take(chosen), world, settings.separation_m, f"fleet{replans}")
             # a box over this vehicle's own start or goal cannot be flown around: keep the others
-            ends = np.array([vehicle.start_m, vehicle.goal_m], dtype=float)
+            ends = np.array([vehicle.start_m, vehicle.goal_m, route[0], route[-1]], dtype=float)
             free = [b for b in boxes if not np.any(np.all((ends >= b.min_m) & (ends <= b.max_m), axis=1))]
             if not free:
                 raise _error(found, checker, ids, vehicle.id, f"{found.why}, and the other's space covers this vehicle's start or goal")
@@ -345,5 +346,5 @@ def plan_fleet(
     world: World, vehicles: Sequence[FleetVehicle], plan_route: RoutePlanner, settings: FleetSettings = FleetSettings()
 ) -> FleetPlan:
     """Plan each vehicle alone, then deconflict them."""
-    check_endpoints(vehicles, settings.separation_m)
+    check_endpoints([v.id for v in vehicles], [v.start_m for v in vehicles], [v.goal_m for v in vehicles], settings.separation_m)
     return deconflict(world, vehicles, independent_routes(world, vehicles, plan_route), plan_route, settings)

@@ -1,0 +1,130 @@
+"""A planned mission's vehicles flown together: what `arrt-mav plan` does with several vehicles.
+
+The vehicles are planned alone first (arrt_mav.planning, each one's flown route built and checked by
+arrt_mav.flown_route); `fleet_for_mission` then times every flown route and, unless independent,
+deconflicts them (arrt_mav.fleet.resolve), re-planning a vehicle's flown route with the same
+planner, seed and flight options when holds cannot help. A vehicle without a route takes no part.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import yaml
+
+from arrt_mav.fleet.config import fleet_from_mission
+from arrt_mav.fleet.conflicts import Approach, min_separation
+from arrt_mav.fleet.resolve import FleetPlan, FleetSettings, FleetVehicle, NoRouteError, deconflict
+from arrt_mav.fleet.timing import TimedRoute, distinct_points, schedule
+from arrt_mav.planners import registry
+from arrt_mav.planners.base import PlannerSettings
+from arrt_mav.planning import FlightOptions, VehiclePlan, plan_vehicle, vehicle_seeds
+from arrt_mav.world import Mission, Vehicle, World
+
+Replanner = Callable[[Mission, Vehicle], VehiclePlan]
+"""replan(mission with a world that holds the others' space, vehicle) -> that vehicle planned again."""
+
+
+@dataclass(frozen=True)
+class MissionFleet:
+    settings: FleetSettings
+    vehicles: dict[str, FleetVehicle]  # the vehicles with a route, by id
+    routes: dict[str, TimedRoute]  # what each flies and when (its own schedule when independent)
+    plans: list[VehiclePlan]  # the mission's plans, re-planned flown routes in place
+    closest: Approach | None  # the closest approach of any two, margin applied
+    deconflicted: FleetPlan | None  # None when planned independently
+
+    @property
+    def min_separation_m(self) -> float | None:
+        return self.closest.distance_m if self.closest else None
+
+    @property
+    def makespan_s(self) -> float | None:
+        return max((r.end_time_s for r in self.routes.values()), default=None)
+
+
+def replanner(mission: Mission, algorithm: str, settings: PlannerSettings, seed: int, flight: FlightOptions) -> Replanner:
+    """Re-plan a vehicle as `plan_mission` planned it: same planner, settings, own seed, flight options."""
+    planner = registry.get(algorithm)
+    seeds = dict(zip((v.id for v in mission.vehicles), vehicle_seeds(seed, len(mission.vehicles))))
+
+    def replan(in_world: Mission, vehicle: Vehicle) -> VehiclePlan:
+        return plan_vehicle(in_world, vehicle, planner, settings, seeds[vehicle.id], flight)
+
+    return replan
+
+
+def mission_data(mission: Mission) -> dict:
+    """The mission file's YAML (the fleet keys are read from it); {} for a mission not from a file."""
+    path = Path(mission.source)
+    if not path.is_file():
+        return {}
+    data = yaml.safe_load(path.read_text())
+    return data if isinstance(data, dict) else {}
+
+
+def fleet_for_mission(
+    mission: Mission, plans: list[VehiclePlan], replan: Replanner, *, independent: bool = False, volumes: bool = False
+) -> MissionFleet:
+    """Time (and unless independent, deconflict) the planned vehicles. Raises FleetConflictError."""
+    settings, all_vehicles = fleet_from_mission(mission, mission_data(mission))
+    settings = replace(settings, volumes=volumes)
+    by_id = {v.id: v for v in all_vehicles}
+    flying = [p for p in plans if p.ok]
+    vehicles = [by_id[p.vehicle.id] for p in flying]
+    routes_m = [distinct_points(p.flown.points_m) for p in flying]
+    if independent or len(flying) < 2:
+        timed = {v.id: schedule(v.id, r, v.speed, v.start_time_s) for v, r in zip(vehicles, routes_m)}
+        closest = min_separation(list(timed.values()), settings.time_margin_s)
+        return MissionFleet(settings, {v.id: v for v in vehicles}, timed, plans, closest, None)
+
+    replanned: dict[str, VehiclePlan] = {}
+    mission_vehicle = {p.vehicle.id: p.vehicle for p in flying}
+    by_start = {tuple(np.round(v.start_m, 6)): v.id for v in vehicles}
+
+    def plan_route(world: World, start_m: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
+        vid = by_start[tuple(np.round(start_m, 6))]
+        again = replan(replace(mission, world=world), mission_vehicle[vid])
+        if not again.ok:
+            raise NoRouteError(again.reason)
+        replanned[vid] = again
+        return again.flown.points_m
+
+    fleet = deconflict(mission.world, vehicles, routes_m, plan_route, settings)
+    new_plans = [
+        replanned[p.vehicle.id] if p.ok and next(o for o in fleet.outcomes if o.vehicle_id == p.vehicle.id).method == "replan" else p
+        for p in plans
+    ]
+    timed = {o.vehicle_id: o.route for o in fleet.outcomes}
+    return MissionFleet(settings, {v.id: v for v in vehicles}, timed, new_plans, fleet.closest, fleet)
+
+
+def fleet_vehicle_json(fleet: MissionFleet, vehicle_id: str) -> dict:
+    """The fleet keys of one vehicle's --json entry: flown (holds as repeated points) and times_s."""
+    route = fleet.routes.get(vehicle_id)
+    if route is None:
+        return {"times_s": []}
+    extra = {
+        "flown": [[float(c) for c in p] for p in route.points_m],
+        "times_s": [round(float(t), 6) for t in route.times_s],
+    }
+    if fleet.deconflicted is not None:
+        outcome = next(o for o in fleet.deconflicted.outcomes if o.vehicle_id == vehicle_id)
+        extra.update({"delay_s": round(outcome.delay_s, 6), "resolved_by": outcome.method, "conflicts": outcome.conflicts})
+    return extra
+
+
+def fleet_json(fleet: MissionFleet) -> dict:
+    """The fleet keys of the top level of --json."""
+    closest = fleet.closest
+    return {
+        "separation_m": fleet.settings.separation_m,
+        "time_margin_s": fleet.settings.time_margin_s,
+        "independent": fleet.deconflicted is None,
+        "min_separation_m": None if closest is None else round(closest.distance_m, 6),
+        "closest_pair": None if closest is None else [closest.vehicle_a, closest.vehicle_b],
+        "makespan_s": None if fleet.makespan_s is None else round(fleet.makespan_s, 6),
+    }

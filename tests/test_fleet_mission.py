@@ -1,0 +1,67 @@
+"""A mission file's vehicles planned with their flown routes (takeoff, legs, landing) and flown together."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arrt_mav.fleet.conflicts import find_conflicts
+from arrt_mav.fleet.mission_fleet import fleet_for_mission, fleet_json, fleet_vehicle_json, replanner
+from arrt_mav.fleet.resolve import FleetConflictError, FleetSettings, FleetVehicle, plan_fleet
+from arrt_mav.planners.base import PlannerSettings
+from arrt_mav.planning import FlightOptions, plan_mission
+from arrt_mav.world import World, load_mission
+
+MISSIONS = Path(__file__).resolve().parent.parent / "missions"
+
+
+def _fleet(name, independent=False, algorithm="adapted-rrt-exgwo"):
+    mission = load_mission(MISSIONS / name)
+    settings = PlannerSettings(population=mission.planner.population, iterations=mission.planner.iterations, stations=mission.planner.stations)
+    plans = plan_mission(mission, algorithm, settings, 0)
+    return mission, plans, fleet_for_mission(mission, plans, replanner(mission, algorithm, settings, 0, FlightOptions()), independent=independent)
+
+
+def test_flown_routes_with_takeoff_and_landing_are_deconflicted_on_the_small_map():
+    mission, plans, fleet = _fleet("paper-small.yaml")
+    alone = fleet_for_mission(mission, plans, None, independent=True)
+    assert alone.min_separation_m < 5.0  # planned alone, uav1 and uav3 meet
+    assert fleet.min_separation_m >= 5.0
+    routes = list(fleet.routes.values())
+    assert find_conflicts(routes, 5.0, 2.0) == []
+    for plan in fleet.plans:
+        route = fleet.routes[plan.vehicle.id]
+        # the timed route flies the flown route: start on the ground, takeoff, ..., landing below the goal
+        assert np.allclose(route.points_m[0], plan.flown.points_m[0]) and np.allclose(route.points_m[-1], plan.flown.points_m[-1])
+        entry = fleet_vehicle_json(fleet, plan.vehicle.id)
+        assert len(entry["flown"]) == len(entry["times_s"]) and entry["resolved_by"] in ("none", "delay", "replan")
+    top = fleet_json(fleet)
+    assert top["min_separation_m"] >= top["separation_m"] == 5.0 and top["makespan_s"] > 0 and not top["independent"]
+
+
+def test_independent_keeps_each_vehicle_alone_and_reports_how_close_they_come():
+    _, plans, fleet = _fleet("paper-small.yaml", independent=True)
+    assert fleet.deconflicted is None
+    assert [p.flown.points_m.tolist() for p in fleet.plans] == [p.flown.points_m.tolist() for p in plans]
+    assert fleet_json(fleet)["min_separation_m"] < 5.0 and fleet_json(fleet)["independent"]
+    assert "resolved_by" not in fleet_vehicle_json(fleet, "uav1")
+
+
+def test_head_on_corridor_mission_waits_or_goes_around():
+    _, _, fleet = _fleet("corridor-headon.yaml")
+    east = next(o for o in fleet.deconflicted.outcomes if o.vehicle_id == "east")
+    assert east.method in ("delay", "replan")
+    assert fleet.min_separation_m >= 5.0
+
+
+def test_a_vehicle_that_cannot_be_flown_around_fails_naming_the_pair():
+    # a ends hovering where b must pass and b may not re-plan
+    vehicles = [FleetVehicle("a", (10, 50, 10), (50, 50, 10)), FleetVehicle("b", (50, 5, 10), (50, 95, 10))]
+
+    def straight(world, s, g):
+        return np.array([s, g], dtype=float)
+
+    with pytest.raises(FleetConflictError) as caught:
+        plan_fleet(World((0, 0, 0), (100, 100, 40)), vehicles, straight, FleetSettings(max_replans=0))
+    assert (caught.value.vehicle_a, caught.value.vehicle_b) == ("b", "a")
+    assert "stands there from then on" in str(caught.value)
