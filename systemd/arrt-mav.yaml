@@ -1,13 +1,22 @@
 # arrt-mav serve settings (keys are arrt_mav.mavlink.daemon.DaemonConfig fields).
 # Installed as /etc/arrt-mav/arrt-mav.yaml; the command line (--autopilot, --gcs, --map,
-# --planner, --system-id, --log-format) overrides what is set here.
+# --planner, --system-id, --log-format, --signing-key, --allow-gcs) overrides what is set here.
+# Every setting is checked at start: a bad one exits 2 naming it, an unknown key too.
 
-# Links, in MAVSDK's URL form. The autopilot usually sends first (udpin), or is on a serial port:
+# Links, in MAVSDK's URL form (udpin, udpout, tcpin, tcpout, serial). The autopilot usually
+# sends first (udpin), or is on a serial port (Raspberry Pi: serial:///dev/serial0:921600):
 #   autopilot_url: serial:///dev/ttyACM0:921600
 autopilot_url: udpin://127.0.0.1:14540
 # The GCS link: the GCS sends to this port and sees the daemon (1, 191) and, routed through it,
-# the autopilot.
+# the autopilot. Vehicle state is taken only from the autopilot link, requests only from this
+# one. null: no GCS link; requests come over the autopilot link (mavlink-router serving the GCS).
 gcs_url: udpin://127.0.0.1:14550
+# MAVLink 2 signing on the GCS link: a file with the 32-byte key as 64 hex characters, mode 0600
+# (docs/daemon.md shows how to make one). Unsigned, wrongly signed and replayed frames are dropped.
+signing_key_path: null
+# GCS system ids whose requests are served (others get DENIED / SENDER_NOT_ALLOWED and are not
+# routed to the autopilot); null: any but the vehicle's own.
+allowed_gcs_system_ids: null
 
 # The map: bounds, obstacles and the geodetic origin (= the vehicle's home). SIGHUP reloads it.
 map_path: /etc/arrt-mav/missions/paper-small.yaml
@@ -46,12 +55,14 @@ replace_in_flight: on_request  # on_request (param2 = 1) | never | always (also 
 # Upload to the autopilot
 upload_deadline_s: 30     # everything: all attempts, uploads and read-backs
 upload_attempts: 3
+on_failure: restore       # after a failed upload or verify: restore the previous mission | clear
 max_items: 500            # the vehicle's mission capacity
 
 # Protocol
 progress_interval_s: 1.0  # COMMAND_ACK IN_PROGRESS at least this often
 link_timeout_s: 3.0       # no autopilot heartbeat this long = link down
 max_sparse_items: 64      # sparse missions a GCS uploads to component 191
+replay_window_s: 60       # a finished request sent again this soon gets its final replayed, not re-run
 
 # Operation
 state_dir: null           # null: $STATE_DIRECTORY (systemd StateDirectory=, /var/lib/arrt-mav)

@@ -422,8 +422,17 @@ def test_unit_file_verifies(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     for key in ("Type=notify", "WatchdogSec=", "Restart=on-failure", "NoNewPrivileges=yes", "ProtectSystem=strict",
-                "ProtectHome=yes", "PrivateTmp=yes", "StateDirectory=", "RestrictAddressFamilies=", "User=arrt-mav"):
+                "ProtectHome=yes", "PrivateTmp=yes", "StateDirectory=", "RestrictAddressFamilies=", "User=arrt-mav",
+                "DeviceAllow=char-ttyAMA rw", "DeviceAllow=char-ttyTHS rw", "SyslogLevelPrefix=yes"):
         assert key in unit
+    # A finite start timeout: with no flight controller attached the boot must still go on.
+    (timeout,) = [line.split("=", 1)[1] for line in unit.splitlines() if line.startswith("TimeoutStartSec=")]
+    assert timeout.isdigit() and 0 < int(timeout) <= 600
+    security = subprocess.run(["systemd-analyze", "security", "--offline=true", str(tmp_path / "arrt-mav.service")],
+                              capture_output=True, text=True, timeout=60)
+    exposure = [line for line in security.stdout.splitlines() if "Overall exposure level" in line]
+    if exposure:  # systemd >= 250 has --offline
+        assert float(exposure[0].split(":")[1].split()[0]) <= 1.5, exposure
 
 
 def test_daemon_config_file_and_errors(tmp_path):
@@ -521,3 +530,49 @@ def test_sd_notify_never_blocks_when_nobody_reads(tmp_path, monkeypatch):
         notify.close()
     finally:
         sock.close()
+
+
+def test_ready_without_an_autopilot_and_waiting_status(tmp_path):
+    # No flight controller attached: READY=1 once links and map are up, STATUS says it waits.
+    listener = NotifyListener(tmp_path / "n.sock")
+    try:
+        daemon = subprocess.Popen(
+            [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{free_udp_port()}",
+             "--map", str(MAP)],
+            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            env={**os.environ, "NOTIFY_SOCKET": str(listener.path)})
+        try:
+            assert listener.wait_for("READY=1"), listener.notes
+            assert "STATUS=waiting for autopilot" in listener.notes, listener.notes
+        finally:
+            daemon.send_signal(signal.SIGTERM)
+            assert daemon.wait(timeout=20) == 0
+    finally:
+        listener.close()
+
+
+@pytest.mark.parametrize("text, setting", [
+    ("iterations: -1\n", "iterations"),
+    ("seed: abc\n", "seed"),
+    ("population: 0\n", "population"),
+    ("system_id: one\n", "system_id"),
+    ("upload_deadlin_s: 3\n", "did you mean 'upload_deadline_s'"),
+    ("upload_attempts: 2.5\n", "upload_attempts"),
+    ("allowed_gcs_system_ids: [255, x]\n", "allowed_gcs_system_ids"),
+    ("on_failure: keep\n", "on_failure"),
+])
+def test_bad_setting_exits_2_before_ready_naming_it(tmp_path, text, setting):
+    config = tmp_path / "d.yaml"
+    config.write_text(f"autopilot_url: udpin://127.0.0.1:{free_udp_port()}\nmap_path: {MAP}\n{text}")
+    listener = NotifyListener(tmp_path / "n.sock")
+    try:
+        done = subprocess.run([sys.executable, "-m", "arrt_mav.mavlink.daemon", "--config", str(config)],
+                              cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT_S,
+                              env={**os.environ, "NOTIFY_SOCKET": str(listener.path)})
+        time.sleep(0.2)
+        assert done.returncode == 2, done.stderr
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and setting in lines[0], done.stderr
+        assert "READY=1" not in listener.notes
+    finally:
+        listener.close()
