@@ -51,6 +51,7 @@ The MAVSDK edge is :class:`MavsdkMissionTransport`; tests can pass any object wi
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import math
 import time
@@ -262,6 +263,7 @@ class UploadReport:
     verify_s: float  # time in read-backs
     total_s: float
     recovered_by_readback: bool = False  # an upload timed out but the vehicle held the mission
+    backup_s: float = 0.0  # time downloading the vehicle's mission before the upload (in total_s)
 
 
 # ------------------------------------------------------------------ conversions
@@ -532,6 +534,7 @@ async def upload_verified(
     if policy.on_failure == "restore":
         try:
             backup = [_wire(i) for i in await _bounded(transport.download(), deadline, clock)]
+            backup_error = ""
         except (asyncio.TimeoutError, TransportError) as exc:
             if isinstance(exc, asyncio.TimeoutError):
                 await transport.cancel()
@@ -539,7 +542,9 @@ async def upload_verified(
             log.warning("could not download the mission before the upload: %s", backup_error,
                         extra={"event": "backup_failed", "fields": {"error": backup_error}})
     try:
-        return await _upload_and_verify(transport, wire, policy, progress, clock, t0, deadline)
+        backup_s = clock() - t0
+        report = await _upload_and_verify(transport, wire, policy, progress, clock, t0, deadline)
+        return dataclasses.replace(report, backup_s=backup_s)
     except UploadError as exc:
         if policy.on_failure != "none":
             exc.recovery = await _recover(transport, policy, backup, backup_error)
@@ -551,8 +556,6 @@ async def upload_verified(
 
 def _one_current(items: Sequence[WireItem]) -> list[WireItem]:
     """The downloaded items with exactly one current flag (MAVSDK's MissionRaw requires one)."""
-    import dataclasses
-
     currents = [i.seq for i in items if i.current]
     first = currents[0] if currents else (1 if len(items) > 1 and items[0].seq == 0 and items[0].frame in (0, 5)
                                           and items[0].command == mavlink.MAV_CMD_NAV_WAYPOINT else 0)
