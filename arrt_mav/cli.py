@@ -125,6 +125,13 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                    help="write a QGroundControl .plan (FILE-<id>.plan for each of several vehicles)")
     p.add_argument("--png", type=Path, metavar="FILE.png",
                    help="write a 3D view and convergence plot (.png is appended when missing)")
+    p.add_argument("--firmware", choices=["px4", "ardupilot"], default="px4",
+                   help="the .plan's firmware (QGC firmwareType 12 or 3; QGC adds ArduPilot's home item "
+                        "itself when it uploads) (default px4)")
+    p.add_argument("--vehicle-type", choices=["multirotor", "fixed-wing", "vtol", "rover"], default="multirotor",
+                   help="the .plan's vehicle type (default multirotor)")
+    p.add_argument("--fence", action="store_true",
+                   help="add the map bounds as a QGC inclusion geofence to the .plan")
     p.add_argument("--takeoff-alt", type=_positive_float, default=5.0, metavar="M",
                    help="climb above a start on the ground when that is free, else the 2.5 m minimum (default 5)")
     p.add_argument("--airborne", action="store_true",
@@ -184,7 +191,7 @@ def _run_plan(args: argparse.Namespace) -> int:
     written: list[Path] = []
     if args.plan_out:
         # before printing: a .plan whose rounded items leave no room marks its vehicle as failed
-        plans, written = _write_plans(args.plan_out, mission, plans, flight)
+        plans, written = _write_plans(args.plan_out, mission, plans, flight, _plan_style(args, mission))
     if args.json:
         print(json.dumps(plan_json(mission.name, algorithm, plans)))
     else:
@@ -210,7 +217,15 @@ def _run_plan(args: argparse.Namespace) -> int:
     return EXIT_OK if all(plan.ok for plan in plans) else EXIT_NO_PATH
 
 
-def _write_plans(target: Path, mission, plans, flight) -> tuple[list, list[Path]]:
+def _plan_style(args: argparse.Namespace, mission) -> dict:
+    """plan_document's keyword arguments from --firmware, --vehicle-type and --fence."""
+    from arrt_mav.mission import bounds_fence_deg
+
+    fence = bounds_fence_deg(mission.world.bounds_min_m, mission.world.bounds_max_m, mission.origin) if args.fence else None
+    return {"firmware": args.firmware, "vehicle_type": args.vehicle_type, "fence_polygon_deg": fence}
+
+
+def _write_plans(target: Path, mission, plans, flight, style: dict) -> tuple[list, list[Path]]:
     """One .plan per vehicle with a route: FILE.plan for one vehicle, FILE-<id>.plan for several.
 
     The items are checked as written (lat/lon rounded to 1e-7 degrees); a vehicle whose items
@@ -239,7 +254,7 @@ def _write_plans(target: Path, mission, plans, flight) -> tuple[list, list[Path]
             checked.append(replace(plan, flown=None, reason=f"as written to the .plan: {exc.reason}"))
             continue
         path = target if len(plans) == 1 else target.with_name(f"{target.stem}-{plan.vehicle.id}{target.suffix}")
-        write_plan(path, plan_document(items, mission.origin))
+        write_plan(path, plan_document(items, mission.origin, **style))
         written.append(path)
         checked.append(plan)
     return checked, written

@@ -270,3 +270,34 @@ def test_systemd_unit_points_at_this_installation(capsys):
     assert "[Service]" in unit and unit.count("ExecStart=") == 1
     assert main(["systemd-unit", "--config"]) == 0
     assert (ROOT / "systemd/arrt-mav.yaml").read_text() == capsys.readouterr().out
+
+
+# ---------------------------------------------------------------- .plan for both firmwares, fence
+
+
+def test_ardupilot_plan_with_fence_is_what_mavsdk_imports(tmp_path, mavsdk_importer):
+    from arrt_mav.frames import geodetic_to_enu
+    from arrt_mav.world import load_mission
+
+    target = tmp_path / "ap.plan"
+    assert main(["plan", SMALL, "--vehicle", "uav1", "--plan-out", str(target), "--firmware", "ardupilot",
+                 "--vehicle-type", "fixed-wing", "--fence"]) == 0
+    document = json.loads(target.read_text())
+    assert document["mission"]["firmwareType"] == 3 and document["mission"]["vehicleType"] == 1
+    (fence,) = document["geoFence"]["polygons"]
+    assert fence["inclusion"] is True and len(fence["polygon"]) == 4
+    mission = load_mission(SMALL)
+    corners = [geodetic_to_enu(lat, lon, 0.0, mission.origin)[:2] for lat, lon in fence["polygon"]]
+    assert np.allclose(corners, [[0, 0], [50, 0], [50, 50], [0, 50]], atol=1e-3)  # the map bounds
+    ours, _ = read_plan(target)  # firmwareType 3: home prepended as MAVSDK does
+    imported = mavsdk_importer["ardupilot"].import_qgroundcontrol_mission(str(target)).mission_items
+    assert [i.command for i in imported] == [i.command for i in ours]
+    assert ours[0].command == 16 and ours[1].command == 22  # ArduPilot's home, then the takeoff
+
+
+def test_default_plan_is_px4_multirotor_without_fence(tmp_path):
+    target = tmp_path / "px4.plan"
+    assert main(["plan", SMALL, "--vehicle", "uav1", "--iterations", "3", "--plan-out", str(target)]) == 0
+    document = json.loads(target.read_text())
+    assert (document["mission"]["firmwareType"], document["mission"]["vehicleType"]) == (12, 2)
+    assert document["geoFence"]["polygons"] == []
