@@ -81,3 +81,25 @@ def test_a_long_segment_across_a_fine_grid_finds_a_thin_plate() -> None:
 def test_a_small_map_is_one_cell() -> None:
     lo, hi = np.zeros((3, 3)), np.ones((3, 3))
     assert tuple(broad_phase.build_grid(lo, hi, np.zeros(3), np.full(3, 5.0)).shape) == (1, 1, 1)
+
+
+def test_stacked_slices_merge_into_their_building_and_nothing_else_moves() -> None:
+    from arrt_mav.planners.edge_geometry import coalesce_boxes
+
+    rng = np.random.default_rng(8)
+    lo, hi = _touching_boxes(rng, 80)
+    cuts = np.linspace(0.0, 9.0, 4)
+    slices_lo = np.array([[30.0, 30.0, z] for z in cuts[:-1]])
+    slices_hi = np.array([[33.0, 34.0, z] for z in cuts[1:]])
+    all_lo, all_hi = np.vstack([lo, slices_lo]), np.vstack([hi, slices_hi])
+    merged_lo, merged_hi = coalesce_boxes(all_lo, all_hi)
+    assert len(merged_lo) < len(all_lo)
+    assert any(np.array_equal(a, [30, 30, 0]) and np.array_equal(b, [33, 34, 9]) for a, b in zip(merged_lo, merged_hi))
+    points = rng.uniform(-1, 35, (20000, 3))
+    points[::2] = np.round(points[::2])  # on faces and seams
+    np.testing.assert_array_equal(points_in_boxes(points, all_lo, all_hi).any(axis=1),
+                                  points_in_boxes(points, merged_lo, merged_hi).any(axis=1))
+    lone_lo, lone_hi = np.array([[0.0, 0, 0], [5, 5, 5]]), np.array([[1.0, 1, 1], [6, 6, 6]])
+    out_lo, out_hi = coalesce_boxes(lone_lo, lone_hi)
+    np.testing.assert_array_equal(out_lo, lone_lo)
+    np.testing.assert_array_equal(out_hi, lone_hi)

@@ -6,8 +6,8 @@ and to `refine`.
 - `bounds_lo_m`, `bounds_hi_m`: the map bounds;
 - `planning`: the exact closed tests (`collision.GridChecker`: broad phase + slab narrow
   phase) against the *planning boxes* — each box inflated by the clearance plus
-  `PLANNING_MARGIN_M`, with sub-offset gaps to the bounds closed (`edge_geometry.
-  planning_box_arrays`). Every leg a planner returns is free for these boxes, so it keeps
+  `PLANNING_MARGIN_M`, boxes whose union is a box merged, sub-offset gaps to the bounds
+  closed (`edge_geometry.compute_planning_boxes`). Every leg a planner returns is free for these boxes, so it keeps
   more than PLANNING_MARGIN_M (1e-6 m) outside every clearance box, and an independent exact
   check (FCL, numpy slabs, a distance computation) never calls it touching (DESIGN.md §2);
 - `exact`: the same tests against the clearance boxes themselves (the contract's reference);
@@ -36,12 +36,19 @@ class WorldChecker:
     """Bounds, planning boxes with their broad phase, exact narrow phase and final check."""
 
     def __init__(self, world: World) -> None:
-        from arrt_mav.planners.edge_geometry import planning_box_arrays
+        from arrt_mav.planners.edge_geometry import compute_planning_boxes
 
         self.world = world
         self.bounds_lo_m = np.asarray(world.bounds_min_m, dtype=float)
         self.bounds_hi_m = np.asarray(world.bounds_max_m, dtype=float)
-        self.planning = GridChecker(*planning_box_arrays(world), self.bounds_lo_m, self.bounds_hi_m)
+        self.planning = GridChecker(*compute_planning_boxes(world), self.bounds_lo_m, self.bounds_hi_m)
+
+    @cached_property
+    def per_world_box(self) -> GridChecker:
+        """The planning boxes unmerged: box m is the world's box m (for code that names boxes)."""
+        from arrt_mav.planners.edge_geometry import compute_planning_boxes
+
+        return GridChecker(*compute_planning_boxes(self.world, merge=False), self.bounds_lo_m, self.bounds_hi_m)
 
     @cached_property
     def exact(self) -> GridChecker:

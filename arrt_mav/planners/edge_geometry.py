@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from numba import njit
 
 from arrt_mav.collision import NumpyChecker
 from arrt_mav.world import World
@@ -102,22 +103,83 @@ class EdgeSet:
 
 
 def planning_box_arrays(world: World) -> tuple[np.ndarray, np.ndarray]:
-    """The boxes every planner plans against: (lo, hi), each (n, 3).
+    """The boxes every planner plans against: (lo, hi), each (n, 3); built once per world
+    (`checker.world_checker`), see `compute_planning_boxes`."""
+    from arrt_mav.planners.checker import world_checker
+
+    planning = world_checker(world).planning
+    return planning.lo_m, planning.hi_m
+
+
+def compute_planning_boxes(world: World, merge: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The planning boxes of a world: (lo, hi), each (n, 3); `merge=False`: one per world box,
+    in the world's order.
 
     Each clearance box grows by `checker.PLANNING_MARGIN_M` (1e-6 m) on every side, so a
     path free for these boxes keeps that margin from the clearance boxes and an independent
-    checker can never call it touching (DESIGN.md §2). A face closer than NODE_OFFSET_M to
-    a bounds face (but inside the map) is extended to it: a path threading such a sub-offset
-    gap would be free only by a hair, so the planners treat the gap as closed. These boxes
+    checker can never call it touching (DESIGN.md §2). Boxes whose union is a box (the same
+    extent in two axes, overlapping or touching in the third: a building cut into stacked
+    slices) are merged into it, which changes no point's status but spares the planners
+    detours around seams that are not there. A face closer than NODE_OFFSET_M to a bounds
+    face (but inside the map) is extended to it: a path threading such a sub-offset gap
+    would be free only by a hair, so the planners treat the gap as closed. These boxes
     contain the world's, so whatever is free for them is free for `collision.NumpyChecker`."""
     from arrt_mav.planners.checker import PLANNING_MARGIN_M
 
     lo, hi = world.box_arrays(world.clearance_m + PLANNING_MARGIN_M)
+    if merge:
+        lo, hi = coalesce_boxes(lo, hi)
     bounds_lo = np.asarray(world.bounds_min_m, dtype=float)
     bounds_hi = np.asarray(world.bounds_max_m, dtype=float)
     lo = np.where((lo > bounds_lo) & (lo - bounds_lo < NODE_OFFSET_M), bounds_lo, lo)
     hi = np.where((hi < bounds_hi) & (bounds_hi - hi < NODE_OFFSET_M), bounds_hi, hi)
     return lo, hi
+
+
+def coalesce_boxes(lo_m: np.ndarray, hi_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge every run of boxes that share their extent in two axes (exactly) and overlap or
+    touch in the third, axis after axis until nothing merges. The union is unchanged (closed
+    boxes); a merged box takes the place of its first member, so boxes that merge with
+    nothing keep their order."""
+    lo = np.array(lo_m, dtype=float).reshape(-1, 3)
+    hi = np.array(hi_m, dtype=float).reshape(-1, 3)
+    first = np.arange(len(lo))
+    merged_any = len(lo) > 1
+    while merged_any:
+        merged_any = False
+        for axis in range(3):
+            a, b = [k for k in range(3) if k != axis]
+            order = np.lexsort((lo[:, axis], hi[:, b], lo[:, b], hi[:, a], lo[:, a]))
+            keep, new_hi, new_first = _merge_sorted_runs(lo[order], hi[order], first[order], axis, a, b)
+            if len(keep) < len(lo):
+                merged_any = True
+                rows = order[keep]
+                lo, hi, first = lo[rows], new_hi, new_first
+                place = np.argsort(first, kind="stable")
+                lo, hi, first = lo[place], hi[place], first[place]
+    return lo, hi
+
+
+@njit(cache=True)
+def _merge_sorted_runs(lo, hi, first, axis, a, b):
+    """Rows sorted by their (a, b) extents, then lo[axis]: the first row of each run of rows
+    with equal (a, b) extents that overlap or touch along `axis`, the run's hi, its first index."""
+    n = lo.shape[0]
+    keep = np.empty(n, dtype=np.int64)
+    out_hi = np.empty((n, 3))
+    out_first = np.empty(n, dtype=np.int64)
+    m = -1
+    for i in range(n):
+        if (m >= 0 and lo[i, a] == lo[keep[m], a] and hi[i, a] == out_hi[m, a] and lo[i, b] == lo[keep[m], b]
+                and hi[i, b] == out_hi[m, b] and lo[i, axis] <= out_hi[m, axis]):
+            out_hi[m, axis] = max(out_hi[m, axis], hi[i, axis])
+            out_first[m] = min(out_first[m], first[i])
+            continue
+        m += 1
+        keep[m] = i
+        out_hi[m] = hi[i]
+        out_first[m] = first[i]
+    return keep[: m + 1], out_hi[: m + 1], out_first[: m + 1]
 
 
 def offset_box_m(
