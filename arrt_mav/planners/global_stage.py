@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arrt_mav.planners.edge_geometry import slab_checker
+from arrt_mav.planners.checker import world_checker
 from arrt_mav.planners.visibility import shortest_path_m
 from arrt_mav.world import World
 
@@ -54,7 +54,7 @@ class GlobalResult:
 
 def _boxes_hit(world: World, path_m: np.ndarray) -> np.ndarray:
     """Indices of the world's boxes (clearance and planning gaps included) that the path's legs hit."""
-    checker = slab_checker(world)
+    checker = world_checker(world).per_world_box  # indices of world.boxes (the planning boxes may merge)
     if len(checker.lo_m) == 0 or len(path_m) < 2:
         return np.zeros(0, dtype=int)
     return np.flatnonzero(checker.hits(path_m[:-1], path_m[1:]).any(axis=0))
