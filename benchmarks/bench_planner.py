@@ -301,7 +301,7 @@ def run_hard(args: argparse.Namespace, command: str) -> str:
             winners = [w for ok, _, _, w in results["default"] if ok]
             won_global = sum(w == "global" for w in winners)
             peer = stats.get("peer")
-            method = f"{ref_row.method}{' (certified)' if ref_row.certified_optimum_m is not None else ''}" if ref_row else "—"
+            method = f"{ref_row.method}{'; optimum certified' if ref_row.certified_optimum_m is not None else ''}" if ref_row else "—"
             rows.append(
                 f"| {mission.name}/{vehicle.id} | {len(mission.world.boxes)} | {_f(ref)} | {method} | {runs} "
                 f"| {stats['default']['success']:.0%} | {_f(stats['default']['median'], 4)} | {_f(stats['default']['worst'], 4)} "
