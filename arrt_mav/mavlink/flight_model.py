@@ -16,8 +16,9 @@ Flight modes and HEARTBEAT encoding, per autopilot:
   "Executing a mission" = AUTO.MISSION.
 * ArduPilot Copter (``ArduCopter/mode.h``): custom_mode = the mode number: STABILIZE 0,
   ALT_HOLD 2, AUTO 3, GUIDED 4, LOITER 5, RTL 6, LAND 9. base_mode = CUSTOM_MODE_ENABLED |
-  MANUAL_INPUT_ENABLED | STABILIZE_ENABLED, GUIDED_ENABLED while a position controller runs
-  (AUTO, GUIDED, LOITER, RTL, LAND), SAFETY_ARMED when armed. "Executing a mission" = AUTO.
+  MANUAL_INPUT_ENABLED | STABILIZE_ENABLED, GUIDED_ENABLED in AUTO, GUIDED, LOITER, RTL (never
+  AUTO_ENABLED: "does not match what APM does in any mode"), SAFETY_ARMED when armed.
+  "Executing a mission" = AUTO.
 
 What each does when the mission is replaced while it flies it (read in their sources):
 
@@ -148,7 +149,7 @@ def base_mode(autopilot: str, custom_mode: int, armed: bool) -> int:
             flags |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
     else:
         flags |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if custom_mode in (COPTER_AUTO, COPTER_GUIDED, COPTER_LOITER, COPTER_RTL, COPTER_LAND):
+        if custom_mode in (COPTER_AUTO, COPTER_GUIDED, COPTER_LOITER, COPTER_RTL):  # GCS_MAVLINK_Copter
             flags |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
     if armed:
         flags |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
