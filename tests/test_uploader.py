@@ -389,3 +389,42 @@ def test_mavsdk_corrupted_readback_fails_and_restores_the_previous_mission(missi
         assert [i.seq for i in vehicle.stored_items(0)] == ([0] if ap else [])
 
     run(with_vehicle(autopilot, go))
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_mavsdk_verified_readback_differs_only_where_the_firmware_changes_items(mission, autopilot):
+    import re
+
+    ap = autopilot == "ardupilot"
+    items = items_for(mission, n=8, ardupilot_home=ap)
+    if not ap:  # values PX4 rewrites: the pass radius (dropped) and a negative yaw (wrapped to 0..360)
+        items = [dataclasses.replace(i, param3=3.0, param4=-90.0) if i.command == mavlink.MAV_CMD_NAV_WAYPOINT
+                 else i for i in items]
+    policy = UploadPolicy(deadline_s=20, tolerance=Tolerance.for_autopilot(autopilot))
+    # What each firmware may change, per command (seq 0 on ArduPilot: home, all of it).
+    may_change = {"px4": {mavlink.MAV_CMD_NAV_WAYPOINT: {"param3", "param4"}},
+                  "ardupilot": {mavlink.MAV_CMD_NAV_WAYPOINT: {"frame", "param2", "param4", "z"},
+                                mavlink.MAV_CMD_NAV_TAKEOFF: {"frame", "param4", "z"},
+                                mavlink.MAV_CMD_NAV_LAND: {"frame", "param4", "z"}}}[autopilot]
+
+    async def go(vehicle, transport):
+        await upload_verified(transport, items, policy)
+        back = vehicle.reported_items(0)
+        sent = [to_wire(i) for i in items]
+        changed: dict[int, set[str]] = {}
+        for d in compare_items(sent, back, Tolerance(autopilot="generic")):
+            seq, name = re.match(r"item (\d+): (\w+)", d).groups()
+            changed.setdefault(int(seq), set()).add(name)
+        for seq, names in changed.items():
+            if ap and seq == 0:
+                continue
+            assert names <= may_change.get(sent[seq].command, set()), (seq, names)
+        if ap:  # every positional item comes back in frame 3, the NaN yaws as 0 / the land's as +1
+            assert all("frame" in changed.get(s.seq, ()) for s in sent[1:])
+            assert back[-1].param4 == 1.0 and back[1].param4 == 0.0
+        else:
+            waypoints = [s.seq for s in sent if s.command == mavlink.MAV_CMD_NAV_WAYPOINT]
+            assert all(changed[s] == {"param3", "param4"} for s in waypoints)
+            assert all(back[s].param4 == 270.0 and back[s].param3 == 0.0 for s in waypoints)
+
+    run(with_vehicle(autopilot, go))
