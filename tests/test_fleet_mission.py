@@ -65,3 +65,38 @@ def test_a_vehicle_that_cannot_be_flown_around_fails_naming_the_pair():
         plan_fleet(World((0, 0, 0), (100, 100, 40)), vehicles, straight, FleetSettings(max_replans=0))
     assert (caught.value.vehicle_a, caught.value.vehicle_b) == ("b", "a")
     assert "stands there from then on" in str(caught.value)
+
+
+@pytest.mark.parametrize(
+    "top, vehicle, message",
+    [
+        ({"separation_m": 0}, {}, "separation_m: must be > 0"),
+        ({"time_margin_s": -1}, {}, "time_margin_s: must be >= 0"),
+        ({}, {"speed_mps": "fast"}, r"vehicles\[0\].speed_mps: expected a finite number"),
+        ({}, {"climb_mps": 0}, r"vehicles\[0\].climb_mps: must be > 0"),
+        ({}, {"start_time_s": -5}, r"vehicles\[0\].start_time_s: must be >= 0"),
+        ({}, {"priority": True}, r"vehicles\[0\].priority: expected a number"),
+    ],
+)
+def test_fleet_keys_are_checked_with_the_file_and_field(tmp_path, top, vehicle, message):
+    from arrt_mav.fleet.config import fleet_from_mission
+    from arrt_mav.world import MissionError, parse_mission
+
+    data = {"name": "t", "bounds": {"min": [0, 0, 0], "max": [10, 10, 10]},
+            "vehicles": [{"id": "a", "start": [1, 1, 0], "goal": [9, 9, 5], **vehicle}], **top}
+    mission = parse_mission(data, "t.yaml", tmp_path)
+    with pytest.raises(MissionError, match=f"t.yaml: {message}"):
+        fleet_from_mission(mission, data)
+
+
+def test_fleet_keys_reach_the_vehicles():
+    from arrt_mav.fleet.config import fleet_from_mission
+    from arrt_mav.world import parse_mission
+
+    data = {"name": "t", "bounds": {"min": [0, 0, 0], "max": [10, 10, 10]}, "separation_m": 3, "time_margin_s": 0.5,
+            "vehicles": [{"id": "a", "start": [1, 1, 0], "goal": [9, 9, 5], "speed_mps": 8, "climb_mps": 3, "start_time_s": 4, "priority": 2},
+                         {"id": "b", "start": [1, 9, 0], "goal": [9, 1, 5]}]}
+    settings, (a, b) = fleet_from_mission(parse_mission(data, "t.yaml", Path(".")), data)
+    assert (settings.separation_m, settings.time_margin_s) == (3.0, 0.5)
+    assert (a.speed.speed_mps, a.speed.climb_mps, a.start_time_s, a.priority) == (8.0, 3.0, 4.0, 2.0)
+    assert (b.speed.speed_mps, b.speed.climb_mps, b.start_time_s, b.priority) == (5.0, 2.0, 0.0, 0.0)
