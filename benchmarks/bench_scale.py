@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import platform
 import resource
 import sys
@@ -150,7 +151,9 @@ def main(argv: list[str] | None = None) -> int:
     modes = args.modes.split(",")
     warm = Problem(city_world(16, 99), (0.0, 0.0, 5.0), (1000.0, 1000.0, 5.0))
     registry.get(ALGORITHM).solve(warm, PlannerSettings(population=4, iterations=2), np.random.default_rng(0))
-    print(f"# {ALGORITHM} 25x40, {platform.python_version()}, {platform.machine()}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"# {ALGORITHM} 25x40, Python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} CPUs, "
+          f"1-min load average {load:.1f} at start")
     print(HEADER)
     rows = []
     for n in sizes:
@@ -165,6 +168,8 @@ def main(argv: list[str] | None = None) -> int:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
+    load_end = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"# 1-min load average {load_end:.1f} at the end")
     out.with_suffix(".md").write_text(HEADER + "\n" + "\n".join(_row(r) for r in rows) + "\n")
     return 0
 

@@ -69,7 +69,7 @@ def finish_plan(
             if deadline.expired():
                 stats["timed_out"] = True
                 break
-            path = refine_path(candidate, problem.world)
+            path = refine_path(candidate, problem.world, world_checker=checker)
             refined += 1
             cost = path_length_m(path)
             if cost < best_cost:

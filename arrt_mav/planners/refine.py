@@ -38,16 +38,15 @@ from arrt_mav.planners.edge_geometry import (
     NODE_OFFSET_M,
     EdgeBends,
     EdgeSet,
-    box_edges,
     drop_removable,
     greedy_shortcut_indices,
     leg_lengths_m,
     move_to_best_edges,
-    exact_checker,
     slab_checker,
     optimise_on_edges,
     visible_later,
 )
+from arrt_mav.planners.checker import WorldChecker, world_checker as get_world_checker
 from arrt_mav.world import World
 
 DEFAULT_MAX_ROUNDS = 3
@@ -56,14 +55,14 @@ _NEAREST_EDGES = 4
 _PULL_SETTLED = 2e-3  # stop pulling once an iteration gains less than this fraction of the length
 
 
-def shortcut_path(path_m: np.ndarray, world: World) -> np.ndarray:
+def shortcut_path(path_m: np.ndarray, world: World, checker: GridChecker | None = None) -> np.ndarray:
     """Greedy shortcut: from each kept vertex jump to the farthest later vertex it sees.
 
     Never longer (triangle inequality); free if the input is free; endpoints kept."""
     path = np.asarray(path_m, dtype=float)
     if len(path) <= 2:
         return path.copy()
-    return path[greedy_shortcut_indices(visible_later(path, slab_checker(world)))]
+    return path[greedy_shortcut_indices(visible_later(path, slab_checker(world) if checker is None else checker))]
 
 
 def _drop_duplicates(path_m: np.ndarray) -> np.ndarray:
@@ -224,21 +223,25 @@ def refine_path(
     max_rounds: int = DEFAULT_MAX_ROUNDS,
     pieces_per_path: int = 16,
     pull_iterations: int = 12,
+    world_checker: WorldChecker | None = None,
 ) -> np.ndarray:
     """A no-longer, still-free version of `path_m` (K, 3), map frame, same endpoints.
 
     See the module notes for the steps and guarantees. `max_rounds` bounds the outer loop;
-    `pieces_per_path` and `pull_iterations` set the tightening resolution and effort."""
+    `pieces_per_path` and `pull_iterations` set the tightening resolution and effort.
+    `world_checker`: the world's checker (`checker.world_checker(world)` when not given):
+    moves are checked on its planning boxes, the input and the result on its clearance boxes."""
     original = np.array(path_m, dtype=float)
     if original.ndim != 2 or original.shape[1] != 3:
         raise ValueError(f"path_m must have shape (K, 3), got {original.shape}")
     if len(original) < 3:
         return original.copy()
-    checker = slab_checker(world)
-    if not _path_ok(original, world, exact_checker(world)):
+    world_checker = get_world_checker(world) if world_checker is None else world_checker
+    checker, exact = world_checker.planning, world_checker.exact
+    if not _path_ok(original, world, exact):
         return original.copy()
-    edges = box_edges(world)
-    start = shortcut_path(_drop_duplicates(original), world)
+    edges = world_checker.edges
+    start = shortcut_path(_drop_duplicates(original), world, checker)
     bends = EdgeBends(start, np.full(len(start), -1), np.zeros(len(start)))
     best = start
     for _ in range(max_rounds):
@@ -255,6 +258,6 @@ def refine_path(
         if before - bends.length_m < 1e-7 * max(before, 1.0):
             break
     best[0], best[-1] = original[0], original[-1]
-    if float(leg_lengths_m(best).sum()) > float(leg_lengths_m(original).sum()) or not _path_ok(best, world, exact_checker(world)):
+    if float(leg_lengths_m(best).sum()) > float(leg_lengths_m(original).sum()) or not _path_ok(best, world, exact):
         return original.copy()
     return best
