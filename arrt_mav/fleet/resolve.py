@@ -10,9 +10,12 @@ For each vehicle, on its own (independent) route:
    departure), or, when the conflict is with the vehicle's arrival, before its last leg. A
    vehicle hit while it waits at a point moves that wait one point earlier.
 2. Re-plan. When holds cannot resolve it (the other vehicle stands there for ever, e.g. at its
-   goal; the total delay would pass `max_delay_s`; or too many rounds), the fixed vehicles'
-   pieces that conflict become boxes (grown by the separation) in the map, the route is planned
-   again with the leg planner, and step 1 runs on the new route. Up to `max_replans` times.
+   goal; the total delay would pass `max_delay_s`; or too many rounds), the blocking vehicle's
+   pieces that conflict become boxes (grown by the separation) in the map, with the stands that
+   never leave (others' goals, starts not planned yet) within 3 x the
+   separation of the route (dropped again when they leave no way through); boxes over the
+   vehicle's own start or goal are left out. The route is planned again with the leg planner and
+   step 1 runs on the new route. Up to `max_replans` times.
 3. Fail with `FleetConflictError` naming the pair and the place when neither works.
 """
 
@@ -69,7 +72,7 @@ class FleetSettings:
     separation_m: float = 5.0
     time_margin_s: float = 2.0
     max_delay_s: float = 600.0  # per vehicle: beyond it, re-plan instead of waiting longer
-    max_replans: int = 3
+    max_replans: int = 5
     max_rounds: int = 300  # delay rounds per route before giving up on holds
     piece_m: float = DEFAULT_PIECE_M
     volumes: bool = False  # also keep the operational intents' 4D volumes apart (arrt_mav.fleet.intents)
@@ -259,6 +262,25 @@ def _blocking_pieces(blocked: _Blocked, checker: FleetChecker) -> np.ndarray:
     return np.unique(fixed[checker.pieces.vehicle[fixed] == culprit])
 
 
+def _distance_to_route_m(points_m: np.ndarray, route_m: np.ndarray) -> np.ndarray:
+    """Each point's distance to the polyline (time left aside)."""
+    if len(points_m) == 0:
+        return np.zeros(0)
+    if len(route_m) < 2:
+        return np.linalg.norm(points_m - route_m[0], axis=1)
+    a, b = route_m[:-1], route_m[1:]
+    ab = b - a
+    t = np.einsum("pij,ij->pi", points_m[:, None, :] - a[None], ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    nearest = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
+    return np.linalg.norm(points_m[:, None, :] - nearest, axis=2).min(axis=1)
+
+
+def _free_boxes(pieces: Pieces, world: World, separation_m: float, ends_m: np.ndarray, tag: str) -> list[Box]:
+    """The pieces' boxes, leaving out any over this vehicle's own start or goal (no way around those)."""
+    boxes = _volume_boxes(pieces, world, separation_m, tag)
+    return [b for b in boxes if not np.any(np.all((ends_m >= b.min_m) & (ends_m <= b.max_m), axis=1))]
+
+
 def _volume_boxes(pieces: Pieces, world: World, separation_m: float, tag: str) -> list[Box]:
     """The pieces' space, grown so that with the map's clearance it keeps separation_m."""
     grow_m = max(separation_m - world.clearance_m, 0.0) + 1e-3
@@ -309,22 +331,26 @@ def deconflict(
                 break
             if replans == settings.max_replans:
                 raise _error(found, checker, ids, vehicle.id, f"{found.why}, and {settings.max_replans} re-plans around the others did not help")
-            # the pieces that blocked, and on the first re-plan every other vehicle's stand for ever
-            # (at its goal, or at its start when not planned yet): obstacles that never leave
-            chosen = _blocking_pieces(found, checker)
-            if replans == 0:
-                chosen = np.union1d(chosen, np.flatnonzero(~np.isfinite(others.t1_s)))
-            boxes = _volume_boxes(others.take(chosen), world, settings.separation_m, f"fleet{replans}")
-            # a box over this vehicle's own start or goal cannot be flown around: keep the others
             ends = np.array([vehicle.start_m, vehicle.goal_m, route[0], route[-1]], dtype=float)
-            free = [b for b in boxes if not np.any(np.all((ends >= b.min_m) & (ends <= b.max_m), axis=1))]
-            if not free:
+            blocking = _free_boxes(others.take(_blocking_pieces(found, checker)), world, settings.separation_m, ends, f"fleet{replans}")
+            if not blocking:
                 raise _error(found, checker, ids, vehicle.id, f"{found.why}, and the other's space covers this vehicle's start or goal")
-            replan_world = replace(replan_world, boxes=replan_world.boxes + tuple(free))
-            try:
-                route = distinct_points(plan_route(replan_world, np.asarray(vehicle.start_m, float), np.asarray(vehicle.goal_m, float)))
-            except NoRouteError as exc:
-                raise _error(found, checker, ids, vehicle.id, f"{found.why}, and no route around the other: {exc}") from None
+            # with them the stands that never leave (others' goals, starts not planned yet)
+            # near this route; without them when that leaves no way through
+            stands = np.flatnonzero(~np.isfinite(others.t1_s))
+            near = stands[_distance_to_route_m(others.p0_m[stands], route) < 3 * settings.separation_m]
+            nearby = _free_boxes(others.take(near), world, settings.separation_m, ends, f"stand{replans}")
+            start_m, goal_m = np.asarray(vehicle.start_m, float), np.asarray(vehicle.goal_m, float)
+            attempts = [blocking + nearby, blocking] if nearby else [blocking]
+            for k, extra in enumerate(attempts):
+                try:
+                    route = distinct_points(plan_route(replace(replan_world, boxes=replan_world.boxes + tuple(extra)), start_m, goal_m))
+                except NoRouteError as exc:
+                    if k == len(attempts) - 1:
+                        raise _error(found, checker, ids, vehicle.id, f"{found.why}, and no route around the other: {exc}") from None
+                    continue
+                replan_world = replace(replan_world, boxes=replan_world.boxes + tuple(extra))
+                break
         timed, delay_s = found
         method: Method = "replan" if replans > 0 else ("delay" if conflicts else "none")
         outcomes[index] = VehicleOutcome(vehicle.id, timed, independent, method, delay_s, conflicts, replans)
