@@ -125,6 +125,10 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                    help="write a QGroundControl .plan (FILE-<id>.plan for each of several vehicles)")
     p.add_argument("--png", type=Path, metavar="FILE.png",
                    help="write a 3D view and convergence plot (.png is appended when missing)")
+    p.add_argument("--plan-in", type=Path, metavar="DRAWN.plan",
+                   help="a mission drawn in QGroundControl: plan the legs between its positional items from the "
+                        "vehicle's start (its goal in the mission file is not used), keep every other item in "
+                        "order; write the result with --plan-out")
     p.add_argument("--firmware", choices=["px4", "ardupilot"], default="px4",
                    help="the .plan's firmware (QGC firmwareType 12 or 3; QGC adds ArduPilot's home item "
                         "itself when it uploads) (default px4)")
@@ -186,10 +190,12 @@ def _run_plan(args: argparse.Namespace) -> int:
     )
     flight = FlightOptions(takeoff=False if args.airborne else None, takeoff_alt_m=args.takeoff_alt,
                            end_action=EndAction(args.end), planning_margin_m=args.margin)
-    plans = plan_mission(mission, algorithm, settings, args.seed, args.vehicle, flight)
-
     written: list[Path] = []
-    if args.plan_out:
+    if args.plan_in:
+        plans, written = _plan_drawn(args, mission, algorithm, settings, flight)
+    else:
+        plans = plan_mission(mission, algorithm, settings, args.seed, args.vehicle, flight)
+    if args.plan_out and not args.plan_in:
         # before printing: a .plan whose rounded items leave no room marks its vehicle as failed
         plans, written = _write_plans(args.plan_out, mission, plans, flight, _plan_style(args, mission))
     if args.json:
@@ -215,6 +221,28 @@ def _run_plan(args: argparse.Namespace) -> int:
                                routes)
         print(f"wrote {png}", file=sys.stderr)
     return EXIT_OK if all(plan.ok for plan in plans) else EXIT_NO_PATH
+
+
+def _plan_drawn(args: argparse.Namespace, mission, algorithm: str, settings, flight) -> tuple[list, list[Path]]:
+    """--plan-in: the legs of a mission drawn in QGroundControl, for one vehicle; --plan-out gets the result."""
+    from arrt_mav.mission import write_plan
+    from arrt_mav.planning import plan_drawn_mission
+    from arrt_mav.qgc_plan import read_drawn_plan
+
+    chosen = args.vehicle or ([mission.vehicles[0].id] if len(mission.vehicles) == 1 else [])
+    if len(chosen) != 1:
+        raise BadInput(f"--plan-in: the mission has {len(mission.vehicles)} vehicles; name the one that flies it "
+                       "with one --vehicle")
+    if args.plan_out and not args.plan_out.parent.is_dir():
+        raise BadInput(f"--plan-out: folder {str(args.plan_out.parent)!r} does not exist")
+    vehicle = next(v for v in mission.vehicles if v.id == chosen[0])
+    drawn = read_drawn_plan(args.plan_in)
+    plan, planned = plan_drawn_mission(mission, vehicle, drawn, algorithm, settings, args.seed, flight)
+    written = []
+    if planned is not None and args.plan_out:
+        write_plan(args.plan_out, planned.document)
+        written.append(args.plan_out)
+    return [plan], written
 
 
 def _plan_style(args: argparse.Namespace, mission) -> dict:
@@ -276,12 +304,14 @@ def _run_show(args: argparse.Namespace) -> int:
 
     console = Console()
     if args.file.suffix == ".plan":
-        from arrt_mav.mission import commands_summary, read_plan
+        from arrt_mav.qgc_plan import read_drawn_plan
 
-        items, home = read_plan(args.file)
-        console.print(f"{args.file}: {len(items)} items, planned home {home.lat_deg:.7f}, {home.lon_deg:.7f}, {home.alt_amsl_m:.1f} m AMSL")
-        for line in commands_summary(items):
-            console.print(f"  {line}")
+        drawn = read_drawn_plan(args.file)
+        home = drawn.home
+        print(f"{args.file}: {len(drawn.items)} items, firmwareType {drawn.firmware_type}, vehicleType "
+              f"{drawn.vehicle_type}, planned home {home.lat_deg:.7f}, {home.lon_deg:.7f}, {home.alt_amsl_m:.1f} m AMSL")
+        for item in drawn.items:
+            print(item.describe())
         return EXIT_OK
     from arrt_mav.world import load_mission
 

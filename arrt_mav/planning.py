@@ -93,3 +93,32 @@ def plan_mission(
     return [plan_vehicle(mission, vehicle, planner, settings, seq, flight)
             for vehicle, seq in zip(mission.vehicles, seeds)
             if vehicle_ids is None or vehicle.id in vehicle_ids]
+
+
+def plan_drawn_mission(mission: Mission, vehicle: Vehicle, drawn, algorithm: str, settings: PlannerSettings,
+                       seed: int = 0, flight: FlightOptions = FlightOptions()):
+    """Plan a mission drawn in QGroundControl (`arrt_mav.qgc_plan.plan_drawn`) for one vehicle of the mission.
+
+    Returns (VehiclePlan, PlannedDrawn or None); the vehicle keeps the seed of its place in the mission.
+    """
+    from arrt_mav.planners.base import path_length_m
+    from arrt_mav.qgc_plan import plan_drawn
+
+    planner = registry.get(algorithm)
+    planner.solve(_WARM_UP, PlannerSettings(population=4, iterations=2, stations=2), np.random.default_rng(0))
+    index = [v.id for v in mission.vehicles].index(vehicle.id)
+    rng = np.random.default_rng(vehicle_seeds(seed, len(mission.vehicles))[index])
+    results: list[PlanResult] = []
+
+    def plan_leg(world: World, a_m: np.ndarray, b_m: np.ndarray, _leg: int) -> PlanResult:
+        results.append(planner.solve(Problem(world, a_m, b_m), settings, rng))
+        return results[-1]
+
+    try:
+        planned = plan_drawn(mission, vehicle, drawn, plan_leg, takeoff_alt_m=flight.takeoff_alt_m,
+                             planning_margin_m=flight.planning_margin_m)
+    except NoRoomError as exc:
+        return VehiclePlan(vehicle, results[-1] if results else no_path(), None, exc.reason), None
+    route = planned.flown.planned_m
+    total = PlanResult("ok", route, path_length_m(route), (), sum(r.time_s for r in results))
+    return VehiclePlan(vehicle, total, planned.flown), planned

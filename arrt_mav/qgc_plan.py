@@ -1,0 +1,351 @@
+"""A QGroundControl `.plan` as it was drawn: read item by item, and its legs planned on a map.
+
+QGC stores each mission item as a SimpleItem (command, frame, params[7]; for a position
+params 5-7 are latitude, longitude, altitude) or a ComplexItem (survey, corridor scan,
+structure scan, landing pattern: a description that QGC expands into SimpleItems only when it
+uploads). `AltitudeMode` says what the altitude means: 1 relative to home, 2 AMSL, 3
+"calculated above terrain" (QGC works it out from its terrain tiles and the file holds null
+in params[6], frame 0), 4 terrain frame (frame 10, metres above the terrain).
+
+`read_drawn_plan` reads every item without refusing any (for `arrt-mav show`); `plan_drawn`
+plans the legs between the drawn positional items on the map, as the daemon does for a sparse
+mission, and keeps every other item (DO_CHANGE_SPEED, DO_SET_ROI*, camera and gimbal commands,
+loiters ...) in its place. Items the map cannot place are refused with their number and why:
+complex items, terrain frames and terrain-calculated altitudes (the map knows no terrain), and
+DO_JUMP (its target would move when waypoints are planned in).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pymavlink import mavutil
+
+from arrt_mav.flown_route import (
+    BOUNDS_TOLERANCE_M,
+    DEFAULT_TAKEOFF_ALT_M,
+    PLANNING_MARGIN_M,
+    FlownRoute,
+    LegPlanner,
+    build_flown_route,
+    check_flown_points,
+)
+from arrt_mav.frames import enu_to_geodetic, geodetic_to_enu
+from arrt_mav.mission import (
+    CMD_NAV_LAND,
+    CMD_NAV_TAKEOFF,
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL,
+    FRAME_GLOBAL_INT,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    FRAME_GLOBAL_TERRAIN_ALT,
+    FRAME_GLOBAL_TERRAIN_ALT_INT,
+    FRAME_MISSION,
+    QGC_ALTITUDE_MODE_RELATIVE,
+    ItemOptions,
+    PlanFileError,
+    _POSITIONAL_COMMANDS,
+)
+from arrt_mav.world import Mission, MissionError, Origin, Vehicle, check_free_endpoint
+
+_MAV = mavutil.mavlink
+CMD_DO_JUMP = _MAV.MAV_CMD_DO_JUMP  # 177
+QGC_ALTITUDE_MODE_CALC_ABOVE_TERRAIN = 3
+QGC_ALTITUDE_MODE_TERRAIN_FRAME = 4
+_RELATIVE = frozenset({FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT})
+_ABSOLUTE = frozenset({FRAME_GLOBAL, FRAME_GLOBAL_INT})
+_TERRAIN = frozenset({FRAME_GLOBAL_TERRAIN_ALT, FRAME_GLOBAL_TERRAIN_ALT_INT})
+
+
+def command_name(command: int | None) -> str:
+    entry = _MAV.enums["MAV_CMD"].get(command) if command is not None else None
+    return entry.name.removeprefix("MAV_CMD_").removeprefix("NAV_") if entry is not None else str(command)
+
+
+def frame_name(frame: int | None) -> str:
+    entry = _MAV.enums["MAV_FRAME"].get(frame) if frame is not None else None
+    return entry.name.removeprefix("MAV_FRAME_") if entry is not None else str(frame)
+
+
+def _number_or_none(value: Any) -> float | None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+@dataclass(frozen=True)
+class DrawnItem:
+    """One item of `mission.items`, as drawn. `number` counts from 1, as QGC's list does."""
+
+    number: int
+    raw: dict
+    kind: str  # "simple" | "complex"
+    command: int | None = None
+    frame: int | None = None
+    params: tuple[float | None, ...] = ()
+    altitude_mode: int | None = None
+    complex_type: str | None = None
+
+    @property
+    def name(self) -> str:
+        return f"ComplexItem {self.complex_type}" if self.kind == "complex" else command_name(self.command)
+
+    @property
+    def positional(self) -> bool:
+        """A place the vehicle flies to (not MAV_FRAME_MISSION, not a DO_ command); complex items count."""
+        if self.kind == "complex":
+            return True
+        return self.frame != FRAME_MISSION and self.command in _POSITIONAL_COMMANDS
+
+    @property
+    def lat_lon_alt(self) -> tuple[float | None, float | None, float | None]:
+        return (self.params[4], self.params[5], self.params[6]) if len(self.params) == 7 else (None, None, None)
+
+    def placement_problem(self) -> str | None:
+        """Why the map cannot place this item (None when it can, or when it has no position)."""
+        if self.kind == "complex":
+            return f"complex item '{self.complex_type}': QGC expands it only when uploading; flatten it first"
+        if self.command == CMD_DO_JUMP:
+            return "DO_JUMP: its target would move when waypoints are planned in; remove it"
+        if not self.positional:
+            return None
+        lat, lon, alt = self.lat_lon_alt
+        if self.frame in _TERRAIN or self.altitude_mode == QGC_ALTITUDE_MODE_TERRAIN_FRAME:
+            return "terrain frame: its altitude is above the terrain, which the map does not know"
+        if alt is None and self.altitude_mode == QGC_ALTITUDE_MODE_CALC_ABOVE_TERRAIN:
+            return "altitude calculated above terrain by QGC (null in the file), which the map cannot do"
+        if lat is None or lon is None or alt is None:
+            return "no latitude, longitude or altitude"
+        if self.frame not in _RELATIVE | _ABSOLUTE:
+            return f"frame {self.frame} ({frame_name(self.frame)}) is not a global frame"
+        return None
+
+    def describe(self) -> str:
+        """One line for `arrt-mav show`: number, command, frame, position."""
+        head = f"{self.number:3d} {self.name:<22}"
+        if self.kind == "complex":
+            return f"{head} (QGC expands it into items when uploading)"
+        where = f"frame {self.frame} {frame_name(self.frame):<20}"
+        lat, lon, alt = self.lat_lon_alt
+        if not self.positional:
+            shown = ", ".join("null" if p is None else f"{p:g}" for p in self.params[:4])
+            at = f" at {lat:.7f}, {lon:.7f}" if self.frame != FRAME_MISSION and lat and lon else ""
+            return f"{head} {where} params {shown}{at}"
+        position = f"{lat:.7f}, {lon:.7f}" if lat is not None and lon is not None else "no position"
+        if alt is None:
+            height = ("altitude calculated above terrain (not in the file)"
+                      if self.altitude_mode == QGC_ALTITUDE_MODE_CALC_ABOVE_TERRAIN else "no altitude")
+        elif self.frame in _TERRAIN:
+            height = f"{alt:.2f} m above terrain"
+        elif self.frame in _ABSOLUTE:
+            height = f"{alt:.2f} m AMSL"
+        else:
+            height = f"{alt:.2f} m above home"
+        return f"{head} {where} {position}, {height}"
+
+
+@dataclass(frozen=True)
+class DrawnPlan:
+    source: str
+    home: Origin  # plannedHomePosition
+    firmware_type: int | None
+    vehicle_type: int | None
+    items: tuple[DrawnItem, ...]
+    document: dict
+
+
+def parse_drawn_plan(document: Any, source: str = "<plan>") -> DrawnPlan:
+    """Every item of a `.plan` document, none refused; PlanFileError only when the file is not a plan."""
+
+    def fail(field_name: str, what: str) -> PlanFileError:
+        return PlanFileError(f"{source}: {field_name}: {what}")
+
+    if not isinstance(document, dict) or document.get("fileType") != "Plan":
+        raise fail("fileType", 'not a QGroundControl plan (expected "fileType": "Plan")')
+    mission = document.get("mission")
+    if not isinstance(mission, dict):
+        raise fail("mission", "missing or not an object")
+    home = mission.get("plannedHomePosition")
+    values = [_number_or_none(v) for v in home] if isinstance(home, list) and len(home) == 3 else []
+    if len(values) != 3 or None in values or abs(values[0]) > 90 or abs(values[1]) > 180:
+        raise fail("mission.plannedHomePosition", f"expected [lat, lon, alt AMSL] in range, got {home!r}")
+    raw_items = mission.get("items")
+    if not isinstance(raw_items, list):
+        raise fail("mission.items", "missing or not a list")
+    items = []
+    for i, raw in enumerate(raw_items):
+        where = f"mission.items[{i}]"
+        if not isinstance(raw, dict):
+            raise fail(where, "expected an object")
+        if raw.get("type") == "ComplexItem":
+            items.append(DrawnItem(i + 1, raw, "complex", complex_type=str(raw.get("complexItemType"))))
+            continue
+        if raw.get("type") != "SimpleItem":
+            raise fail(f"{where}.type", f"expected SimpleItem or ComplexItem, got {raw.get('type')!r}")
+        command, frame, params = raw.get("command"), raw.get("frame"), raw.get("params")
+        if not isinstance(command, int) or isinstance(command, bool):
+            raise fail(f"{where}.command", f"expected a MAV_CMD number, got {command!r}")
+        if not isinstance(frame, int) or isinstance(frame, bool):
+            raise fail(f"{where}.frame", f"expected a MAV_FRAME number, got {frame!r}")
+        if not isinstance(params, list) or len(params) != 7:
+            raise fail(f"{where}.params", f"expected 7 values, got {params!r}")
+        mode = raw.get("AltitudeMode")
+        items.append(DrawnItem(i + 1, raw, "simple", command, frame, tuple(_number_or_none(p) for p in params),
+                               mode if isinstance(mode, int) else None))
+    firmware, vehicle = mission.get("firmwareType"), mission.get("vehicleType")
+    return DrawnPlan(source, Origin(*values), firmware if isinstance(firmware, int) else None,
+                     vehicle if isinstance(vehicle, int) else None, tuple(items), document)
+
+
+def read_drawn_plan(path: str | os.PathLike) -> DrawnPlan:
+    path = Path(path)
+    if path.is_dir():
+        raise PlanFileError(f"{path}: is a folder, not a .plan file")
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise PlanFileError(f"{path}: file not found") from None
+    except json.JSONDecodeError as exc:
+        raise PlanFileError(f"{path}: malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PlanFileError(f"{path}: cannot read: {exc}") from None
+    return parse_drawn_plan(document, str(path))
+
+
+# ------------------------------------------------------------------ planning the drawn mission
+
+
+@dataclass(frozen=True)
+class PlannedDrawn:
+    flown: FlownRoute
+    document: dict  # the drawn plan with the planned waypoints put in
+    added_waypoints: int
+
+
+def _to_map(item: DrawnItem, home: Origin, origin: Origin) -> np.ndarray:
+    """A placeable item's position in the map frame (ENU from the mission origin)."""
+    lat, lon, alt = item.lat_lon_alt
+    amsl = alt + home.alt_amsl_m if item.frame in _RELATIVE else alt
+    return np.asarray(geodetic_to_enu(lat, lon, amsl - origin.alt_amsl_m, origin), dtype=float)
+
+
+def _relative_alt(point_m: np.ndarray, home: Origin, origin: Origin) -> float:
+    return float(point_m[2]) + origin.alt_amsl_m - home.alt_amsl_m
+
+
+def _waypoint_json(point_m: np.ndarray, home: Origin, origin: Origin, acceptance_radius_m: float) -> dict:
+    lat, lon, _ = (float(v) for v in enu_to_geodetic(point_m, origin))
+    alt = round(_relative_alt(point_m, home, origin), 3)
+    return {"AMSLAltAboveTerrain": None, "Altitude": alt, "AltitudeMode": QGC_ALTITUDE_MODE_RELATIVE,
+            "autoContinue": True, "command": CMD_NAV_WAYPOINT, "doJumpId": 0, "frame": FRAME_GLOBAL_RELATIVE_ALT,
+            "params": [0, acceptance_radius_m, 0, None, round(lat, 7), round(lon, 7), alt], "type": "SimpleItem"}
+
+
+def _takeoff_json(raw: dict | None, point_m: np.ndarray, home: Origin, origin: Origin) -> dict:
+    """The drawn takeoff (or a new one) moved above the start, at the climb the flown route allows."""
+    lat, lon, _ = (float(v) for v in enu_to_geodetic(point_m, origin))
+    alt = round(_relative_alt(point_m, home, origin), 3)
+    base = dict(raw) if raw is not None else {"autoContinue": True, "command": CMD_NAV_TAKEOFF, "type": "SimpleItem"}
+    params = list(base.get("params") or [0, 0, 0, None, 0, 0, 0])
+    params[4:7] = [round(lat, 7), round(lon, 7), alt]
+    base.update({"AMSLAltAboveTerrain": None, "Altitude": alt, "AltitudeMode": QGC_ALTITUDE_MODE_RELATIVE,
+                 "frame": FRAME_GLOBAL_RELATIVE_ALT, "params": params})
+    return base
+
+
+def plan_drawn(
+    mission: Mission,
+    vehicle: Vehicle,
+    drawn: DrawnPlan,
+    plan_leg: LegPlanner,
+    *,
+    takeoff_alt_m: float = DEFAULT_TAKEOFF_ALT_M,
+    planning_margin_m: float = PLANNING_MARGIN_M,
+) -> PlannedDrawn:
+    """Plan the legs between the drawn positional items, from the vehicle's start.
+
+    A drawn NAV_TAKEOFF first sets the climb (its altitude; lowered to what is free, see
+    flown_route.takeoff_point) and is moved above the start; the drawn positional items after it
+    are the goals, each reached exactly, with planned NAV_WAYPOINTs put in before it; a NAV_LAND
+    last is reached at the altitude before it, then the descent is checked; a trailing RTL is the
+    autopilot's own path (not checked). The vehicle's goal in the mission file is not used.
+    Raises MissionError for an item the map cannot place, NoRoomError when there is no route.
+    """
+    origin, home, world = mission.origin, drawn.home, mission.world
+    for item in drawn.items:
+        problem = item.placement_problem()
+        if problem:
+            raise MissionError(f"{drawn.source}: item {item.number} ({item.name}): {problem}")
+    positional = [item for item in drawn.items if item.positional]
+    if not positional:
+        raise MissionError(f"{drawn.source}: the plan has no item with a position to fly to")
+    takeoff_item = positional[0] if positional[0].command == CMD_NAV_TAKEOFF else None
+    goal_items = positional[1:] if takeoff_item else positional
+    for item in goal_items:
+        if item.command == CMD_NAV_TAKEOFF:
+            raise MissionError(f"{drawn.source}: item {item.number} (TAKEOFF): a takeoff is only planned first")
+        if item.command == CMD_NAV_LAND and item is not goal_items[-1]:
+            raise MissionError(f"{drawn.source}: item {item.number} (LAND): a landing is only planned last")
+    start = np.asarray(vehicle.start_m, dtype=float)
+    climb_m = takeoff_alt_m
+    if takeoff_item is not None:
+        climb_m = float(_to_map(takeoff_item, home, origin)[2] - start[2])
+        if not climb_m > 0:
+            raise MissionError(f"{drawn.source}: item {takeoff_item.number} (TAKEOFF): its altitude is not above the "
+                               f"start {list(vehicle.start_m)}")
+    goals, previous = [], None
+    for item in goal_items:
+        point = _to_map(item, home, origin)
+        if item.command == CMD_NAV_LAND:  # flown to above the touchdown, then down
+            point[2] = previous[2] if previous is not None else start[2] + climb_m
+        check_free_endpoint(world, tuple(point), f"item {item.number} ({item.name})", drawn.source)
+        goals.append(point)
+        previous = point
+    if not goals:
+        raise MissionError(f"{drawn.source}: the plan has no position to fly to after its takeoff")
+    lands = goal_items[-1].command == CMD_NAV_LAND
+    flown = build_flown_route(world, start, goals, plan_leg, takeoff=None if takeoff_item is None else True,
+                              takeoff_alt_m=climb_m, end_action="land" if lands else "none",
+                              planning_margin_m=planning_margin_m)
+
+    acceptance = ItemOptions().acceptance_radius_m
+    out: list[dict] = []
+    if flown.takeoff is not None and takeoff_item is None:
+        out.append(_takeoff_json(None, flown.takeoff.point_m, home, origin))
+    leg_of = {id(item): k for k, item in enumerate(goal_items)}
+    for item in drawn.items:
+        if item is takeoff_item:
+            if flown.takeoff is not None:
+                out.append(_takeoff_json(item.raw, flown.takeoff.point_m, home, origin))
+            continue
+        if id(item) in leg_of:
+            path = np.asarray(flown.legs[leg_of[id(item)]].path_m, dtype=float)
+            # a landing is reached at the planned point above the touchdown, then NAV_LAND descends
+            for station in path[1:] if item.command == CMD_NAV_LAND else path[1:-1]:
+                out.append(_waypoint_json(station, home, origin, acceptance))
+        out.append(dict(item.raw))
+    for jump_id, entry in enumerate(out, start=1):
+        entry["doJumpId"] = jump_id
+    document = json.loads(json.dumps(drawn.document))  # a deep copy
+    document["mission"]["items"] = out
+    document["groundStation"] = document.get("groundStation") or "arrt-mav"
+    _check_written(world, start, document, drawn.source, home, origin, flown.takeoff is not None, lands)
+    return PlannedDrawn(flown, document, len(out) - len(drawn.items))
+
+
+def _check_written(world, start: np.ndarray, document: dict, source: str, home: Origin, origin: Origin,
+                   takeoff: bool, lands: bool) -> None:
+    """The legs of the written plan, as its positions read back (7-decimal degrees), with the exact checkers."""
+    written = parse_drawn_plan(document, source)
+    points = [start] + [_to_map(item, home, origin) for item in written.items if item.positional]
+    if lands:  # NAV_LAND descends from the waypoint above the touchdown to the ground
+        points[-1] = np.array([points[-1][0], points[-1][1], float(world.bounds_min_m[2])])
+    check_flown_points(world, np.array(points), takeoff, lands, BOUNDS_TOLERANCE_M)
+
