@@ -23,7 +23,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-pytestmark = pytest.mark.wheel
+# a fresh install compiles the numba kernels once (~20-60 s on a loaded machine): more than the default timeout
+pytestmark = [pytest.mark.wheel, pytest.mark.timeout(600)]
 SOURCE_FILES = ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md", "arrt_mav", "missions", "obstacles", "systemd")
 
 OWN_MISSION = """name: own
