@@ -34,17 +34,19 @@ def test_flown_routes_with_takeoff_and_landing_are_deconflicted_on_the_small_map
         # the timed route flies the flown route: start on the ground, takeoff, ..., landing below the goal
         assert np.allclose(route.points_m[0], plan.flown.points_m[0]) and np.allclose(route.points_m[-1], plan.flown.points_m[-1])
         entry = fleet_vehicle_json(fleet, plan.vehicle.id)
-        assert len(entry["flown"]) == len(entry["times_s"]) and entry["resolved_by"] in ("none", "delay", "replan")
+        assert len(entry["flown"]) == len(entry["times_s"]) == len(route.points_m)
     top = fleet_json(fleet)
-    assert top["min_separation_m"] >= top["separation_m"] == 5.0 and top["makespan_s"] > 0 and not top["independent"]
+    assert top["min_separation_m"] >= top["fleet"]["separation_m"] == 5.0 and top["makespan_s"] > 0
+    assert not top["fleet"]["independent"]
+    assert {v["resolved_by"] for v in top["fleet"]["vehicles"].values()} <= {"none", "delay", "replan"}
 
 
 def test_independent_keeps_each_vehicle_alone_and_reports_how_close_they_come():
     _, plans, fleet = _fleet("paper-small.yaml", independent=True)
     assert fleet.deconflicted is None
     assert [p.flown.points_m.tolist() for p in fleet.plans] == [p.flown.points_m.tolist() for p in plans]
-    assert fleet_json(fleet)["min_separation_m"] < 5.0 and fleet_json(fleet)["independent"]
-    assert "resolved_by" not in fleet_vehicle_json(fleet, "uav1")
+    assert fleet_json(fleet)["min_separation_m"] < 5.0 and fleet_json(fleet)["fleet"]["independent"]
+    assert fleet_json(fleet)["fleet"]["vehicles"] == {}
 
 
 def test_head_on_corridor_mission_waits_or_goes_around():

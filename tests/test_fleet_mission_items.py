@@ -51,6 +51,12 @@ def test_a_wait_in_the_air_is_a_timed_loiter_at_that_waypoint():
     assert np.allclose(flown[[0, 1, 3, 4]], FLOWN[1:], atol=0.02) and np.allclose(flown[2], flown[1])
 
 
+def test_the_departure_counts_from_the_mission_start():
+    late = schedule("a", FLOWN, SpeedModel(4.0, 1.5), 10.0, np.array([2.5, 0, 0, 0, 0]))
+    items = scheduled_items(_items(), late, PX4_SITL_HOME, 4.0)
+    assert items[0].command == CMD_NAV_DELAY and items[0].param1 == 12.5
+
+
 def test_a_hold_no_item_flies_to_is_refused():
     with pytest.raises(ValueError, match="no mission item flies to the hold"):
         scheduled_items(_items(), schedule("a", FLOWN + [1, 0, 0], SpeedModel(), 0.0, np.array([0, 0, 2.0, 0, 0])), PX4_SITL_HOME, 5.0)

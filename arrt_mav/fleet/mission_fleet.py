@@ -107,24 +107,31 @@ def fleet_vehicle_json(fleet: MissionFleet, vehicle_id: str) -> dict:
     route = fleet.routes.get(vehicle_id)
     if route is None:
         return {"times_s": []}
-    extra = {
+    return {
         "flown": [[float(c) for c in p] for p in route.points_m],
         "times_s": [round(float(t), 6) for t in route.times_s],
     }
-    if fleet.deconflicted is not None:
-        outcome = next(o for o in fleet.deconflicted.outcomes if o.vehicle_id == vehicle_id)
-        extra.update({"delay_s": round(outcome.delay_s, 6), "resolved_by": outcome.method, "conflicts": outcome.conflicts})
-    return extra
 
 
 def fleet_json(fleet: MissionFleet) -> dict:
-    """The fleet keys of the top level of --json."""
+    """The fleet keys of the top level of --json: min_separation_m, makespan_s, and "fleet" with
+    the settings and per vehicle the delay added and what resolved it."""
     closest = fleet.closest
+    vehicles = {}
+    if fleet.deconflicted is not None:
+        vehicles = {
+            o.vehicle_id: {"delay_s": round(o.delay_s, 6), "resolved_by": o.method, "conflicts": o.conflicts, "replans": o.replans}
+            for o in fleet.deconflicted.outcomes
+        }
     return {
-        "separation_m": fleet.settings.separation_m,
-        "time_margin_s": fleet.settings.time_margin_s,
-        "independent": fleet.deconflicted is None,
         "min_separation_m": None if closest is None else round(closest.distance_m, 6),
-        "closest_pair": None if closest is None else [closest.vehicle_a, closest.vehicle_b],
         "makespan_s": None if fleet.makespan_s is None else round(fleet.makespan_s, 6),
+        "fleet": {
+            "separation_m": fleet.settings.separation_m,
+            "time_margin_s": fleet.settings.time_margin_s,
+            "independent": fleet.deconflicted is None,
+            "closest_pair": None if closest is None else [closest.vehicle_a, closest.vehicle_b],
+            "closest_point_m": None if closest is None else [round(c, 4) for c in closest.midpoint_m],
+            "vehicles": vehicles,
+        },
     }

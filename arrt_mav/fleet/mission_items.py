@@ -5,8 +5,9 @@ Standard MAVLink items only, so QGroundControl's loader and MAVSDK's importer ta
 - DO_CHANGE_SPEED (178) after the takeoff (airborne: before the first waypoint): param1 = 1 (ground speed), param2 = the
   vehicle's speed_mps, param3 = -1 (throttle unchanged). The vertical speeds are parameters of
   the autopilot (docs/fleet.md says which).
-- a wait at the start (a later departure): NAV_DELAY (93) before the first item, param1 = the
-  seconds, params 2-4 = -1 (no time of day). PX4 and ArduPilot hold on the ground until it ends.
+- a later departure (start_time_s and any wait at the start, counted from the mission start):
+  NAV_DELAY (93) before the first item, param1 = the seconds, params 2-4 = -1 (no time of day).
+  PX4 and ArduPilot hold on the ground until it ends.
 - a wait at a point in the air: NAV_LOITER_TIME (19) at that point right after the item that
   flies there, param1 = the seconds (param2 0: no heading needed, param3 0: the default radius).
 """
@@ -45,7 +46,8 @@ def scheduled_items(items: Sequence[MissionItem], route: TimedRoute, origin: Ori
     home = has_home_item(items)
     head, body = (items[:1], items[1:]) if home else ([], items)
     holds = route.holds()
-    start_hold_s = sum(s for i, s in holds if i == 0)
+    # the departure counts from the mission start: a later start_time_s and a hold at the start
+    start_hold_s = route.start_time_s + sum(s for i, s in holds if i == 0)
     air = [(route.points_m[i], s) for i, s in holds if i != 0]
     out: list[MissionItem] = []
     if start_hold_s > 0:
