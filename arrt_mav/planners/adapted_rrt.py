@@ -58,7 +58,7 @@ ANGLE_READINGS = ("drawn", "optimised")
 DEFAULT_ANGLES = {"gwo": "optimised", "igwo": "drawn", "exgwo": "optimised"}
 DEFAULT_MEAN_OF = "new"
 GLOBAL_STAGE_TIME_S = 2.0  # the global stage's own budget (within settings.time_limit_s)
-GLOBAL_STAGE_MAX_BOXES = 64  # it gives up beyond this many included boxes (each round costs ~ nodes^2 x boxes)
+GLOBAL_STAGE_MAX_BOXES = 400  # it gives up beyond this many included boxes (a round costs ~ nodes^2 x boxes)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,8 @@ inclusion:
 
 1. start with the boxes the straight line start -> goal hits;
 2. plan the exact shortest path (`visibility.shortest_path_m`: nodes on the box edges, at every
-   narrow gap too, Dijkstra, bends slid along their edges) among the included boxes only;
+   narrow gap too, Dijkstra, bends slid along their edges) among the included boxes only (the
+   raw graph path while it still hits other boxes: sliding the bends is the costly part);
 3. check it against every box of the world (`collision.py`'s slab test); if it hits boxes not yet
    included, add them and repeat; otherwise it is the answer.
 
@@ -21,7 +22,7 @@ are boxes; in practice a few, because only the boxes around the answer are ever 
 The result carries `certified`: True when the path is the shortest among the included boxes and
 free in the whole world (the relaxation argument above) on the visibility planner's default
 graph. Above `COARSE_ABOVE_BOXES` included boxes (unless a spacing is given) the graph keeps only
-corners and gap nodes, to stay fast: its path is then a candidate, not certified. When the time
+corners and the gap nodes of touching boxes, to stay fast: its path is then a candidate, not certified. When the time
 budget, the box limit or the round limit runs out first there is no path from this stage and the
 caller relies on its other candidates.
 """
@@ -83,11 +84,15 @@ def global_shortest_path(
     while True:
         rounds += 1
         sub = World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in sorted(included)), world.clearance_m)
-        spacing = edge_spacing_m
+        spacing, reach = edge_spacing_m, None
         if spacing is None and len(included) > COARSE_ABOVE_BOXES:
-            spacing = COARSE_SPACING_M  # corners and gap nodes only; the bends then slide along their edges
-            coarse = True
-        path = shortest_path_m(sub, start, goal, edge_spacing_m=spacing)
+            # corners, and gap nodes only where boxes touch an edge; the bends then slide along their edges
+            spacing, reach, coarse = COARSE_SPACING_M, 0.0, True
+        # The raw graph path first (cheap); only once it is free in the whole world are its bends
+        # slid along their edges, and that path is checked again.
+        path = shortest_path_m(sub, start, goal, edge_spacing_m=spacing, gap_reach_m=reach, optimise=False)
+        if path is not None and len(_boxes_hit(world, path)) == 0:
+            path = shortest_path_m(sub, start, goal, edge_spacing_m=spacing, gap_reach_m=reach)
         elapsed = time.perf_counter() - t0
         if path is None:
             return GlobalResult(None, False, False, rounds, len(included), elapsed)

@@ -230,13 +230,19 @@ def _upper_rows(n: int, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=8)
-def visibility_graph(world: World, spacing_m: float, max_points_per_edge: int = DEFAULT_MAX_POINTS_PER_EDGE) -> VisibilityGraph:
-    """The node-node visibility graph of a world (its clearance applies), cached."""
+def visibility_graph(
+    world: World, spacing_m: float, max_points_per_edge: int = DEFAULT_MAX_POINTS_PER_EDGE, gap_reach_m: float | None = None
+) -> VisibilityGraph:
+    """The node-node visibility graph of a world (its clearance applies), cached.
+
+    gap_reach_m: how near a box must come to an edge to put gap nodes on it (`_gap_nodes`);
+    None = the smaller of the spacing and the default spacing (the guarantee of the module notes)."""
     edges = box_edges(world)
     lo_c, hi_c = planning_box_arrays(world)
     ce, ct, cs = _corner_nodes(edges)
     ee, et, es = _edge_nodes(edges, spacing_m, max_points_per_edge)
-    ge, gt, gs = _gap_nodes(edges, lo_c, hi_c, min(spacing_m, default_edge_spacing_m(world)))
+    reach = min(spacing_m, default_edge_spacing_m(world)) if gap_reach_m is None else gap_reach_m
+    ge, gt, gs = _gap_nodes(edges, lo_c, hi_c, reach)
     ee, et, es = np.concatenate([ee, ge]), np.concatenate([et, gt]), np.concatenate([es, gs])
     node_edge = np.concatenate([ce, ee])
     node_t = np.concatenate([ct, et])
@@ -347,10 +353,13 @@ def shortest_path_m(
     max_points_per_edge: int = DEFAULT_MAX_POINTS_PER_EDGE,
     max_candidates: int = DEFAULT_MAX_CANDIDATES,
     margin_fraction: float = DEFAULT_MARGIN_FRACTION,
+    gap_reach_m: float | None = None,
+    optimise: bool = True,
 ) -> np.ndarray | None:
     """The (refined) shortest free path start -> goal, (K, 3), or None if there is none.
 
-    Start and goal must be free and inside the bounds (as `check_free_endpoint` ensures)."""
+    Start and goal must be free and inside the bounds (as `check_free_endpoint` ensures).
+    optimise=False: the shortest graph path as it is (no bends slid along their edges)."""
     start = np.asarray(start_m, dtype=float)
     goal = np.asarray(goal_m, dtype=float)
     checker = slab_checker(world)
@@ -359,11 +368,13 @@ def shortest_path_m(
     if checker.segment_free(start, goal):
         return np.array([start, goal])
     spacing = default_edge_spacing_m(world) if edge_spacing_m is None else float(edge_spacing_m)
-    graph = visibility_graph(world, spacing, int(max_points_per_edge))
+    graph = visibility_graph(world, spacing, int(max_points_per_edge), gap_reach_m)
     lo_c, hi_c = planning_box_arrays(world)
     candidates = candidate_node_paths(
         graph, start, goal, lo_c, hi_c, max_candidates=max_candidates, margin_fraction=margin_fraction
     )
+    if not optimise:
+        return np.vstack([start, graph.points_m[candidates[0]], goal]) if candidates else None
     best: np.ndarray | None = None
     for nodes in candidates:
         bends = EdgeBends(
