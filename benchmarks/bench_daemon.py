@@ -1,17 +1,24 @@
-"""Daemon benchmark on loopback: request -> ACCEPTED latency, and a 200-item upload + verify.
+"""Daemon benchmark on loopback: request -> ACCEPTED latency, a 200-item upload + verify beside
+bare MAVSDK MissionRaw, and the success rate on a lossy vehicle link.
 
-    .venv/bin/python benchmarks/bench_daemon.py [--requests 50] [--planner NAME] [--json OUT.json]
+    .venv/bin/python benchmarks/bench_daemon.py [--requests 50] [--lossy-requests 30] [--planner NAME]
+                                                [--out out/bench_daemon.json]
 
 1. Starts the mock vehicle (PX4 flavour) and `arrt-mav serve` (as `python -m
    arrt_mav.mavlink.daemon`) on free loopback ports, and a pymavlink GCS; after one warm-up
    request it sends `--requests` planning requests on the small paper map (goals cycled over
    free points, the vehicle on the ground at the origin) one after the other and times each
    from sending the COMMAND_INT to receiving the final COMMAND_ACK ACCEPTED (planning, mission
-   build, upload and read-back included).
-2. Uploads a 200-item mission with the uploader (MAVSDK MissionRaw, component 191) straight to
-   a mock vehicle and times upload + download + compare, `--upload-runs` times.
+   build, backup download, upload and read-back included).
+2. Uploads a 200-item mission straight to a mock vehicle, `--upload-runs` times, alternating
+   the uploader (backup download, MissionRaw upload, download, compare) and bare MAVSDK
+   MissionRaw (upload + download of the same items, nothing else), and reports both and their
+   ratio.
+3. The same as 1 with the mock vehicle dropping each packet it receives and sends with
+   probability 0.2, then 0.4 (seeded), `--lossy-requests` requests each: how many end ACCEPTED.
 
-Prints p50 / p95 (and more); results are recorded in docs/daemon.md.
+Prints the figures and writes them as JSON (default out/bench_daemon.json); docs/daemon.md
+records a run.
 """
 
 from __future__ import annotations
@@ -47,7 +54,9 @@ def percentile(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values), q))
 
 
-def bench_requests(n: int, planner: str | None) -> dict:
+def bench_requests(n: int, planner: str | None, loss: float = 0.0, seed: int = 0) -> dict:
+    from arrt_mav.mavlink.faults import FaultSettings
+
     mission = load_mission(MAP)
     ap, gcs_port = free_udp_port(), free_udp_port()
     vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap}")).start()
@@ -75,6 +84,8 @@ def bench_requests(n: int, planner: str | None) -> dict:
                 if r.accepted or time.monotonic() > t_end:
                     break
                 time.sleep(0.2)
+            if loss:
+                vehicle.set_faults(FaultSettings(seed=seed, drop_in=loss, drop_out=loss))
             for i in range(n):
                 r = gcs.request_plan(goal(GOALS[i % len(GOALS)]), timeout_s=120)
                 if r.accepted:
@@ -89,7 +100,7 @@ def bench_requests(n: int, planner: str | None) -> dict:
             daemon.kill()
         vehicle.stop()
         log.close()
-    return {"requests": n, "accepted": len(latencies), "failures": failures,
+    return {"requests": n, "loss": loss, "accepted": len(latencies), "failures": failures,
             "p50_ms": 1e3 * percentile(latencies, 50) if latencies else None,
             "p95_ms": 1e3 * percentile(latencies, 95) if latencies else None,
             "mean_ms": 1e3 * statistics.fmean(latencies) if latencies else None,
@@ -101,7 +112,7 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
     from mavsdk import log_subscribe
     from mavsdk.asyncio import Configuration, Mavsdk
 
-    from arrt_mav.mavlink.uploader import MavsdkMissionTransport, UploadPolicy, upload_verified
+    from arrt_mav.mavlink.uploader import MavsdkMissionTransport, Tolerance, UploadPolicy, precheck, upload_verified
     from arrt_mav.mission import EndAction, ItemOptions, stations_to_items
 
     log_subscribe(lambda *a: True)
@@ -110,20 +121,28 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
     stations = np.linspace([0, 0, 0], [50, 50, 50], n_items - 1)
     items = stations_to_items(stations, mission.origin, ItemOptions(end_action=EndAction.LAND))
     assert len(items) == n_items, len(items)
+    wire = precheck(items, n_items)
     port = free_udp_port()
     vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{port}")).start()
     sdk = Mavsdk(Configuration.create_manual(1, 191, True))
-    totals, uploads, verifies = [], [], []
+    totals, uploads, verifies, bare = [], [], [], []
+    policy = UploadPolicy(deadline_s=60, tolerance=Tolerance.for_autopilot("px4"))
     try:
         await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
         system = await sdk.first_autopilot(timeout_s=30)
         transport = MavsdkMissionTransport(system)
         try:
+            await transport.upload(wire)  # the vehicle holds a 200-item mission from here on (the backup's size)
             for _ in range(runs):
-                report = await upload_verified(transport, items, UploadPolicy(deadline_s=60))
+                report = await upload_verified(transport, items, policy)
                 totals.append(report.total_s)
                 uploads.append(report.upload_s)
                 verifies.append(report.verify_s)
+                t0 = time.perf_counter()
+                await transport.upload(wire)
+                got = await transport.download()
+                bare.append(time.perf_counter() - t0)
+                assert len(got) == n_items
         finally:
             transport.close()
     finally:
@@ -131,30 +150,48 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
         vehicle.stop()
     return {"items": n_items, "runs": runs,
             "total_p50_ms": 1e3 * percentile(totals, 50), "total_p95_ms": 1e3 * percentile(totals, 95),
-            "upload_p50_ms": 1e3 * percentile(uploads, 50), "verify_p50_ms": 1e3 * percentile(verifies, 50)}
+            "upload_p50_ms": 1e3 * percentile(uploads, 50), "verify_p50_ms": 1e3 * percentile(verifies, 50),
+            "bare_p50_ms": 1e3 * percentile(bare, 50), "bare_p95_ms": 1e3 * percentile(bare, 95),
+            "ratio_p50": percentile(totals, 50) / percentile(bare, 50),
+            "ratio_without_backup_p50": percentile([u + v for u, v in zip(uploads, verifies)], 50) / percentile(bare, 50)}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--requests", type=int, default=50)
+    parser.add_argument("--lossy-requests", type=int, default=30, help="requests at each loss rate (0: skip)")
     parser.add_argument("--planner", default=None, help="planner name (default: the map file's)")
     parser.add_argument("--upload-items", type=int, default=200)
     parser.add_argument("--upload-runs", type=int, default=10)
-    parser.add_argument("--json", metavar="OUT", help="also write the results as JSON")
+    parser.add_argument("--out", default=str(ROOT / "out" / "bench_daemon.json"), metavar="OUT.json",
+                        help="where the results go as JSON (default out/bench_daemon.json)")
     args = parser.parse_args(argv)
     req = bench_requests(args.requests, args.planner)
-    up = asyncio.run(_bench_upload(args.upload_runs, args.upload_items))
     print(f"request -> ACCEPTED, {req['accepted']}/{req['requests']} requests on paper-small, planner {req['planner']}:")
     if req["accepted"]:
         print(f"  p50 {req['p50_ms']:.0f} ms   p95 {req['p95_ms']:.0f} ms   mean {req['mean_ms']:.0f} ms   max {req['max_ms']:.0f} ms")
     for f in req["failures"]:
         print(f"  not accepted: {f}")
+    up = asyncio.run(_bench_upload(args.upload_runs, args.upload_items))
     print(f"upload + verify of a {up['items']}-item mission, loopback, {up['runs']} runs:")
-    print(f"  total p50 {up['total_p50_ms']:.1f} ms  p95 {up['total_p95_ms']:.1f} ms"
-          f"  (upload p50 {up['upload_p50_ms']:.1f} ms, read-back p50 {up['verify_p50_ms']:.1f} ms)")
+    print(f"  uploader p50 {up['total_p50_ms']:.1f} ms  p95 {up['total_p95_ms']:.1f} ms"
+          f"  (upload p50 {up['upload_p50_ms']:.1f} ms, read-back p50 {up['verify_p50_ms']:.1f} ms; backup download the rest)")
+    print(f"  bare MAVSDK MissionRaw upload + download p50 {up['bare_p50_ms']:.1f} ms  p95 {up['bare_p95_ms']:.1f} ms")
+    print(f"  ratio (p50) {up['ratio_p50']:.2f}x; without the backup download (upload + read-back only) "
+          f"{up['ratio_without_backup_p50']:.2f}x")
+    lossy = []
+    for i, loss in enumerate((0.2, 0.4) if args.lossy_requests else ()):
+        r = bench_requests(args.lossy_requests, args.planner, loss=loss, seed=11 + i)
+        lossy.append(r)
+        line = f"  p50 {r['p50_ms']:.0f} ms  p95 {r['p95_ms']:.0f} ms" if r["accepted"] else ""
+        print(f"{loss:.0%} loss on the vehicle link (both ways): {r['accepted']}/{r['requests']} ACCEPTED{line}")
+        for f in r["failures"]:
+            print(f"  not accepted: {f}")
     print(f"  machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}")
-    if args.json:
-        Path(args.json).write_text(json.dumps({"requests": req, "upload": up}, indent=2))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"requests": req, "upload": up, "lossy": lossy}, indent=2))
+    print(f"wrote {out}")
     return 0 if req["accepted"] == req["requests"] else 1
 
 

@@ -122,7 +122,8 @@ class Daemon:
         self._job_budget_s = math.inf
         self._stop = asyncio.Event()
         self._exit_code = 0
-        self._last_hb_s: float | None = None
+        self._last_hb_s: float | None = None  # last frame from the autopilot (after its first heartbeat)
+        self._heard_once = False
         self._autopilot_kind: str | None = None if config.autopilot == "auto" else config.autopilot
         self._autopilot_comp = mavlink.MAV_COMP_ID_AUTOPILOT1
         self.vehicle_heartbeat: Any = None  # the autopilot's last HEARTBEAT (armed state, flight mode)
@@ -186,7 +187,10 @@ class Daemon:
     def on_autopilot_frame(self, link: Link, frame: Frame) -> None:
         try:
             if frame.msg is not None and frame.src[0] == self.config.system_id:
-                self._on_vehicle_message(frame.msg, frame.src, self.now())
+                now = self.now()
+                self._on_vehicle_message(frame.msg, frame.src, now)
+                if self._last_hb_s is not None and frame.src[1] == self._autopilot_comp and frame.name != "HEARTBEAT":
+                    self._autopilot_alive(frame.src, now)
             elif self.gcs_link is None and frame.msg is not None and frame.src[0] != self.config.system_id:
                 self._on_request_frame(frame)  # single-link mode: a GCS behind a router
         except Exception:
@@ -252,14 +256,9 @@ class Daemon:
                 event("info", "autopilot_detected", kind=self._autopilot_kind, component=src[1])
             self.apply(self.state.on_flight_mode(decode_heartbeat(self._autopilot_kind, msg.base_mode, msg.custom_mode,
                                                                   msg.type)))
-            first = self._last_hb_s is None
-            self._last_hb_s = now
-            if self._link_lost.is_set() or first:
-                self._link_lost.clear()
-                self.notify.notify(f"STATUS=serving; autopilot {self._autopilot_kind} sysid {src[0]}")
-                if first:
-                    event("info", "autopilot_heard", autopilot=self._autopilot_kind, sysid=src[0], component=src[1])
-            self.apply(self.state.on_vehicle_link(True, now))
+            if self._last_hb_s is None:
+                event("info", "autopilot_heard", autopilot=self._autopilot_kind, sysid=src[0], component=src[1])
+            self._autopilot_alive(src, now)
         elif src[1] != self._autopilot_comp:
             return
         elif name == "GLOBAL_POSITION_INT":
@@ -276,6 +275,16 @@ class Daemon:
                             }.get(int(msg.landed_state))
         elif name == "MISSION_ACK" and _target(msg) == (self.config.system_id, COMPONENT_ID):
             self._mission_acks.append(int(msg.type))
+
+    def _autopilot_alive(self, src: tuple[int, int], now: float) -> None:
+        """A frame from the autopilot: its link is up. Any frame counts, not only heartbeats, so a
+        lossy link (40 % lost) that still carries telemetry is not taken for a lost one."""
+        self._last_hb_s = now
+        if self._link_lost.is_set() or not self._heard_once:
+            self._heard_once = True
+            self._link_lost.clear()
+            self.notify.notify(f"STATUS=serving; autopilot {self._autopilot_kind} sysid {src[0]}")
+        self.apply(self.state.on_vehicle_link(True, now))
 
     def _take_mission_acks(self) -> list[int]:
         acks = list(self._mission_acks)

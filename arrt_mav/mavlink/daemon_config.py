@@ -80,7 +80,7 @@ class DaemonConfig:
     on_failure: str = "restore"  # after a failed upload or verify: restore the previous mission, or clear
     # protocol
     progress_interval_s: float = 1.0
-    link_timeout_s: float = 3.0  # no autopilot heartbeat this long = link down (a running upload fails)
+    link_timeout_s: float = 3.0  # nothing from the autopilot this long = link down (a running upload fails)
     max_sparse_items: int = 64
     replay_window_s: float = 60.0  # a finished request sent again this soon gets its final replayed
     # operation
