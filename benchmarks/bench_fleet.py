@@ -12,6 +12,8 @@ goals are drawn from a seeded generator, every endpoint at least 1.5 x separatio
 and outside every box: on the city's streets (on the ground), and anywhere in the small map's
 free space (its ground holds only ~30 such points, so most of its vehicles start in the air).
 
+Every vehicle flies its flown route (arrt_mav.flown_route: takeoff above a start on the ground, the
+legs planned with the planner, the landing below the goal).
 Per case: the time to plan every vehicle alone (the route planner), the time to deconflict those
 routes (delays, re-plans and the final whole-fleet check), the makespan and total delay against
 independent planning, the minimum separation before and after (exact, margin applied), and the
@@ -40,7 +42,7 @@ if str(REPO) not in sys.path:  # run from a checkout without installing
 
 from arrt_mav.fleet.conflicts import min_separation  # noqa: E402
 from arrt_mav.fleet.resolve import FleetSettings, FleetVehicle, deconflict, independent_routes  # noqa: E402
-from arrt_mav.fleet.route_planners import registry_planner  # noqa: E402
+from arrt_mav.fleet.route_planners import flown_route_planner, registry_planner  # noqa: E402
 from arrt_mav.fleet.timing import schedule  # noqa: E402
 from arrt_mav.maps.hard import hard_case  # noqa: E402
 from arrt_mav.planners.base import PlannerSettings  # noqa: E402
@@ -119,8 +121,8 @@ def build_case(map_name: str, n: int, seed: int, spacing_m: float) -> tuple[Worl
 
 def run_case(map_name: str, n: int, algorithm: str, settings: FleetSettings, seed: int) -> CaseResult:
     world, vehicles = build_case(map_name, n, seed, 1.5 * settings.separation_m)
-    plan_route = registry_planner(algorithm, PlannerSettings(), seed)
-    plan_route(World((0, 0, 0), (10, 10, 10)), np.array([1.0, 1, 1]), np.array([9.0, 9, 9]))  # load compiled kernels, untimed
+    plan_route = flown_route_planner(algorithm, PlannerSettings(), seed)
+    registry_planner(algorithm, PlannerSettings(), seed)(World((0, 0, 0), (10, 10, 10)), np.array([1.0, 1, 1]), np.array([9.0, 9, 9]))  # load compiled kernels, untimed
     t0 = time.perf_counter()
     routes = independent_routes(world, vehicles, plan_route)
     t1 = time.perf_counter()

@@ -10,8 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 from arrt_mav.fleet.resolve import NoRouteError, RoutePlanner
+from arrt_mav.flown_route import DEFAULT_TAKEOFF_ALT_M, NoRoomError, build_flown_route
 from arrt_mav.planners import registry
-from arrt_mav.planners.base import PlannerSettings, Problem
+from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
 from arrt_mav.world import World
 
 
@@ -27,5 +28,26 @@ def registry_planner(algorithm: str, settings: PlannerSettings, seed: int = 0) -
         if result.status != "ok":
             raise NoRouteError(f"{algorithm} found no path")
         return result.path_m
+
+    return plan_route
+
+
+def flown_route_planner(algorithm: str, settings: PlannerSettings, seed: int = 0, takeoff_alt_m: float = DEFAULT_TAKEOFF_ALT_M) -> RoutePlanner:
+    """plan_route(world, start, goal) -> the flown route (arrt_mav.flown_route): takeoff above a start
+    on the ground, the legs planned with a registered planner, the landing below the goal."""
+    plan = registry_planner(algorithm, settings, seed)
+
+    def plan_route(world: World, start_m: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
+        def plan_leg(leg_world: World, a_m: np.ndarray, b_m: np.ndarray, _leg: int) -> PlanResult:
+            try:
+                path = plan(leg_world, a_m, b_m)
+            except NoRouteError:
+                return no_path()
+            return PlanResult("ok", path, path_length_m(path))
+
+        try:
+            return build_flown_route(world, start_m, [goal_m], plan_leg, takeoff_alt_m=takeoff_alt_m).points_m
+        except NoRoomError as exc:
+            raise NoRouteError(exc.reason) from None
 
     return plan_route
