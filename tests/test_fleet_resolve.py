@@ -5,6 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from arrt_mav.fleet.config import fleet_from_mission
 from arrt_mav.fleet.conflicts import find_conflicts
@@ -138,3 +140,40 @@ def test_a_start_within_the_separation_of_another_is_refused_up_front():
     vehicles = [FleetVehicle("a", (10, 10, 0), (90, 10, 0)), FleetVehicle("b", (12, 10, 0), (90, 90, 0))]
     with pytest.raises(FleetConflictError, match="a's start and b's start are 2.00 m apart"):
         plan_fleet(OPEN, vehicles, straight)
+
+
+@st.composite
+def _open_fleets(draw):
+    n = draw(st.integers(2, 6))
+    rng = np.random.default_rng(draw(st.integers(0, 10_000)))
+    ends = []
+    while len(ends) < 2 * n:  # endpoints on the ground, 8 m apart
+        p = np.array([*rng.uniform(0, 100, 2), 0.0])
+        if all(np.linalg.norm(p - q) >= 8.0 for q in ends):
+            ends.append(p)
+    vehicles = [
+        FleetVehicle(f"v{i}", tuple(ends[2 * i]), tuple(ends[2 * i + 1]), SpeedModel(draw(st.floats(2, 8)), 2.0), draw(st.floats(0, 10)))
+        for i in range(n)
+    ]
+    return vehicles, draw(st.sampled_from([0.0, 1.0, 2.0]))
+
+
+def _climb_cross_land(world, start_m, goal_m):
+    cruise = np.array([0, 0, 10.0])
+    return np.array([start_m, start_m + cruise, goal_m + cruise, goal_m], dtype=float)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(_open_fleets())
+def test_random_fleets_end_separated_or_fail_naming_a_pair(case):
+    vehicles, margin_s = case
+    try:
+        plan = plan_fleet(OPEN, vehicles, _climb_cross_land, FleetSettings(time_margin_s=margin_s))
+    except FleetConflictError as exc:  # a pair that cannot be kept apart, named
+        assert {exc.vehicle_a, exc.vehicle_b} <= {v.id for v in vehicles}
+        return
+    routes = [o.route for o in plan.outcomes]
+    assert plan.min_separation_m >= 5.0
+    assert find_conflicts(routes, 5.0, margin_s) == []
+    for o, v in zip(plan.outcomes, vehicles):
+        assert o.route.start_time_s >= v.start_time_s and o.delay_s >= 0
