@@ -81,6 +81,47 @@ def test_policy_never_and_always():
         RequestConfig(replace_in_flight="sometimes")
 
 
+def _upload_sparse(srv, goals, now=1.0):
+    """A sparse mission of waypoints (frame 6) uploaded to 191; every reply of the transfer."""
+    out = srv.on_message(mavlink.MAVLink_mission_count_message(1, 191, len(goals), 0), now,
+                         src_system=GCS[0], src_component=GCS[1])
+    replies = list(out)
+    for seq, goal in enumerate(goals):
+        lat, lon, alt = enu_to_geodetic(np.asarray(goal, dtype=float), MISSION.origin)
+        item = mavlink.MAVLink_mission_item_int_message(1, 191, seq, 6, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0,
+                                                        float("nan"), int(round(float(lat) * 1e7)),
+                                                        int(round(float(lon) * 1e7)), float(alt), 0)
+        replies += srv.on_message(item, now, src_system=GCS[0], src_component=GCS[1])
+    return replies
+
+
+def test_a_sparse_mission_cannot_ask_so_it_replaces_a_flown_one_only_with_policy_always():
+    srv = airborne_server(FLYING_MISSION["ardupilot"])
+    out = _upload_sparse(srv, [(15, 40, 20), (46, 10, 10)])
+    mission_acks = [a.message for a in out if isinstance(a, Send) and a.message.get_type() == "MISSION_ACK"]
+    assert mission_acks[-1].type == mavlink.MAV_MISSION_DENIED
+    assert not [a for a in out if isinstance(a, StartJob)]
+    ack, _, words = outcome(out)
+    assert ack.result_param2 == Reason.MISSION_RUNNING and "flying its mission" in words
+    always = airborne_server(FLYING_MISSION["ardupilot"], replace_in_flight="always")
+    (job,) = [a.job for a in _upload_sparse(always, [(15, 40, 20), (46, 10, 10)]) if isinstance(a, StartJob)]
+    assert job.replaces_flown_mission and len(job.goals_m) == 2
+
+
+def test_daemon_config_checks_the_in_flight_and_airframe_settings():
+    from arrt_mav.mavlink.daemon_config import DaemonConfig, DaemonConfigError
+
+    base = {"autopilot_url": "udpin://127.0.0.1:1", "gcs_url": "udpin://127.0.0.1:2", "map_path": "m.yaml"}
+    assert DaemonConfig(**base).replace_in_flight == "on_request"
+    for bad, match in (({"replace_in_flight": "sometimes"}, "replace_in_flight"),
+                       ({"vehicle_radius_m": -0.1}, "vehicle_radius_m"),
+                       ({"position_uncertainty_m": float("inf")}, "position_uncertainty_m"),
+                       ({"min_acceptance_radius_m": 2.0}, "min_acceptance_radius_m"),
+                       ({"home_alt_tolerance_m": 0}, "home_alt_tolerance_m")):
+        with pytest.raises(DaemonConfigError, match=match):
+            DaemonConfig(**base, **bad)
+
+
 def test_flight_mode_changes_are_logged_once():
     srv = airborne_server(HOLDING)
     assert srv.on_flight_mode(HOLDING) == []
