@@ -10,7 +10,8 @@ opposite, halfway between two starts, so every route crosses the centre; radius 
 With 3 vehicles the small map and the city fly their mission's own vehicles; otherwise starts and
 goals are drawn from a seeded generator, every endpoint at least 1.5 x separation from every other
 and outside every box: on the city's streets (on the ground), and anywhere in the small map's
-free space (its ground holds only ~30 such points, so most of its vehicles start in the air).
+free space (its ground holds only ~30 such points, so most of its vehicles start in the air, and
+they hold at their goal instead of landing, since the ground below a goal may be a box).
 
 Every vehicle flies its flown route (arrt_mav.flown_route: takeoff above a start on the ground, the
 legs planned with the planner, the landing below the goal).
@@ -45,6 +46,7 @@ from arrt_mav.fleet.resolve import FleetSettings, FleetVehicle, deconflict, inde
 from arrt_mav.fleet.route_planners import flown_route_planner, registry_planner  # noqa: E402
 from arrt_mav.fleet.timing import schedule  # noqa: E402
 from arrt_mav.maps.hard import hard_case  # noqa: E402
+from arrt_mav.mission import EndAction  # noqa: E402
 from arrt_mav.planners.base import PlannerSettings  # noqa: E402
 from arrt_mav.world import Box, World, load_mission  # noqa: E402
 
@@ -121,7 +123,9 @@ def build_case(map_name: str, n: int, seed: int, spacing_m: float) -> tuple[Worl
 
 def run_case(map_name: str, n: int, algorithm: str, settings: FleetSettings, seed: int) -> CaseResult:
     world, vehicles = build_case(map_name, n, seed, 1.5 * settings.separation_m)
-    plan_route = flown_route_planner(algorithm, PlannerSettings(), seed)
+    # the small map's random goals float above its boxes: there the vehicles hold at the goal
+    end = EndAction.NONE if map_name == "small" and n != 3 else EndAction.LAND
+    plan_route = flown_route_planner(algorithm, PlannerSettings(), seed, end_action=end)
     registry_planner(algorithm, PlannerSettings(), seed)(World((0, 0, 0), (10, 10, 10)), np.array([1.0, 1, 1]), np.array([9.0, 9, 9]))  # load compiled kernels, untimed
     t0 = time.perf_counter()
     routes = independent_routes(world, vehicles, plan_route)

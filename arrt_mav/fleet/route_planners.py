@@ -11,6 +11,7 @@ import numpy as np
 
 from arrt_mav.fleet.resolve import NoRouteError, RoutePlanner
 from arrt_mav.flown_route import DEFAULT_TAKEOFF_ALT_M, NoRoomError, build_flown_route
+from arrt_mav.mission import EndAction
 from arrt_mav.planners import registry
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
 from arrt_mav.world import World
@@ -32,9 +33,11 @@ def registry_planner(algorithm: str, settings: PlannerSettings, seed: int = 0) -
     return plan_route
 
 
-def flown_route_planner(algorithm: str, settings: PlannerSettings, seed: int = 0, takeoff_alt_m: float = DEFAULT_TAKEOFF_ALT_M) -> RoutePlanner:
+def flown_route_planner(
+    algorithm: str, settings: PlannerSettings, seed: int = 0, takeoff_alt_m: float = DEFAULT_TAKEOFF_ALT_M, end_action: EndAction = EndAction.LAND
+) -> RoutePlanner:
     """plan_route(world, start, goal) -> the flown route (arrt_mav.flown_route): takeoff above a start
-    on the ground, the legs planned with a registered planner, the landing below the goal."""
+    on the ground, the legs planned with a registered planner, then `end_action` (land: below the goal)."""
     plan = registry_planner(algorithm, settings, seed)
 
     def plan_route(world: World, start_m: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
@@ -46,7 +49,7 @@ def flown_route_planner(algorithm: str, settings: PlannerSettings, seed: int = 0
             return PlanResult("ok", path, path_length_m(path))
 
         try:
-            return build_flown_route(world, start_m, [goal_m], plan_leg, takeoff_alt_m=takeoff_alt_m).points_m
+            return build_flown_route(world, start_m, [goal_m], plan_leg, takeoff_alt_m=takeoff_alt_m, end_action=end_action).points_m
         except NoRoomError as exc:
             raise NoRouteError(exc.reason) from None
 
