@@ -480,6 +480,8 @@ class JobPipeline:
             tmp = d / "last-mission.json.tmp"
             tmp.write_text(json.dumps(doc, default=json_default, allow_nan=False))  # strict JSON: NaN as null
             tmp.replace(d / "last-mission.json")
-            write_plan(d / "last-mission.plan", plan_document(items, mission.origin, firmware=autopilot_kind or "px4"))
+            # QGC shows relative altitudes above plannedHomePosition: the vehicle's home, not the origin
+            home = replace(mission.origin, alt_amsl_m=mission.origin.alt_amsl_m + job.home_z_m)
+            write_plan(d / "last-mission.plan", plan_document(items, home, firmware=autopilot_kind or "px4"))
         except Exception as exc:  # a full disk must not fail the request
             event("warning", "state_write_failed", error=str(exc))

@@ -385,7 +385,7 @@ class MissionProtocol:
         `state` (MISSION_STATE_*) and `mode` (MISSION_MODE_*) come from whoever flies the
         mission; without a state: NOT_STARTED, or NO_MISSION for an empty list."""
         total = len(self._stored[MISSION])
-        if state is None or not total:
+        if state is None or (not total and state != mavlink.MISSION_STATE_NO_MISSION):
             state = (mavlink.MISSION_STATE_NOT_STARTED if total
                      else mavlink.MISSION_STATE_NO_MISSION)
         return mavlink.MAVLink_mission_current_message(self._current_seq, total, state, mode)

@@ -660,8 +660,9 @@ class MockVehicle:
         return ok, [self._mission_current()]
 
     def _mission_current(self) -> Any:
-        return self._protocol.mission_current(self._flight.mission_state,
-                                              1 if self._flight.in_mission_mode else 2)
+        # PX4 reports a mission its navigator rejected as NO_MISSION (update_mission_state).
+        state = mavlink.MISSION_STATE_NO_MISSION if self._flight.mission_rejected else self._flight.mission_state
+        return self._protocol.mission_current(state, 1 if self._flight.in_mission_mode else 2)
 
     def _step_flight(self, now: float) -> None:
         items = self._flight_items()
