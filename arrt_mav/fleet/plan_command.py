@@ -1,0 +1,126 @@
+"""What `arrt-mav plan` does with several vehicles, in the pieces cli.py calls (docs/fleet.md).
+
+cli.py parses the options (`add_fleet_options`), plans every vehicle alone, then calls `run_fleet`
+to time and deconflict them; the other helpers extend its outputs: --json (`extend_json`), the
+.plan items (`fleet_items`), --intents-out (`write_intents`), the table (`summary_lines`) and
+--png (`figure_panel`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+from arrt_mav.fleet.mission_fleet import MissionFleet, fleet_for_mission, fleet_json, fleet_vehicle_json, replanner
+from arrt_mav.fleet.resolve import FleetConflictError
+from arrt_mav.mission import MissionItem
+from arrt_mav.planners.base import PlannerSettings
+from arrt_mav.planning import FlightOptions, VehiclePlan
+from arrt_mav.world import Mission
+
+
+def add_fleet_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--independent", action="store_true",
+                        help="plan each vehicle alone, as the paper does: no waits, no re-plans, the .plan as before "
+                             "(--json still says how close they come)")
+    parser.add_argument("--strategic", action="store_true",
+                        help="also keep the vehicles' 4D volumes of --intents-out apart, not only their distance")
+    parser.add_argument("--intents-out", type=Path, metavar="FILE.json",
+                        help="write each vehicle's operational intent as 4D volumes (docs/fleet.md)")
+
+
+@dataclass(frozen=True)
+class FleetRun:
+    fleet: MissionFleet | None  # None when a pair cannot be kept apart
+    conflict: FleetConflictError | None
+
+    @property
+    def scheduled(self) -> bool:
+        """True when the missions must fly a schedule (deconflicted, not independent)."""
+        return self.fleet is not None and self.fleet.deconflicted is not None
+
+
+def run_fleet(args: argparse.Namespace, mission: Mission, algorithm: str, settings: PlannerSettings,
+              flight: FlightOptions, plans: list[VehiclePlan]) -> FleetRun:
+    """Time the planned vehicles and, unless --independent, deconflict them (re-planning as `plan` planned)."""
+    if args.intents_out is not None and args.intents_out.parent and not args.intents_out.parent.is_dir():
+        raise ValueError(f"--intents-out: folder {str(args.intents_out.parent)!r} does not exist")
+    try:
+        fleet = fleet_for_mission(mission, plans, replanner(mission, algorithm, settings, args.seed, flight),
+                                  independent=args.independent, volumes=args.strategic)
+    except FleetConflictError as exc:
+        return FleetRun(None, exc)
+    return FleetRun(fleet, None)
+
+
+def extend_json(document: dict, run: FleetRun) -> dict:
+    """--json: times_s (and the flown route with its waits) per vehicle, min_separation_m, makespan_s, fleet."""
+    if run.fleet is not None:
+        for entry in document["vehicles"]:
+            if entry.get("status") == "ok":
+                entry.update(fleet_vehicle_json(run.fleet, entry["id"]))
+            else:
+                entry["times_s"] = []
+        document.update(fleet_json(run.fleet))
+    if run.conflict is not None:
+        c = run.conflict
+        document["conflict"] = {"vehicles": [c.vehicle_a, c.vehicle_b], "point_m": list(c.point_m), "time_s": c.time_s, "reason": c.reason}
+    return document
+
+
+def fleet_items(run: FleetRun, vehicle_id: str, items: Sequence[MissionItem], mission: Mission) -> list[MissionItem]:
+    """The vehicle's mission items with the schedule (cruise speed, later start, waits), when there is one."""
+    from arrt_mav.fleet.mission_items import scheduled_items
+
+    if not run.scheduled or vehicle_id not in run.fleet.routes:
+        return list(items)
+    return scheduled_items(items, run.fleet.routes[vehicle_id], mission.origin, run.fleet.vehicles[vehicle_id].speed.speed_mps)
+
+
+def write_intents(path: Path, run: FleetRun, mission: Mission) -> list[str]:
+    """Write --intents-out; returns the lines to print (what was written, and any volumes that meet)."""
+    from arrt_mav.fleet.intents import intersecting_volumes, operational_intents
+
+    if run.fleet is None or not run.fleet.routes:
+        return []
+    s = run.fleet.settings
+    document = operational_intents(list(run.fleet.routes.values()), mission.origin, s.separation_m, s.time_margin_s, mission.name)
+    path.write_text(json.dumps(document, indent=1) + "\n")
+    lines = [f"wrote {path}"]
+    meeting = intersecting_volumes(document)
+    if meeting:
+        a, _, b, _ = meeting[0]
+        lines.append(f"warning: {len(meeting)} pairs of volumes of different vehicles intersect (first {a} and {b}): "
+                     "the vehicles keep separation_m, but their conservative boxes meet; --strategic keeps them apart")
+    return lines
+
+
+def summary_lines(run: FleetRun) -> list[str]:
+    """A few lines under the table: the separation kept, the makespan, who waited or re-planned."""
+    fleet = run.fleet
+    if fleet is None or len(fleet.routes) < 2:
+        return []
+    s = fleet.settings
+    how = "planned alone (--independent)" if fleet.deconflicted is None else "deconflicted"
+    closest = fleet.closest
+    lines = [f"fleet {how}: min separation {closest.distance_m:.2f} m ({closest.vehicle_a}-{closest.vehicle_b}; "
+             f"separation_m {s.separation_m:g}, time_margin_s {s.time_margin_s:g}), makespan {fleet.makespan_s:.1f} s"]
+    if fleet.deconflicted is not None:
+        for o in fleet.deconflicted.outcomes:
+            if o.method != "none":
+                lines.append(f"  {o.vehicle_id}: {o.method}, +{o.delay_s:.1f} s of waits, {o.conflicts} conflict(s) resolved")
+    return lines
+
+
+def figure_panel(run: FleetRun) -> Callable | None:
+    """--png: draw(ax3d, ax) marking closest approaches and plotting separation over time, or None."""
+    from arrt_mav.fleet.plots import draw_fleet
+
+    fleet = run.fleet
+    if fleet is None or len(fleet.routes) < 2:
+        return None
+    routes = list(fleet.routes.values())
+    return lambda ax3d, ax: draw_fleet(ax3d, ax, routes, fleet.settings.separation_m, fleet.settings.time_margin_s)
