@@ -5,6 +5,7 @@ Also the airframe's corridor at the pipeline level: tight corners get a smaller 
 from __future__ import annotations
 
 import asyncio
+import json
 from pathlib import Path
 
 import numpy as np
@@ -215,6 +216,9 @@ def test_e2e_home_above_the_origin_ends_accepted_with_the_right_altitudes(tmp_pa
         assert path_collision_free(world, np.clip(rows, world.bounds_min_m, world.bounds_max_m))
         events = [e for e in rig.log_events() if e.get("event") == "request_accepted"]
         assert events[-1]["home_z_m"] == pytest.approx(home_z_m, abs=0.01)
+        # the state file's .plan puts QGroundControl's home where the vehicle's is
+        plan = json.loads((rig.state_dir / "last-mission.plan").read_text())
+        assert plan["mission"]["plannedHomePosition"][2] == pytest.approx(ORIGIN_PAPER.alt_amsl_m + home_z_m, abs=0.01)
     finally:
         stop_rig(rig)
 
