@@ -18,7 +18,8 @@ signing_key_path: null
 # routed to the autopilot); null: any but the vehicle's own.
 allowed_gcs_system_ids: null
 
-# The map: bounds, obstacles and the geodetic origin (= the vehicle's home). SIGHUP reloads it.
+# The map: bounds, obstacles and the geodetic origin (the vehicle's home need not be at its altitude:
+# see home_alt_tolerance_m below and docs/daemon.md "Home in the map"). SIGHUP reloads it.
 map_path: /etc/arrt-mav/missions/paper-small.yaml
 
 system_id: 1              # the vehicle's MAVLink system id; the daemon is component 191 of it
