@@ -195,7 +195,6 @@ def _sw_version(major: int, minor: int, patch: int) -> int:
 class _Flavour:
     autopilot: int
     sw_version: int
-    custom_mode: int
     int_param_encoding: str  # "bytewise" (PX4) or "c_cast" (ArduPilot)
     params: tuple[tuple[str, float, int], ...]  # name, value, MAV_PARAM_TYPE
 
@@ -206,14 +205,13 @@ _INT16 = mavlink.MAV_PARAM_TYPE_INT16
 _INT8 = mavlink.MAV_PARAM_TYPE_INT8
 
 _FLAVOURS = {
-    # PX4 "Hold": main mode AUTO (4) in bits 16-23, sub mode LOITER (3) in bits 24-31.
-    "px4": _Flavour(mavlink.MAV_AUTOPILOT_PX4, _sw_version(1, 15, 4), (4 << 16) | (3 << 24),
+    # The flight mode (PX4 Hold, ArduCopter LOITER at start) is the flight model's.
+    "px4": _Flavour(mavlink.MAV_AUTOPILOT_PX4, _sw_version(1, 15, 4),
                     "bytewise",
                     (("MIS_TAKEOFF_ALT", 2.5, _REAL32), ("NAV_ACC_RAD", 2.0, _REAL32),
                      ("MPC_XY_CRUISE", 5.0, _REAL32), ("MIS_DIST_1WP", 900.0, _REAL32),
                      ("SYS_AUTOSTART", 4001, _INT32), ("MAV_SYS_ID", -1, _INT32))),
-    # ArduCopter LOITER (5).
-    "ardupilot": _Flavour(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, _sw_version(4, 5, 7), 5,
+    "ardupilot": _Flavour(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, _sw_version(4, 5, 7),
                           "c_cast",
                           (("WPNAV_SPEED", 500.0, _REAL32), ("WPNAV_RADIUS", 200.0, _REAL32),
                            ("RTL_ALT", 1500, _INT16), ("FRAME_CLASS", 1, _INT8),
