@@ -47,8 +47,10 @@ def print_plan_table(console: Console, mission_name: str, algorithm: str, plans:
                             ("straight m", "right"), ("takeoff m", "right"), ("time ms", "right")):
         table.add_column(column, justify=justify)  # type: ignore[arg-type]
     for plan in plans:
-        straight = math.dist(plan.vehicle.start_m, plan.vehicle.goal_m)
         flown = plan.flown
+        # from where the route is planned (the takeoff point) to where it ends
+        ends = (flown.planned_m[0], flown.planned_m[-1]) if flown else (plan.vehicle.start_m, plan.vehicle.goal_m)
+        straight = math.dist(*ends)
         table.add_row(
             plan.vehicle.id,
             "[green]ok[/green]" if flown else "[red]no path[/red]",
