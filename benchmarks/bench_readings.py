@@ -8,6 +8,8 @@
 - Eqs. 15 and 18: `mean_of: new` (DESIGN.md decision 8) and `mean_of: current` (as printed) for
   Adapted-RRT(I-GWO / Ex-GWO) and the waypoint I-GWO / Ex-GWO, --paper mode, same cases.
 - The default mode at population 4, 1 iteration on the same cases: how far from the optimum.
+- Angles on the small hard maps (`arrt_mav/maps/hard.py`): Adapted-RRT(Ex-GWO) --paper mode,
+  3 seeds per case, success rate and cost over the recorded reference.
 
 Costs over the exact optimum (visibility planner); seeds 1000, 1001, ...
 """
@@ -58,6 +60,26 @@ def _row(label: str, reading: str, ratios: np.ndarray) -> str:
             f"| {ok.sum()}/{len(ratios)} |")
 
 
+def _hard_row(reading: str, runs: int) -> str:
+    from arrt_mav.maps.hard import hard_cases
+    from arrt_mav.maps.references import reference_for
+
+    ok, total, ratios = 0, 0, []
+    for case in hard_cases(small_only=True):
+        mission = load_mission(REPO / "missions" / f"{case.name}.yaml")
+        for v in mission.vehicles:
+            problem = Problem(mission.world, np.asarray(v.start_m), np.asarray(v.goal_m))
+            ref = reference_for(case.name, v.id)
+            for k in range(runs):
+                settings = PlannerSettings(refine=False, options={"angles": reading})
+                result = registry.get("adapted-rrt-exgwo").solve(problem, settings, np.random.default_rng(2000 + k))
+                total += 1
+                if result.status == "ok":
+                    ok += 1
+                    ratios.append(result.cost_m / ref.cost_m)
+    return f"| adapted-rrt-exgwo --paper | {reading} | {ok}/{total} | {np.median(ratios):.4f} | {np.max(ratios):.4f} |"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5, help="seeds per case (default 5)")
@@ -79,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     for label, options in (("global stage on (default)", {}), ("global stage off", {"global_stage": False})):
         settings = PlannerSettings(population=4, iterations=1, options=options)
         tiny.append(_row("adapted-rrt-exgwo 4 x 1, default mode", label, _ratios("adapted-rrt-exgwo", settings, 10)))
+    hard = ["| Planner | Angles | Success | Median/ref (found) | Worst/ref |", "|---|---|---:|---:|---:|"]
+    hard += [_hard_row(reading, 3) for reading in ("drawn", "optimised")]
     wall = time.perf_counter() - t0
     section = (
         "## Readings of the paper, measured\n\n"
@@ -87,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
         "(seeds 1000...), cost over the exact optimum.\n\n"
         f"Angles, --paper mode (the method alone):\n\n{chr(10).join(angles)}\n\n"
         f"Eqs. 15 and 18, --paper mode:\n\n{chr(10).join(means)}\n\n"
-        f"The default mode at population 4, 1 iteration (10 seeds per case):\n\n{chr(10).join(tiny)}\n"
+        f"The default mode at population 4, 1 iteration (10 seeds per case):\n\n{chr(10).join(tiny)}\n\n"
+        f"Angles on the small hard maps, --paper mode, 3 seeds per case (seeds 2000...):\n\n{chr(10).join(hard)}\n"
     )
     print(section)
     OUT.parent.mkdir(parents=True, exist_ok=True)
