@@ -130,22 +130,32 @@ class NumpyChecker:
         return bool(self.segments_free(a_m, b_m)[0])
 
     def segments_free(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
-        """bool (N,): which of the N segments are free."""
+        """bool (N,): which of the N segments are free.
+
+        Only the (segment, box) pairs whose bounding boxes overlap get the slab test (a segment
+        lies inside its own bounding box, so no other pair can touch); rows go in chunks, so
+        memory stays bounded by SLAB_CHUNK_ELEMENTS whatever the number of boxes."""
         a = np.asarray(a_m, dtype=float).reshape(-1, 3)
         b = np.asarray(b_m, dtype=float).reshape(-1, 3)
         n, m = len(a), len(self.lo_m)
         if m == 0 or n == 0:
             return np.ones(n, dtype=bool)
         free = np.ones(n, dtype=bool)
+        seg_lo, seg_hi = np.minimum(a, b), np.maximum(a, b)
         rows = max(1, SLAB_CHUNK_ELEMENTS // m)
-        for i in range(0, n, rows):
-            for j in range(0, m, SLAB_CHUNK_ELEMENTS):
-                pending = np.flatnonzero(free[i : i + rows]) + i
-                if len(pending) == 0:
-                    break
-                lo_t, hi_t = self._lo_t[:, :, j : j + SLAB_CHUNK_ELEMENTS], self._hi_t[:, :, j : j + SLAB_CHUNK_ELEMENTS]
-                hit = _slab_hits(_coordinate_first(a[pending])[:, :, None], _coordinate_first(b[pending])[:, :, None], lo_t, hi_t)
-                free[pending[hit.any(axis=1)]] = False
+        for start in range(0, n, rows):
+            stop = min(n, start + rows)
+            overlap = np.ones((stop - start, m), dtype=bool)
+            for axis in range(3):
+                overlap &= self.lo_m[None, :, axis] <= seg_hi[start:stop, axis, None]
+                overlap &= self.hi_m[None, :, axis] >= seg_lo[start:stop, axis, None]
+            i, j = np.nonzero(overlap)
+            if len(i) == 0:
+                continue
+            i = i + start
+            hit = _slab_hits(_coordinate_first(a[i])[:, :, None], _coordinate_first(b[i])[:, :, None],
+                             _coordinate_first(self.lo_m[j])[:, :, None], _coordinate_first(self.hi_m[j])[:, :, None])[:, 0]
+            free[i[hit]] = False
         return free
 
     def path_free(self, path_m: np.ndarray) -> bool:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from arrt_mav import broad_phase
-from arrt_mav.collision import GridChecker, points_in_boxes, segments_hit_boxes
+from arrt_mav.collision import GridChecker, NumpyChecker, points_in_boxes, segments_hit_boxes
 
 
 def _touching_boxes(rng: np.random.Generator, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -34,6 +34,7 @@ def test_grid_queries_equal_the_brute_force_slab_test(seed: int) -> None:
     expected = segments_hit_boxes(a, b, lo, hi)
     np.testing.assert_array_equal(broad_phase.hit_matrix(a, b, grid), expected)
     np.testing.assert_array_equal(broad_phase.segments_free(a, b, grid), ~expected.any(axis=1))
+    np.testing.assert_array_equal(NumpyChecker.from_box_arrays(lo, hi).segments_free(a, b), ~expected.any(axis=1))
     inside = points_in_boxes(a, lo, hi)
     np.testing.assert_array_equal(broad_phase.points_box(a, grid), np.where(inside.any(axis=1), inside.argmax(axis=1), -1))
 
