@@ -42,7 +42,7 @@ if str(REPO) not in sys.path:  # run from a checkout without installing
     sys.path.insert(0, str(REPO))
 
 from arrt_mav.fleet.conflicts import min_separation  # noqa: E402
-from arrt_mav.fleet.resolve import FleetSettings, FleetVehicle, deconflict, independent_routes  # noqa: E402
+from arrt_mav.fleet.resolve import FleetConflictError, FleetSettings, FleetVehicle, deconflict, independent_routes  # noqa: E402
 from arrt_mav.fleet.route_planners import flown_route_planner, registry_planner  # noqa: E402
 from arrt_mav.fleet.timing import schedule  # noqa: E402
 from arrt_mav.maps.hard import hard_case  # noqa: E402
@@ -70,6 +70,7 @@ class CaseResult:
     resolved_by_replan: int
     replanned_vehicles: int
     separation_m: float
+    failed: str = ""  # the pair that could not be kept apart, when deconfliction failed
 
 
 def _free_points(world: World, rng: np.random.Generator, count: int, z_range: tuple[float, float], taken: list[np.ndarray], spacing_m: float) -> list[np.ndarray]:
@@ -130,10 +131,15 @@ def run_case(map_name: str, n: int, algorithm: str, settings: FleetSettings, see
     t0 = time.perf_counter()
     routes = independent_routes(world, vehicles, plan_route)
     t1 = time.perf_counter()
-    plan = deconflict(world, vehicles, routes, plan_route, settings)
-    t2 = time.perf_counter()
     alone = [schedule(v.id, r, v.speed, v.start_time_s) for v, r in zip(vehicles, routes)]
     closest_alone = min_separation(alone, settings.time_margin_s)
+    try:
+        plan = deconflict(world, vehicles, routes, plan_route, settings)
+    except FleetConflictError as exc:
+        nan = math.nan
+        return CaseResult(map_name, n, t1 - t0, time.perf_counter() - t1, nan, max(r.end_time_s for r in alone), nan, nan,
+                          closest_alone.distance_m if closest_alone else math.inf, 0, 0, 0, settings.separation_m, str(exc))
+    t2 = time.perf_counter()
     by = plan.resolved_by()
     return CaseResult(
         map_name, n, t1 - t0, t2 - t1, plan.makespan_s, plan.independent_makespan_s, plan.total_delay_s,
@@ -149,6 +155,8 @@ HEADER = (
 
 
 def row(r: CaseResult) -> str:
+    if r.failed:
+        return f"| {r.map} | {r.vehicles} | {r.plan_s:.2f} | {r.deconflict_s:.2f} | FAILED: {r.failed} | | | | |"
     return (
         f"| {r.map} | {r.vehicles} | {r.plan_s:.2f} | {r.deconflict_s:.2f} | {r.makespan_s:.1f} ({r.independent_makespan_s:.1f}) | "
         f"{r.total_delay_s:.1f} | {r.min_separation_m:.2f} ({r.independent_min_separation_m:.2f}) | "
@@ -183,10 +191,12 @@ def main(argv: list[str] | None = None) -> int:
             result = run_case(map_name, n, args.algorithm, settings, args.seed)
             results.append(result)
             print(row(result), flush=True)
-    worst = min(r.min_separation_m - r.separation_m for r in results)
+    done = [r for r in results if not r.failed]
+    worst = min((r.min_separation_m - r.separation_m for r in done), default=math.inf)
     city = [r for r in results if r.map == "city" and r.vehicles == 100]
-    summary = [f"separation kept in every case: {'yes' if worst >= 0 else 'NO'} (smallest margin over separation_m: {worst:.4f} m)"]
-    if city:
+    summary = [f"separation kept in every case deconflicted: {'yes' if worst >= 0 else 'NO'} (smallest margin over separation_m: {worst:.4f} m); "
+               f"{len(results) - len(done)} of {len(results)} cases failed to deconflict"]
+    if city and not city[0].failed:
         verdict = "met" if city[0].deconflict_s < TARGET_S else "MISSED"
         summary.append(f"target: 100 vehicles on the 1 km^2 city deconflicted in {city[0].deconflict_s:.2f} s (< {TARGET_S:.0f} s: {verdict}); "
                        f"planning them alone took {city[0].plan_s:.2f} s more")

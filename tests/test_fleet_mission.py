@@ -56,17 +56,26 @@ def test_head_on_corridor_mission_waits_or_goes_around():
     assert fleet.min_separation_m >= 5.0
 
 
+def _straight(world, s, g):
+    return np.array([s, g], dtype=float)
+
+
 def test_a_vehicle_that_cannot_be_flown_around_fails_naming_the_pair():
-    # a ends hovering where b must pass and b may not re-plan
-    vehicles = [FleetVehicle("a", (10, 50, 10), (50, 50, 10)), FleetVehicle("b", (50, 5, 10), (50, 95, 10))]
-
-    def straight(world, s, g):
-        return np.array([s, g], dtype=float)
-
+    # a (first by priority) ends hovering where b must pass, and b may not re-plan
+    vehicles = [FleetVehicle("a", (10, 50, 10), (50, 50, 10), priority=1), FleetVehicle("b", (50, 5, 10), (50, 95, 10))]
     with pytest.raises(FleetConflictError) as caught:
-        plan_fleet(World((0, 0, 0), (100, 100, 40)), vehicles, straight, FleetSettings(max_replans=0))
+        plan_fleet(World((0, 0, 0), (100, 100, 40)), vehicles, _straight, FleetSettings(max_replans=0))
     assert (caught.value.vehicle_a, caught.value.vehicle_b) == ("b", "a")
     assert "stands there from then on" in str(caught.value)
+
+
+def test_among_equal_priorities_the_blocked_vehicle_goes_first():
+    # the same two with equal priority: b passes before a arrives to hover there
+    vehicles = [FleetVehicle("a", (10, 50, 10), (50, 50, 10)), FleetVehicle("b", (50, 5, 10), (50, 95, 10))]
+    plan = plan_fleet(World((0, 0, 0), (100, 100, 40)), vehicles, _straight, FleetSettings(max_replans=0))
+    a, b = plan.outcomes
+    assert b.delay_s == 0 and b.method == "none" and a.method == "delay"
+    assert plan.min_separation_m >= 5.0
 
 
 @pytest.mark.parametrize(

@@ -16,7 +16,9 @@ For each vehicle, on its own (independent) route:
    separation of the route (dropped again when they leave no way through); boxes over the
    vehicle's own start or goal are left out. The route is planned again with the leg planner and
    step 1 runs on the new route. Up to `max_replans` times.
-3. Fail with `FleetConflictError` naming the pair and the place when neither works.
+3. Reorder: when neither works and the two have the same priority, the blocked vehicle goes just
+   before the one that blocked it and the fleet is planned again (up to `max_reorders` times).
+4. Fail with `FleetConflictError` naming the pair and the place.
 """
 
 from __future__ import annotations
@@ -74,6 +76,7 @@ class FleetSettings:
     max_delay_s: float = 600.0  # per vehicle: beyond it, re-plan instead of waiting longer
     max_replans: int = 5
     max_rounds: int = 300  # delay rounds per route before giving up on holds
+    max_reorders: int = 5  # times a blocked vehicle may go before its blocker (equal priorities only)
     piece_m: float = DEFAULT_PIECE_M
     volumes: bool = False  # also keep the operational intents' 4D volumes apart (arrt_mav.fleet.intents)
 
@@ -84,8 +87,8 @@ class FleetSettings:
             raise ValueError(f"time_margin_s must be >= 0 s, got {self.time_margin_s}")
         if not self.max_delay_s > 0:
             raise ValueError(f"max_delay_s must be > 0 s, got {self.max_delay_s}")
-        if self.max_replans < 0 or self.max_rounds < 1:
-            raise ValueError("max_replans must be >= 0 and max_rounds >= 1")
+        if self.max_replans < 0 or self.max_rounds < 1 or self.max_reorders < 0:
+            raise ValueError("max_replans and max_reorders must be >= 0 and max_rounds >= 1")
 
 
 @dataclass(frozen=True)
@@ -313,10 +316,33 @@ def deconflict(
         raise ValueError("one route per vehicle")
     routes_m = [distinct_points(r) for r in routes_m]
     check_endpoints([v.id for v in vehicles], [r[0] for r in routes_m], [r[-1] for r in routes_m], settings.separation_m)
+    order = priority_order(vehicles)
+    for _ in range(settings.max_reorders + 1):
+        try:
+            return _deconflict_in_order(world, vehicles, routes_m, plan_route, settings, order)
+        except FleetConflictError as exc:
+            # among equal priorities the order is arbitrary: let the vehicle that could not be
+            # kept apart go just before the one that blocked it, and start again
+            ids = [v.id for v in vehicles]
+            if exc.vehicle_a not in ids or exc.vehicle_b not in ids:
+                raise
+            late, early = ids.index(exc.vehicle_a), ids.index(exc.vehicle_b)
+            if vehicles[late].priority != vehicles[early].priority or order.index(late) < order.index(early):
+                raise
+            order.remove(late)
+            order.insert(order.index(early), late)
+            last = exc
+    raise last
+
+
+def _deconflict_in_order(
+    world: World, vehicles: Sequence[FleetVehicle], routes_m: Sequence[np.ndarray], plan_route: RoutePlanner,
+    settings: FleetSettings, order: Sequence[int],
+) -> FleetPlan:
     ids = [v.id for v in vehicles]
     fixed: dict[int, Pieces] = {i: _placeholder(routes_m[i][0], i) for i in range(len(vehicles))}
     outcomes: dict[int, VehicleOutcome] = {}
-    for index in priority_order(vehicles):
+    for index in order:
         vehicle = vehicles[index]
         others = concat([p for i, p in fixed.items() if i != index])
         checker = FleetChecker(others, settings.separation_m, settings.time_margin_s, settings.piece_m)
