@@ -420,9 +420,10 @@ def test_mavsdk_upload_download_round_trip(autopilot, vehicle_listens):
             assert_same_lists(got, items)  # PX4 keeps every field these items use
         else:
             # ArduPilot: seq 0 reads back as the vehicle's own home; the rest in frame 3
-            # (not 6) with the params Copter does not store (acceptance radius, yaw) as 0.
+            # (not 6) with the params Copter does not store (acceptance radius, yaw) as 0; no
+            # item is current (ArduPilot compares each command id, 16, with the current index, 0).
             lat, lon, alt = vehicle.home
-            home = MissionItem(seq=0, frame=0, command=16, current=1, autocontinue=1, param1=0.0, param2=0.0,
+            home = MissionItem(seq=0, frame=0, command=16, current=0, autocontinue=1, param1=0.0, param2=0.0,
                                param3=0.0, param4=0.0, x=round(lat * 1e7), y=round(lon * 1e7), z=alt, mission_type=0)
             rest = [MissionItem(seq=i.seq, frame=3, command=16, current=0, autocontinue=1, param1=0.0, param2=0.0,
                                 param3=0.0, param4=0.0, x=i.x, y=i.y, z=i.z, mission_type=0) for i in items[1:]]

@@ -28,7 +28,9 @@
   vehicle's own, frame 0, altitude AMSL), whatever was uploaded there. Items are written
   as they arrive (``MissionItemProtocol::handle_mission_item``; MISSION_COUNT truncates
   the list first), so an upload that fails half-way leaves the first items new and the
-  rest old: ``atomic`` is False.
+  rest old: ``atomic`` is False. A download marks ``current`` where the item's command id
+  equals the current command's index (``MissionItemProtocol_Waypoints::get_item`` compares
+  those two), so it rarely marks the item being flown.
 
 ``MissionStorage.store`` returns ``(MAV_MISSION_ACCEPTED, stored)`` or ``(code, None)``;
 ``MissionStorage.report`` turns a stored item back into the MISSION_ITEM_INT a download
@@ -63,6 +65,9 @@ class MissionStorage(Protocol):
     atomic: bool
     #: True: seq 0 is the vehicle's home, whatever was uploaded there.
     home_at_seq0: bool
+    #: A download's ``current`` flag: "as_received", "seq" (the item being flown) or
+    #: "command" (ArduPilot compares the item's command id with the current index).
+    current_field: str
 
     def store(self, item: MissionItemInt, *, legacy: bool = False) -> tuple[int, MissionItemInt | None]:
         """Take an uploaded item (``legacy``: it came as MISSION_ITEM): (ACCEPTED, stored) or (refusal, None)."""
@@ -98,6 +103,7 @@ class EchoStorage:
     name: str = "echo"
     atomic: bool = True
     home_at_seq0: bool = False
+    current_field: str = "as_received"
 
     def store(self, item: MissionItemInt, *, legacy: bool = False) -> tuple[int, MissionItemInt | None]:
         if self.supported_frames is not None and item.frame not in self.supported_frames:
@@ -181,6 +187,7 @@ class Px4Storage:
     name: str = "px4"
     atomic: bool = True
     home_at_seq0: bool = False
+    current_field: str = "seq"
 
     def store(self, item: MissionItemInt, *, legacy: bool = False) -> tuple[int, MissionItemInt | None]:
         frame, cmd = item.frame, item.command
@@ -379,6 +386,8 @@ class ArduPilotCopterStorage:
     name: str = "ardupilot"
     atomic: bool = False
     home_at_seq0: bool = True
+    # MissionItemProtocol_Waypoints::get_item: `cmd.id == get_current_nav_cmd().index`.
+    current_field: str = "command"
 
     def store(self, item: MissionItemInt, *, legacy: bool = False) -> tuple[int, MissionItemInt | None]:
         result, command = _ap_to_command(item)

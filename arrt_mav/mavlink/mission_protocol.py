@@ -430,10 +430,12 @@ class MissionProtocol:
 
     def _report(self, item: MissionItemInt, int_request: bool) -> MissionItemInt | None:
         reported = self.storage.report(item, int_request=int_request, home=self.home)
-        if reported is None or self.storage.name == "echo":
+        rule = self.storage.current_field
+        if reported is None or rule == "as_received":
             return reported
-        # Real autopilots mark the item being flown, not what the upload said.
-        return dataclasses.replace(reported, current=int(item.seq == self._current_seq))
+        # Real autopilots mark the item being flown (ArduPilot: see autopilot_storage), not the upload's.
+        key = reported.command if rule == "command" else item.seq
+        return dataclasses.replace(reported, current=int(key == self._current_seq))
 
     def tick(self, now_s: float) -> list[Any]:
         """Re-request the outstanding item, or give up a transfer that has stalled."""
