@@ -346,6 +346,9 @@ def _add_mock_vehicle(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--drop-out", type=_probability, default=0.0, metavar="P", help="drop sent packets with probability P")
     p.add_argument("--capacity", type=_positive_int, default=1000, help="most mission items the vehicle stores")
     p.add_argument("--seed", type=int, default=0, help="seed of the fault injection")
+    p.add_argument("--storage", choices=["firmware", "echo"], default="firmware",
+                   help="store and report missions as the --autopilot firmware does (default), or echo every field")
+    p.add_argument("--speed", type=_positive_float, default=5.0, metavar="M_S", help="flight speed in a mission")
     p.set_defaults(run=_run_mock_vehicle)
 
 
@@ -355,7 +358,8 @@ def _run_mock_vehicle(args: argparse.Namespace) -> int:
 
     faults = FaultSettings(seed=args.seed, drop_in=args.drop_in, drop_out=args.drop_out, capacity=args.capacity)
     config = MockVehicleConfig(connect_url=args.connect, autopilot=args.autopilot, sysid=args.sysid,
-                               home=parse_home(args.home) if args.home else DEFAULT_HOME, faults=faults)
+                               home=parse_home(args.home) if args.home else DEFAULT_HOME, faults=faults,
+                               storage=None if args.storage == "firmware" else "echo", speed_m_s=args.speed)
     return run_mock_vehicle(config)
 
 
