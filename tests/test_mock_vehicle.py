@@ -630,3 +630,54 @@ def test_vehicle_survives_nan_and_inf_fields(raw_px4):
     assert vehicle.running and vehicle.error is None
     gcs.send(mavlink.MAVLink_ping_message(1, 2, 0, 0))
     gcs.receive("PING")
+
+
+def _route(lat_e7, lon_e7, alt, norths_e7, ardupilot):
+    items = [MissionItem(seq=0, frame=0, command=16, current=0, autocontinue=1, param1=0.0, param2=0.0, param3=0.0,
+                         param4=0.0, x=lat_e7, y=lon_e7, z=alt, mission_type=0)] if ardupilot else []
+    legs = [(22, 0, 6.0)] + [(16, n, 6.0) for n in norths_e7] + [(21, norths_e7[-1], 0.0)]
+    for cmd, north, z in legs:
+        items.append(MissionItem(seq=len(items), frame=6, command=cmd, current=0, autocontinue=1, param1=0.0,
+                                 param2=0.0, param3=0.0, param4=0.0, x=lat_e7 + north, y=lon_e7, z=z,
+                                 mission_type=0))
+    items[1 if ardupilot else 0].current = 1
+    return items
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_mission_replaced_in_flight_as_the_firmware_does(autopilot):
+    ap = autopilot == "ardupilot"
+    vehicle, url = vehicle_for_mavsdk(autopilot=autopilot, speed_m_s=10.0)
+    lat, lon, alt = vehicle.home
+    lat_e7, lon_e7 = round(lat * 1e7), round(lon * 1e7)
+    old = _route(lat_e7, lon_e7, alt, [2700 * k for k in range(1, 7)], ap)  # 30 m legs north
+    new = _route(lat_e7, lon_e7, alt, [-2700 * k for k in range(1, 7)], ap)  # the same, south
+
+    async def scenario():
+        client = await connect(url)
+        try:
+            await client.mission_raw.upload_mission(old)
+            assert vehicle.start_mission()
+            deadline = time.monotonic() + 20
+            while vehicle.current_seq < 3 and time.monotonic() < deadline:
+                await asyncio.sleep(0.05)
+            flying = vehicle.current_seq
+            assert flying >= 3 and vehicle.mode == ("AUTO" if ap else "AUTO.MISSION")
+            await client.mission_raw.upload_mission(new)
+            await asyncio.sleep(0.3)
+            return flying
+        finally:
+            client.mavsdk.destroy()
+
+    try:
+        flying = run(scenario())
+        if ap:  # ArduPilot keeps its index and flies to the new mission's item there (south)
+            assert vehicle.current_seq in (flying, flying + 1)
+        else:  # PX4 flies the new mission at once from the item marked current (the takeoff, seq 0)
+            assert vehicle.current_seq <= 1
+        start = vehicle.position[0]
+        time.sleep(1.0)
+        assert vehicle.position[0] < start  # heading south now
+        assert vehicle.mission_state == mavlink.MISSION_STATE_ACTIVE
+    finally:
+        vehicle.stop()
