@@ -428,3 +428,16 @@ def test_mavsdk_verified_readback_differs_only_where_the_firmware_changes_items(
             assert all(back[s].param4 == 270.0 and back[s].param3 == 0.0 for s in waypoints)
 
     run(with_vehicle(autopilot, go))
+
+
+def test_a_backup_given_by_the_caller_is_not_downloaded_again(mission):
+    from arrt_mav.mavlink.uploader import download_mission
+
+    previous = [to_wire(i) for i in items_for(mission, n=3)]
+    t = ScriptedTransport(stored=previous, uploads=[TransportError("DENIED"), None])
+    backup = run(download_mission(t, 5.0))
+    t.calls.clear()
+    with pytest.raises(VehicleNackError) as exc:
+        run(upload_verified(t, items_for(mission), dataclasses.replace(UploadPolicy(), attempts=1), backup=backup))
+    assert t.calls == ["upload", "upload", "download"]  # no backup download; the restore and its read-back
+    assert exc.value.recovery.action == "restored" and compare_items(previous, t.stored) == []

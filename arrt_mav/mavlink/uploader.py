@@ -8,7 +8,8 @@ The steps, each with its typed failure (one exception type per kind, MAVSDK styl
    the autopilot refuses (ArduPilot: NaN outside the params ``sanity_check_params`` lets be
    NaN) -> :class:`UploadPrecheckError`.
 2. backup -- the vehicle's current mission is downloaded (``UploadPolicy.on_failure``
-   "restore" or "clear"; "none" skips it and the recovery below).
+   "restore"; "clear" and "none" skip it, "none" the recovery below too). A caller that has
+   it already (:func:`download_mission`, e.g. while planning) passes ``backup=`` instead.
 3. upload (``MissionRaw.upload_mission_with_progress``) -> :class:`VehicleNackError` with
    the vehicle's MISSION_ACK code when the vehicle refuses (NO_SPACE, DENIED,
    UNSUPPORTED_FRAME, ...); :class:`TransferAbortedError` (a VehicleNackError) when the
@@ -519,19 +520,23 @@ async def upload_verified(
     *,
     progress: ProgressFn | None = None,
     clock: Callable[[], float] = time.monotonic,
+    backup: Sequence[Any] | None = None,
 ) -> UploadReport:
     """Pre-check, back up, upload, read back and compare `items`; raise an UploadError subclass on failure.
 
     `progress` gets the fraction done (0..1): the upload is 0..0.8, the read-back 0.8..1.
     A failure after anything was sent carries `recovery` (see the module docstring).
+    `backup`: the vehicle's mission as the caller already downloaded it (e.g. with
+    :func:`download_mission` while planning), so the uploader does not download it again.
     """
     profile = policy.tolerance.profile
     wire = precheck(items, policy.max_items, profile)
     t0 = clock()
     deadline = t0 + policy.deadline_s  # the backup counts against the one deadline too
-    backup: list[WireItem] | None = None
     backup_error = ""
-    if policy.on_failure == "restore":
+    if backup is not None:
+        backup = [_wire(i) for i in backup]
+    elif policy.on_failure == "restore":
         try:
             backup = [_wire(i) for i in await _bounded(transport.download(), deadline, clock)]
             backup_error = ""
@@ -551,6 +556,15 @@ async def upload_verified(
             log.warning("after the failed upload: %s", exc.recovery.text,
                         extra={"event": "mission_recovery", "fields": {
                             "action": exc.recovery.action, "ok": exc.recovery.ok, "detail": exc.recovery.detail}})
+        raise
+
+
+async def download_mission(transport: MissionTransport, timeout_s: float) -> list[WireItem]:
+    """The vehicle's current mission (for `upload_verified(backup=...)`); TransportError / TimeoutError on failure."""
+    try:
+        return [_wire(i) for i in await asyncio.wait_for(transport.download(), timeout_s)]
+    except asyncio.TimeoutError:
+        await transport.cancel()
         raise
 
 
@@ -717,5 +731,5 @@ __all__ = [
     "ON_FAILURE", "MavsdkMissionTransport", "MissionTransport", "ReadbackMismatchError", "Recovery", "Tolerance",
     "TransferAbortedError", "TransportError", "UploadError",
     "UploadPolicy", "UploadPrecheckError", "UploadReport", "UploadTimeoutError", "VehicleNackError", "WireItem",
-    "compare_items", "from_wire", "precheck", "to_wire", "upload_verified",
+    "compare_items", "download_mission", "from_wire", "precheck", "to_wire", "upload_verified",
 ]
