@@ -10,7 +10,8 @@ stacked boxes that share their face planes: the time should grow with the geomet
 number of boxes. Vehicles fly between seeded street corners on opposite sides of the city.
 
 Everything runs in one process, after one untimed warm-up solve. Per case and mode it prints
-the median and worst plan time per vehicle, the world-level build (collision checker) time,
+the median and worst plan time per vehicle (wall clock, and the process's CPU time, which a
+machine shared with other jobs inflates less), the world-level build (collision checker) time,
 the peak traced memory of one solve (tracemalloc: numpy and Python allocations, measured in a
 separate untimed solve) and the process's peak RSS so far. Results go to out/bench-scale.csv
 (and .md).
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import platform
 import resource
@@ -104,37 +106,39 @@ def _checker_build_s(world: World) -> float:
     return time.perf_counter() - started
 
 
-def run_case(buildings: int, slices: int, vehicles: int, paper: bool, seed: int, memory: bool) -> dict:
+def run_case(buildings: int, slices: int, vehicles: int, paper: bool, seed: int, memory: bool, options: dict) -> dict:
     world = city_world(buildings, seed, slices)
     planner = registry.get(ALGORITHM)
-    settings = PlannerSettings(refine=not paper)
+    settings = PlannerSettings(refine=not paper, options=options)
     build_s = _checker_build_s(world)
-    times, costs, valid = [], [], 0
+    times, cpu, costs, valid = [], [], [], 0
     for v, (start, goal) in enumerate(street_corners(buildings, seed, vehicles)):
         problem = Problem(world, start, goal)
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.process_time()
         result = planner.solve(problem, settings, np.random.default_rng([seed, v]))
         times.append(time.perf_counter() - started)
+        cpu.append(time.process_time() - started_cpu)
         costs.append(result.cost_m / float(np.linalg.norm(goal - start)))
         valid += result.status == "ok" and path_collision_free(world, result.path_m)
     traced = _traced_peak_mb(planner, Problem(world, *street_corners(buildings, seed, 1)[0]), settings) if memory else float("nan")
     return {
         "buildings": buildings, "boxes": len(world.boxes), "slices": slices, "mode": "paper" if paper else "default",
         "vehicles": vehicles, "valid": valid, "median_s": float(np.median(times)), "worst_s": float(np.max(times)),
+        "median_cpu_s": float(np.median(cpu)),
         "first_s": times[0], "checker_build_s": build_s, "median_cost_over_straight": float(np.median(costs)),
         "traced_peak_mb": traced, "process_peak_rss_mb": _peak_rss_mb(),
     }
 
 
 def _row(r: dict) -> str:
-    return (f"| {r['buildings']} | {r['boxes']} | {r['mode']} | {r['valid']}/{r['vehicles']} | {r['median_s']:.3f} "
+    return (f"| {r['buildings']} | {r['boxes']} | {r['mode']} | {r['valid']}/{r['vehicles']} | {r['median_s']:.3f} | {r['median_cpu_s']:.3f} "
             f"| {r['worst_s']:.3f} | {r['first_s']:.3f} | {r['checker_build_s']:.3f} | {r['median_cost_over_straight']:.4f} "
             f"| {r['traced_peak_mb']:.0f} | {r['process_peak_rss_mb']:.0f} |")
 
 
-HEADER = ("| Buildings | Boxes | Mode | Valid | Median s/vehicle | Worst s | First s | Checker build s "
+HEADER = ("| Buildings | Boxes | Mode | Valid | Median s/vehicle | Median CPU s/vehicle | Worst s | First s | Checker build s "
           "| Median cost / straight line | Traced peak MB | Process peak RSS MB |\n"
-          "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -145,6 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-slices", action="store_true", help="skip the sliced (10x more boxes) cities")
     parser.add_argument("--no-memory", action="store_true", help="skip the tracemalloc solve")
+    parser.add_argument("--options", default="{}", help="planner options as JSON, e.g. '{\"global_stage\": false}'")
     parser.add_argument("--out", default=str(REPO / "out" / "bench-scale"), help="output path without extension")
     args = parser.parse_args(argv)
     sizes = [int(x) for x in args.buildings.split(",")]
@@ -152,14 +157,14 @@ def main(argv: list[str] | None = None) -> int:
     warm = Problem(city_world(16, 99), (0.0, 0.0, 5.0), (1000.0, 1000.0, 5.0))
     registry.get(ALGORITHM).solve(warm, PlannerSettings(population=4, iterations=2), np.random.default_rng(0))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"# {ALGORITHM} 25x40, Python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} CPUs, "
+    print(f"# {ALGORITHM} 25x40, options {args.options}, Python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} CPUs, "
           f"1-min load average {load:.1f} at start")
     print(HEADER)
     rows = []
     for n in sizes:
         for slices in (1,) if args.no_slices else (1, SLICES):
             for mode in modes:
-                r = run_case(n, slices, args.vehicles, mode == "paper", args.seed, not args.no_memory)
+                r = run_case(n, slices, args.vehicles, mode == "paper", args.seed, not args.no_memory, json.loads(args.options))
                 rows.append(r)
                 print(_row(r), flush=True)
     out = Path(args.out)
