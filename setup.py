@@ -17,6 +17,8 @@ DATA_SUFFIXES = (".yaml", ".yml", ".service")
 class BuildPyWithData(build_py):
     def run(self) -> None:
         super().run()
+        if getattr(self, "editable_mode", False):
+            return  # an editable install reads the checkout's folders themselves (arrt_mav/resources.py)
         root = Path(__file__).resolve().parent
         for folder in DATA_FOLDERS:
             for source in sorted((root / folder).glob("*")):

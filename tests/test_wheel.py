@@ -59,6 +59,9 @@ def installed(tmp_path_factory) -> Path:
     for folder in ("missions", "obstacles", "systemd"):  # every file of the data folders ships
         shipped = {n.rsplit("/", 1)[1] for n in names if n.startswith(f"arrt_mav/_data/{folder}/")}
         assert shipped == {p.name for p in (ROOT / folder).iterdir() if p.is_file()}, folder
+    beside_code = [p.relative_to(ROOT).as_posix() for p in (ROOT / "arrt_mav").rglob("*")
+                   if p.suffix in (".json", ".yaml", ".yml")]
+    assert all(name in names for name in beside_code), beside_code  # e.g. the hard maps' references
 
     venv = base / "venv"
     made = _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=base)
