@@ -125,7 +125,7 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
     port = free_udp_port()
     vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{port}")).start()
     sdk = Mavsdk(Configuration.create_manual(1, 191, True))
-    totals, uploads, verifies, bare = [], [], [], []
+    totals, uploads, verifies, backups, bare = [], [], [], [], []
     policy = UploadPolicy(deadline_s=60, tolerance=Tolerance.for_autopilot("px4"))
     try:
         await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
@@ -138,6 +138,7 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
                 totals.append(report.total_s)
                 uploads.append(report.upload_s)
                 verifies.append(report.verify_s)
+                backups.append(report.backup_s)
                 t0 = time.perf_counter()
                 await transport.upload(wire)
                 got = await transport.download()
@@ -151,6 +152,7 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
     return {"items": n_items, "runs": runs,
             "total_p50_ms": 1e3 * percentile(totals, 50), "total_p95_ms": 1e3 * percentile(totals, 95),
             "upload_p50_ms": 1e3 * percentile(uploads, 50), "verify_p50_ms": 1e3 * percentile(verifies, 50),
+            "backup_p50_ms": 1e3 * percentile(backups, 50),
             "bare_p50_ms": 1e3 * percentile(bare, 50), "bare_p95_ms": 1e3 * percentile(bare, 95),
             "ratio_p50": percentile(totals, 50) / percentile(bare, 50),
             "ratio_without_backup_p50": percentile([u + v for u, v in zip(uploads, verifies)], 50) / percentile(bare, 50)}
@@ -166,16 +168,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=str(ROOT / "out" / "bench_daemon.json"), metavar="OUT.json",
                         help="where the results go as JSON (default out/bench_daemon.json)")
     args = parser.parse_args(argv)
-    req = bench_requests(args.requests, args.planner)
-    print(f"request -> ACCEPTED, {req['accepted']}/{req['requests']} requests on paper-small, planner {req['planner']}:")
+    req = bench_requests(args.requests, args.planner) if args.requests else {"requests": 0, "accepted": 0}
+    if args.requests:
+        print(f"request -> ACCEPTED, {req['accepted']}/{req['requests']} requests on paper-small, planner {req['planner']}:")
     if req["accepted"]:
         print(f"  p50 {req['p50_ms']:.0f} ms   p95 {req['p95_ms']:.0f} ms   mean {req['mean_ms']:.0f} ms   max {req['max_ms']:.0f} ms")
-    for f in req["failures"]:
+    for f in req.get("failures", []):
         print(f"  not accepted: {f}")
     up = asyncio.run(_bench_upload(args.upload_runs, args.upload_items))
     print(f"upload + verify of a {up['items']}-item mission, loopback, {up['runs']} runs:")
     print(f"  uploader p50 {up['total_p50_ms']:.1f} ms  p95 {up['total_p95_ms']:.1f} ms"
-          f"  (upload p50 {up['upload_p50_ms']:.1f} ms, read-back p50 {up['verify_p50_ms']:.1f} ms; backup download the rest)")
+          f"  (backup download p50 {up['backup_p50_ms']:.1f} ms, upload p50 {up['upload_p50_ms']:.1f} ms,"
+          f" read-back p50 {up['verify_p50_ms']:.1f} ms)")
     print(f"  bare MAVSDK MissionRaw upload + download p50 {up['bare_p50_ms']:.1f} ms  p95 {up['bare_p95_ms']:.1f} ms")
     print(f"  ratio (p50) {up['ratio_p50']:.2f}x; without the backup download (upload + read-back only) "
           f"{up['ratio_without_backup_p50']:.2f}x")
