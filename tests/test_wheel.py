@@ -6,7 +6,7 @@ only view of the dependencies is a .pth line to this environment's site-packages
 line, so this checkout's editable-install hook there is not run and `arrt_mav` comes from the
 wheel), `pip --python NEWVENV install --no-deps` of the wheel, then in an empty folder:
 `arrt-mav --version`, `maps`, `plan` of a shipped map by name and of one's own mission file,
-`systemd-unit`, and `demo`.
+a one-run `bench` of the paper's maps, `systemd-unit`, and `demo`.
 """
 
 from __future__ import annotations
@@ -93,6 +93,11 @@ def test_the_wheel_works_from_an_empty_folder(installed, tmp_path):
     own = _run([tool, "plan", "own.yaml", "--plan-out", "own.plan", "--json"], cwd=tmp_path)
     assert own.returncode == 0, own.stderr
     assert json.loads(own.stdout)["vehicles"][0]["takeoff_climb_m"] == 2.5 and (tmp_path / "own.plan").is_file()
+
+    bench = _run([tool, "bench", "--maps", "paper", "--algorithms", "adapted-rrt-exgwo", "--configs", "4x1", "--runs", "1",
+                  "--jobs", "1", "--no-figures", "--quiet", "--out", "bench"], cwd=tmp_path)
+    assert bench.returncode == 0, bench.stderr[-1500:]
+    assert {"table_small.md", "table_large.md"} <= {p.name for p in (tmp_path / "bench").iterdir()}
 
     unit = _run([tool, "systemd-unit"], cwd=tmp_path)
     assert unit.returncode == 0 and f"ExecStart={installed / 'arrt-mav'} serve" in unit.stdout
