@@ -281,3 +281,38 @@ def test_key_file_readable_by_others_is_refused_at_start(tmp_path):
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and "signing_key_path" in lines[0] and "chmod 600" in lines[0], done.stderr
+
+
+def test_mavsdk_as_the_gcs_is_served(plain):
+    # A GCS written with MAVSDK (MavlinkDirect.send_command: retransmits, waits past IN_PROGRESS).
+    import asyncio
+
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+    from mavsdk.plugins.mavlink_direct import MavlinkMessage
+
+    d, _ = plain
+    lat, lon, alt = goal((15, 40, 20))
+
+    async def go():
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        sdk = Mavsdk(config)
+        try:
+            await sdk.add_any_connection(f"udpout://127.0.0.1:{d.gcs_port}")
+            system = await sdk.first_autopilot(timeout_s=30)  # the autopilot, routed through the daemon
+            assert system is not None
+            direct = MavlinkDirectAsync(system)
+            try:
+                fields = {"target_system": 1, "target_component": 191, "frame": 6, "command": 31010,
+                          "current": 0, "autocontinue": 0, "param1": 900.0, "param2": 0.0, "param3": 0.0,
+                          "param4": 0.0, "x": int(round(lat * 1e7)), "y": int(round(lon * 1e7)), "z": alt}
+                ack = await asyncio.wait_for(direct.send_command(
+                    MavlinkMessage("COMMAND_INT", 0, 0, 1, 191, json.dumps(fields))), TIMEOUT_S)
+                return json.loads(ack.fields_json)
+            finally:
+                direct.destroy()
+        finally:
+            sdk.destroy()
+
+    ack = asyncio.run(go())
+    assert ack["command"] == 31010 and ack["result"] == mavlink.MAV_RESULT_ACCEPTED, ack
