@@ -37,6 +37,8 @@ import numpy as np
 
 from arrt_mav.collision import NumpyChecker, path_collision_free
 from arrt_mav.mission import (
+    CMD_NAV_LAND,
+    CMD_NAV_TAKEOFF,
     MIN_TAKEOFF_ALT_M,
     ON_GROUND_TOLERANCE_M,
     EndAction,
@@ -208,8 +210,6 @@ def check_flown_items(world: World, start_m: np.ndarray, items: Sequence[Mission
 
     A NAV_TAKEOFF first is the takeoff climb and a NAV_LAND last the landing descent.
     """
-    from arrt_mav.mission import CMD_NAV_LAND, CMD_NAV_TAKEOFF
-
     positional = [item for item in items if item.is_positional]
     points = np.vstack([np.asarray(start_m, dtype=float)[None, :], items_to_stations(items, origin)])
     takeoff = bool(positional) and positional[0].command == CMD_NAV_TAKEOFF

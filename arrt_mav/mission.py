@@ -82,6 +82,8 @@ _POSITIONAL_COMMANDS = frozenset(
     }
 )
 
+POSITIONAL_COMMANDS = _POSITIONAL_COMMANDS
+
 MIN_TAKEOFF_ALT_M = 2.5
 """Default lower bound of the takeoff climb above the start."""
 ON_GROUND_TOLERANCE_M = 0.5

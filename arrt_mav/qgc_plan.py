@@ -51,7 +51,7 @@ from arrt_mav.mission import (
     QGC_ALTITUDE_MODE_RELATIVE,
     ItemOptions,
     PlanFileError,
-    _POSITIONAL_COMMANDS,
+    POSITIONAL_COMMANDS,
 )
 from arrt_mav.world import Mission, MissionError, Origin, Vehicle, check_free_endpoint
 
@@ -102,7 +102,7 @@ class DrawnItem:
         """A place the vehicle flies to (not MAV_FRAME_MISSION, not a DO_ command); complex items count."""
         if self.kind == "complex":
             return True
-        return self.frame != FRAME_MISSION and self.command in _POSITIONAL_COMMANDS
+        return self.frame != FRAME_MISSION and self.command in POSITIONAL_COMMANDS
 
     @property
     def lat_lon_alt(self) -> tuple[float | None, float | None, float | None]:
