@@ -79,7 +79,7 @@ from arrt_mav.mavlink.requests import (
     StartJob,
     VehicleState,
 )
-from arrt_mav.mavlink.signing import Signer, SigningKeyError, load_key
+from arrt_mav.mavlink.signing import Signer, load_key
 from arrt_mav.mavlink.uploader import MavsdkMissionTransport
 from arrt_mav.world import Mission, MissionError, load_mission
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 import asyncio
 import errno
 import os
-import socket
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable

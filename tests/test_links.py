@@ -1,0 +1,202 @@
+"""The daemon's link layer on its own: frame splitting, link URLs, MAVLink 2 signing, a serial link on a pty."""
+
+from __future__ import annotations
+
+import asyncio
+import hashlib
+import os
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega, common as mavlink
+
+from arrt_mav.mavlink.links import FrameParser, LinkSpec, LinkStats, LinkUrlError, SerialLink, parse_link_url
+from arrt_mav.mavlink.signing import Signer, SigningKeyError, load_key, passphrase_key
+
+KEY = bytes(range(32))
+
+
+def frame(msg=None, src=(255, 190), seq=0) -> bytes:
+    mav = mavlink.MAVLink(None, *src)
+    mav.seq = seq
+    msg = msg or mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 4, 3)
+    return msg.pack(mav)
+
+
+def command() -> object:
+    return mavlink.MAVLink_command_int_message(1, 191, 6, 31010, 0, 0, 7.0, 0, 0, 0, 473977419, 85455938, 10.0)
+
+
+# ------------------------------------------------------------------ frames
+
+
+def test_frames_split_from_garbage_and_bad_crc():
+    stats = LinkStats()
+    parser = FrameParser(stats)
+    good = frame(command())
+    bad = bytearray(frame())
+    bad[-1] ^= 0xFF  # CRC
+    frames = parser.feed(b"\x00\x13garbage" + good + bytes(bad) + good, stream=False)
+    assert [f.name for f in frames] == ["COMMAND_INT", "COMMAND_INT"]
+    assert frames[0].raw == good and frames[0].src == (255, 190) and not frames[0].signed
+    assert stats.frames_in == 2 and stats.bad_in >= 2
+
+
+def test_truncated_frame_is_dropped_on_datagrams_and_kept_on_streams():
+    good = frame(command())
+    parser = FrameParser(LinkStats())
+    assert parser.feed(good[:10], stream=False) == []
+    assert parser.feed(good[10:], stream=False) == []  # not glued to the previous datagram
+    stream = FrameParser(LinkStats())
+    assert stream.feed(good[:10]) == []
+    assert [f.name for f in stream.feed(good[10:])] == ["COMMAND_INT"]
+
+
+def test_a_false_start_byte_costs_a_wait_not_the_frames_after_it():
+    # 0xFE in line noise looks like a MAVLink 1 start with a long length: once that many bytes
+    # have come its CRC fails and the parser resynchronises one byte on, finding every frame.
+    good = frame(command())
+    stream = FrameParser(LinkStats())
+    got = stream.feed(b"\xfe\xfd" + good)
+    got += stream.feed(good * 12)
+    assert len(got) == 13 and {f.name for f in got} == {"COMMAND_INT"}
+
+
+def test_unknown_message_id_is_passed_on_uninterpreted():
+    raw = bytearray(frame())
+    raw[7:10] = (60000).to_bytes(3, "little")  # an id no dialect here knows (its CRC cannot be checked)
+    (f,) = FrameParser(LinkStats()).feed(bytes(raw), stream=False)
+    assert f.msg is None and f.msg_id == 60000 and f.raw == bytes(raw)
+
+
+def test_nan_and_inf_fields_decode():
+    msg = mavlink.MAVLink_command_int_message(1, 191, 6, 31010, 0, 0, float("nan"), 0, 0, 0, 1, 2, float("inf"))
+    (f,) = FrameParser(LinkStats()).feed(frame(msg), stream=False)
+    assert f.msg.z == float("inf") and f.msg.param1 != f.msg.param1
+
+
+@pytest.mark.parametrize("url, spec", [
+    ("udpin://0.0.0.0:14550", LinkSpec("udpin", "0.0.0.0", 14550)),
+    ("udp://127.0.0.1:14540", LinkSpec("udpin", "127.0.0.1", 14540)),
+    ("udpout://10.0.0.2:14550", LinkSpec("udpout", "10.0.0.2", 14550)),
+    ("tcp://127.0.0.1:5760", LinkSpec("tcpout", "127.0.0.1", 5760)),
+    ("tcpin://0.0.0.0:5760", LinkSpec("tcpin", "0.0.0.0", 5760)),
+    ("serial:///dev/serial0:921600", LinkSpec("serial", path="/dev/serial0", baud=921600)),
+    ("serial_flowcontrol:///dev/ttyTHS1:921600", LinkSpec("serial", path="/dev/ttyTHS1", baud=921600, flow_control=True)),
+])
+def test_link_urls(url, spec):
+    assert parse_link_url(url) == spec
+
+
+@pytest.mark.parametrize("url", ["14550", "udpin://:14550", "udpin://host", "serial:///dev/ttyS0", "ftp://x:1",
+                                 "serial://ttyS0:57600", "udpin://h:port"])
+def test_bad_link_urls(url):
+    with pytest.raises(LinkUrlError):
+        parse_link_url(url)
+
+
+def test_serial_link_on_a_pty():
+    # A pty stands in for the UART: the daemon's SerialLink configures it, reads frames and writes.
+    master, slave = os.openpty()
+    got = []
+
+    async def go():
+        link = SerialLink("autopilot", LinkSpec("serial", path=os.ttyname(slave), baud=921600),
+                          lambda _link, f: got.append(f))
+        await link.open()
+        try:
+            os.write(master, b"\x00\x13" + frame(command())[:7])
+            await asyncio.sleep(0.05)
+            os.write(master, frame(command())[7:])  # a frame split across reads
+            for _ in range(100):
+                if got:
+                    break
+                await asyncio.sleep(0.01)
+            link.send(frame())
+            await asyncio.sleep(0.05)
+            return os.read(master, 1024)
+        finally:
+            link.close()
+
+    try:
+        echoed = asyncio.run(go())
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert [f.name for f in got] == ["COMMAND_INT"]
+    assert echoed == frame()
+
+
+# ------------------------------------------------------------------ signing
+
+
+def test_signed_frames_verify_once_and_tampering_fails():
+    signer = Signer(KEY)
+    receiver = Signer(KEY)
+    signed = signer.sign(frame(command()))
+    assert signed[2] & 0x01 and len(signed) == len(frame(command())) + 13
+    assert receiver.verify(signed) == "ok"
+    assert receiver.verify(signed) == "replayed"
+    tampered = bytearray(signer.sign(frame(command())))
+    tampered[12] ^= 0x01
+    assert receiver.verify(bytes(tampered)) == "bad_signature"
+    assert receiver.verify(frame(command())) == "unsigned"
+    assert Signer(bytes(32)).verify(signer.sign(frame())) == "bad_signature"
+    assert receiver.stats.good == 1 and receiver.stats.dropped == 3
+
+
+def test_a_forged_frame_does_not_move_the_stream_on():
+    signer, receiver = Signer(KEY), Signer(KEY)
+    forged = bytearray(signer.sign(frame()))
+    forged[-12:-6] = (2**47).to_bytes(6, "little")  # a timestamp far ahead, signature now wrong
+    assert receiver.verify(bytes(forged)) == "bad_signature"
+    assert receiver.verify(signer.sign(frame())) == "ok"  # the real sender is not locked out
+
+
+def test_old_new_stream_is_a_replay():
+    old = Signer(KEY, clock_s=lambda: 1.8e9 - 120)  # signed two minutes ago
+    receiver = Signer(KEY, clock_s=lambda: 1.8e9)
+    assert receiver.verify(old.sign(frame())) == "replayed"
+
+
+def test_pymavlink_accepts_our_signature_and_we_accept_its():
+    ours = Signer(KEY).sign(frame(command()))
+    theirs = ardupilotmega.MAVLink(None, 255, 190)
+    theirs.signing.secret_key = KEY
+    msg = theirs.parse_char(bytearray(ours))
+    assert msg is not None and msg.get_type() == "COMMAND_INT" and theirs.signing.goodsig_count == 1
+    sender = ardupilotmega.MAVLink(None, 255, 190)
+    sender.signing.secret_key = KEY
+    sender.signing.sign_outgoing = True
+    sender.signing.timestamp = Signer(KEY)._next_timestamp()
+    assert Signer(KEY).verify(command().pack(sender)) == "ok"
+
+
+def test_mavlink1_frame_is_signed_as_mavlink2():
+    mav = mavlink.MAVLink(None, 1, 1)
+    v1 = command().pack(mav, force_mavlink1=True)
+    assert v1[0] == 0xFE
+    signed = Signer(KEY).sign(v1)
+    assert signed[0] == 0xFD
+    (f,) = FrameParser(LinkStats()).feed(signed, stream=False)
+    assert f.name == "COMMAND_INT" and f.src == (1, 1) and f.signed
+    assert Signer(KEY).verify(signed) == "ok"
+
+
+def test_key_files(tmp_path):
+    key = tmp_path / "k"
+    key.write_text(KEY.hex() + "\n")
+    key.chmod(0o600)
+    assert load_key(key) == KEY
+    key.chmod(0o640)
+    assert load_key(key) == KEY  # group-readable (root:arrt-mav 0640) is fine
+    for mode in (0o644, 0o604, 0o660):
+        key.chmod(mode)
+        with pytest.raises(SigningKeyError, match="chmod 600"):
+            load_key(key)
+    key.chmod(0o600)
+    key.write_text("abc\n")
+    with pytest.raises(SigningKeyError, match="64 hex"):
+        load_key(key)
+    with pytest.raises(SigningKeyError, match="No such file"):
+        load_key(tmp_path / "missing")
+    assert passphrase_key("secret") == hashlib.sha256(b"secret").digest()
