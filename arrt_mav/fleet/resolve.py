@@ -98,7 +98,7 @@ class VehicleOutcome:
     independent: TimedRoute  # its own route at its own start time, as planned alone
     method: Method  # what resolved its conflicts ("none": it had none)
     delay_s: float  # holds added (a later start included)
-    conflicts: int  # vehicles planned before it that its independent schedule came too close to
+    conflicts: int  # vehicles (planned before it, or still at their starts) its independent schedule came too close to
     replans: int
 
     @property
