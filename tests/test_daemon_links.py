@@ -316,3 +316,29 @@ def test_mavsdk_as_the_gcs_is_served(plain):
 
     ack = asyncio.run(go())
     assert ack["command"] == 31010 and ack["result"] == mavlink.MAV_RESULT_ACCEPTED, ack
+
+
+def test_without_a_gcs_link_requests_come_over_the_autopilot_link(tmp_path):
+    # As behind mavlink-router: one link; the GCS's frames arrive where the autopilot's do.
+    ap_port = free_udp_port()
+    vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap_port}")).start()
+    log_path = tmp_path / "daemon.log"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{ap_port}",
+         "--map", str(MAP)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log_path.open("w"))
+    gcs = GcsClient(f"udpout://127.0.0.1:{ap_port}").start()
+    try:
+        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        deadline = time.monotonic() + TIMEOUT_S
+        while True:
+            r = gcs.request_plan(goal((46, 10, 10)), timeout_s=TIMEOUT_S)
+            if r.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE) or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
+        assert r.accepted, (r, log_path.read_text()[-2000:])
+        assert len(vehicle.stored_items(0)) > 2
+    finally:
+        gcs.close()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20) == 0
+        vehicle.stop()
