@@ -129,11 +129,11 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                    help="a mission drawn in QGroundControl: plan the legs between its positional items from the "
                         "vehicle's start (its goal in the mission file is not used), keep every other item in "
                         "order; write the result with --plan-out")
-    p.add_argument("--firmware", choices=["px4", "ardupilot"], default="px4",
+    p.add_argument("--firmware", choices=["px4", "ardupilot"],
                    help="the .plan's firmware (QGC firmwareType 12 or 3; QGC adds ArduPilot's home item "
-                        "itself when it uploads) (default px4)")
-    p.add_argument("--vehicle-type", choices=["multirotor", "fixed-wing", "vtol", "rover"], default="multirotor",
-                   help="the .plan's vehicle type (default multirotor)")
+                        "itself when it uploads) (default px4; with --plan-in, the drawn plan's)")
+    p.add_argument("--vehicle-type", choices=["multirotor", "fixed-wing", "vtol", "rover"],
+                   help="the .plan's vehicle type (default multirotor; with --plan-in, the drawn plan's)")
     p.add_argument("--fence", action="store_true",
                    help="add the map bounds as a QGC inclusion geofence to the .plan")
     p.add_argument("--takeoff-alt", type=_positive_float, default=5.0, metavar="M",
@@ -240,9 +240,25 @@ def _plan_drawn(args: argparse.Namespace, mission, algorithm: str, settings, fli
     plan, planned = plan_drawn_mission(mission, vehicle, drawn, algorithm, settings, args.seed, flight)
     written = []
     if planned is not None and args.plan_out:
-        write_plan(args.plan_out, planned.document)
+        write_plan(args.plan_out, _restyled(planned.document, args, mission))
         written.append(args.plan_out)
     return [plan], written
+
+
+def _restyled(document: dict, args: argparse.Namespace, mission) -> dict:
+    """The planned drawn plan with what --firmware, --vehicle-type and --fence ask for (the drawn plan's otherwise)."""
+    from arrt_mav.mission import FIRMWARE_TYPES, VEHICLE_TYPES
+
+    style = _plan_style(args, mission)
+    if args.firmware:
+        document["mission"]["firmwareType"] = FIRMWARE_TYPES[args.firmware]
+    if args.vehicle_type:
+        document["mission"]["vehicleType"] = VEHICLE_TYPES[args.vehicle_type]
+    if style["fence_polygon_deg"]:
+        fence = document.setdefault("geoFence", {"version": 2, "polygons": [], "circles": []})
+        fence.setdefault("polygons", []).append(
+            {"inclusion": True, "polygon": [list(c) for c in style["fence_polygon_deg"]], "version": 1})
+    return document
 
 
 def _plan_style(args: argparse.Namespace, mission) -> dict:
@@ -250,7 +266,8 @@ def _plan_style(args: argparse.Namespace, mission) -> dict:
     from arrt_mav.mission import bounds_fence_deg
 
     fence = bounds_fence_deg(mission.world.bounds_min_m, mission.world.bounds_max_m, mission.origin) if args.fence else None
-    return {"firmware": args.firmware, "vehicle_type": args.vehicle_type, "fence_polygon_deg": fence}
+    return {"firmware": args.firmware or "px4", "vehicle_type": args.vehicle_type or "multirotor",
+            "fence_polygon_deg": fence}
 
 
 def _write_plans(target: Path, mission, plans, flight, style: dict) -> tuple[list, list[Path]]:

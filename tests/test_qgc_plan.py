@@ -100,3 +100,14 @@ def test_drawn_mission_is_planned_in_order_and_flies_clear(tmp_path, capsys, mav
     assert flown[-1] == pytest.approx([2, 48, 0], abs=0.02) and flown[-2][2] == pytest.approx(15, abs=0.01)
     edge = replace(mission.world, bounds_min_m=(-0.05,) * 3, bounds_max_m=(50.05,) * 3)
     assert path_collision_free(edge, flown)
+
+
+def test_plan_in_keeps_the_drawn_firmware_unless_asked_and_adds_a_fence(tmp_path):
+    target = tmp_path / "out.plan"
+    args = ["plan", SMALL, "--vehicle", "uav1", "--plan-in", str(DRAWN), "--plan-out", str(target), "--iterations", "5"]
+    assert main(args) == 0
+    assert json.loads(target.read_text())["mission"]["firmwareType"] == 12  # the drawn plan's
+    assert main(args + ["--firmware", "ardupilot", "--fence"]) == 0
+    document = json.loads(target.read_text())
+    assert document["mission"]["firmwareType"] == 3 and document["mission"]["vehicleType"] == 2
+    assert [p["inclusion"] for p in document["geoFence"]["polygons"]] == [True]
