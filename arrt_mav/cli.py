@@ -190,14 +190,18 @@ def _run_plan(args: argparse.Namespace) -> int:
     )
     flight = FlightOptions(takeoff=False if args.airborne else None, takeoff_alt_m=args.takeoff_alt,
                            end_action=EndAction(args.end), planning_margin_m=args.margin)
+    if args.plan_out and not args.plan_out.absolute().parent.is_dir():  # before planning, in words
+        raise BadInput(f"--plan-out: folder {str(args.plan_out.parent)!r} does not exist")
     written: list[Path] = []
     if args.plan_in:
         plans, written = _plan_drawn(args, mission, algorithm, settings, flight)
     else:
         plans = plan_mission(mission, algorithm, settings, args.seed, args.vehicle, flight)
     if args.plan_out and not args.plan_in:
+        from arrt_mav.plan_export import export_plans
+
         # before printing: a .plan whose rounded items leave no room marks its vehicle as failed
-        plans, written = _write_plans(args.plan_out, mission, plans, flight, _plan_style(args, mission))
+        plans, written = export_plans(args.plan_out, mission, plans, flight.end_action, _plan_style(args))
     if args.json:
         print(json.dumps(plan_json(mission.name, algorithm, plans)))
     else:
@@ -208,11 +212,10 @@ def _run_plan(args: argparse.Namespace) -> int:
     for path in written:
         print(f"wrote {path}", file=sys.stderr)
     if args.png:
+        from arrt_mav.planners.base import no_path
         from arrt_mav.plots import save_plan_figure
 
         routes = {plan.vehicle.id: plan.flown.points_m for plan in plans if plan.ok}
-        from arrt_mav.planners.base import no_path
-
         results = {plan.vehicle.id: plan.result if plan.ok else no_path(plan.result.time_s, plan.result.convergence)
                    for plan in plans}
         starts = {plan.vehicle.id: plan.vehicle.start_m for plan in plans}
@@ -226,6 +229,7 @@ def _run_plan(args: argparse.Namespace) -> int:
 def _plan_drawn(args: argparse.Namespace, mission, algorithm: str, settings, flight) -> tuple[list, list[Path]]:
     """--plan-in: the legs of a mission drawn in QGroundControl, for one vehicle; --plan-out gets the result."""
     from arrt_mav.mission import write_plan
+    from arrt_mav.plan_export import restyle_drawn
     from arrt_mav.planning import plan_drawn_mission
     from arrt_mav.qgc_plan import read_drawn_plan
 
@@ -233,76 +237,20 @@ def _plan_drawn(args: argparse.Namespace, mission, algorithm: str, settings, fli
     if len(chosen) != 1:
         raise BadInput(f"--plan-in: the mission has {len(mission.vehicles)} vehicles; name the one that flies it "
                        "with one --vehicle")
-    if args.plan_out and not args.plan_out.parent.is_dir():
-        raise BadInput(f"--plan-out: folder {str(args.plan_out.parent)!r} does not exist")
     vehicle = next(v for v in mission.vehicles if v.id == chosen[0])
     drawn = read_drawn_plan(args.plan_in)
     plan, planned = plan_drawn_mission(mission, vehicle, drawn, algorithm, settings, args.seed, flight)
     written = []
     if planned is not None and args.plan_out:
-        write_plan(args.plan_out, _restyled(planned.document, args, mission))
+        write_plan(args.plan_out, restyle_drawn(planned.document, mission, _plan_style(args)))
         written.append(args.plan_out)
     return [plan], written
 
 
-def _restyled(document: dict, args: argparse.Namespace, mission) -> dict:
-    """The planned drawn plan with what --firmware, --vehicle-type and --fence ask for (the drawn plan's otherwise)."""
-    from arrt_mav.mission import FIRMWARE_TYPES, VEHICLE_TYPES
+def _plan_style(args: argparse.Namespace):
+    from arrt_mav.plan_export import PlanFileStyle
 
-    style = _plan_style(args, mission)
-    if args.firmware:
-        document["mission"]["firmwareType"] = FIRMWARE_TYPES[args.firmware]
-    if args.vehicle_type:
-        document["mission"]["vehicleType"] = VEHICLE_TYPES[args.vehicle_type]
-    if style["fence_polygon_deg"]:
-        fence = document.setdefault("geoFence", {"version": 2, "polygons": [], "circles": []})
-        fence.setdefault("polygons", []).append(
-            {"inclusion": True, "polygon": [list(c) for c in style["fence_polygon_deg"]], "version": 1})
-    return document
-
-
-def _plan_style(args: argparse.Namespace, mission) -> dict:
-    """plan_document's keyword arguments from --firmware, --vehicle-type and --fence."""
-    from arrt_mav.mission import bounds_fence_deg
-
-    fence = bounds_fence_deg(mission.world.bounds_min_m, mission.world.bounds_max_m, mission.origin) if args.fence else None
-    return {"firmware": args.firmware or "px4", "vehicle_type": args.vehicle_type or "multirotor",
-            "fence_polygon_deg": fence}
-
-
-def _write_plans(target: Path, mission, plans, flight, style: dict) -> tuple[list, list[Path]]:
-    """One .plan per vehicle with a route: FILE.plan for one vehicle, FILE-<id>.plan for several.
-
-    The items are checked as written (lat/lon rounded to 1e-7 degrees); a vehicle whose items
-    fail that check gets no file and is reported failed. Returns (plans, written paths).
-    """
-    from dataclasses import replace
-
-    from arrt_mav.flown_route import NoRoomError, check_flown_items
-    from arrt_mav.mission import ItemOptions, plan_document, stations_to_items, write_plan
-
-    if target.parent and not target.parent.is_dir():
-        raise BadInput(f"--plan-out: folder {str(target.parent)!r} does not exist")
-    written, checked = [], []
-    for plan in plans:
-        if not plan.ok:
-            checked.append(plan)
-            continue
-        flown = plan.flown
-        options = ItemOptions(takeoff=flown.takeoff is not None,
-                              takeoff_alt_m=flown.takeoff.climb_m if flown.takeoff else None,
-                              ground_z_m=mission.world.bounds_min_m[2], end_action=flight.end_action)
-        items = stations_to_items(flown.stations_m, mission.origin, options)
-        try:
-            check_flown_items(mission.world, flown.start_m, items, mission.origin)
-        except NoRoomError as exc:
-            checked.append(replace(plan, flown=None, reason=f"as written to the .plan: {exc.reason}"))
-            continue
-        path = target if len(plans) == 1 else target.with_name(f"{target.stem}-{plan.vehicle.id}{target.suffix}")
-        write_plan(path, plan_document(items, mission.origin, **style))
-        written.append(path)
-        checked.append(plan)
-    return checked, written
+    return PlanFileStyle(firmware=args.firmware, vehicle_type=args.vehicle_type, fence=args.fence)
 
 
 # ---------------------------------------------------------------------------- show
@@ -448,19 +396,12 @@ def _add_systemd_unit(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_systemd_unit(args: argparse.Namespace) -> int:
-    from arrt_mav.resources import CONFIG_FILE, UNIT_FILE, systemd_file
+    from arrt_mav.resources import CONFIG_FILE, systemd_file, unit_text
 
     if args.config:
         sys.stdout.write(systemd_file(CONFIG_FILE).read_text())
         return EXIT_OK
-    executable = args.executable or Path(sys.executable).parent / "arrt-mav"
-    lines = []
-    for line in systemd_file(UNIT_FILE).read_text().splitlines(keepends=True):
-        if line.startswith("ExecStart="):
-            command = line.removeprefix("ExecStart=").split(maxsplit=1)
-            line = f"ExecStart={executable.absolute()} {command[1] if len(command) > 1 else chr(10)}"
-        lines.append(line)
-    sys.stdout.write("".join(lines))
+    sys.stdout.write(unit_text(args.executable or Path(sys.executable).parent / "arrt-mav"))
     return EXIT_OK
 
 

@@ -40,3 +40,14 @@ def shipped_missions() -> list[str]:
 
 def systemd_file(name: str) -> Path:
     return data_dir("systemd") / name
+
+
+def unit_text(executable: Path) -> str:
+    """The shipped systemd unit with ExecStart running `executable` (an installed arrt-mav)."""
+    lines = []
+    for line in systemd_file(UNIT_FILE).read_text().splitlines(keepends=True):
+        if line.startswith("ExecStart="):
+            _, _, arguments = line.removeprefix("ExecStart=").partition(" ")
+            line = f"ExecStart={Path(executable).absolute()} {arguments or chr(10)}"
+        lines.append(line)
+    return "".join(lines)

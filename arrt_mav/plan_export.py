@@ -1,0 +1,85 @@
+"""QGroundControl `.plan` files of planned vehicles (the export behind `arrt-mav plan --plan-out`).
+
+Each vehicle's flown route becomes mission items, which are checked again as written (lat/lon
+rounded to 1e-7 degrees) before the file is written; a vehicle whose items fail that check gets
+no file and is reported failed with the reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from arrt_mav.flown_route import NoRoomError, check_flown_items
+from arrt_mav.mission import (
+    FIRMWARE_TYPES,
+    VEHICLE_TYPES,
+    EndAction,
+    ItemOptions,
+    bounds_fence_deg,
+    plan_document,
+    stations_to_items,
+    write_plan,
+)
+from arrt_mav.planning import VehiclePlan
+from arrt_mav.world import Mission
+
+
+@dataclass(frozen=True)
+class PlanFileStyle:
+    """What the file says beyond its items. None = the default (px4, multirotor), or a drawn plan's own."""
+
+    firmware: str | None = None
+    vehicle_type: str | None = None
+    fence: bool = False  # the map bounds as an inclusion geofence
+
+
+def plan_file_path(target: Path, vehicle_id: str, vehicles: int) -> Path:
+    """FILE.plan for one vehicle, FILE-<id>.plan for each of several."""
+    return target if vehicles == 1 else target.with_name(f"{target.stem}-{vehicle_id}{target.suffix}")
+
+
+def _fence(mission: Mission, style: PlanFileStyle) -> list[tuple[float, float]] | None:
+    if not style.fence:
+        return None
+    return bounds_fence_deg(mission.world.bounds_min_m, mission.world.bounds_max_m, mission.origin)
+
+
+def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_action: EndAction,
+                 style: PlanFileStyle = PlanFileStyle()) -> tuple[list[VehiclePlan], list[Path]]:
+    """Write a .plan per vehicle with a route; returns (the plans, failed ones marked so, the files written)."""
+    written, checked = [], []
+    for plan in plans:
+        if not plan.ok:
+            checked.append(plan)
+            continue
+        flown = plan.flown
+        options = ItemOptions(takeoff=flown.takeoff is not None,
+                              takeoff_alt_m=flown.takeoff.climb_m if flown.takeoff else None,
+                              ground_z_m=mission.world.bounds_min_m[2], end_action=end_action)
+        items = stations_to_items(flown.stations_m, mission.origin, options)
+        try:
+            check_flown_items(mission.world, flown.start_m, items, mission.origin)
+        except NoRoomError as exc:
+            checked.append(replace(plan, flown=None, reason=f"as written to the .plan: {exc.reason}"))
+            continue
+        path = plan_file_path(target, plan.vehicle.id, len(plans))
+        write_plan(path, plan_document(items, mission.origin, firmware=style.firmware or "px4",
+                                       vehicle_type=style.vehicle_type or "multirotor",
+                                       fence_polygon_deg=_fence(mission, style)))
+        written.append(path)
+        checked.append(plan)
+    return checked, written
+
+
+def restyle_drawn(document: dict, mission: Mission, style: PlanFileStyle) -> dict:
+    """A planned drawn plan with what `style` asks for; the drawn plan's firmware and vehicle type otherwise."""
+    if style.firmware:
+        document["mission"]["firmwareType"] = FIRMWARE_TYPES[style.firmware]
+    if style.vehicle_type:
+        document["mission"]["vehicleType"] = VEHICLE_TYPES[style.vehicle_type]
+    corners = _fence(mission, style)
+    if corners:
+        fence = document.setdefault("geoFence", {"version": 2, "polygons": [], "circles": []})
+        fence.setdefault("polygons", []).append({"inclusion": True, "polygon": [list(c) for c in corners], "version": 1})
+    return document
