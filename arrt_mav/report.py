@@ -34,6 +34,7 @@ def vehicle_json(plan: VehiclePlan) -> dict:
         "reason": None if ok else plan.reason,
         "time_s": float(plan.result.time_s),
         "convergence": [_finite(c) for c in plan.result.convergence],
+        "winner": plan.result.stats.get("winner_source"),  # which candidate won: adapted-rrt | global | None
     }
 
 
