@@ -18,9 +18,10 @@ Covered, for each of the mission types MISSION, FENCE and RALLY (stored separate
   new list replaces the stored one only once complete (an upload is atomic). A
   ``MISSION_COUNT`` of 0 clears the list. Over ``capacity`` -> ``MAV_MISSION_NO_SPACE``.
 * **download** (vehicle -> GCS): ``MISSION_REQUEST_LIST`` -> ``MISSION_COUNT``;
-  ``MISSION_REQUEST_INT`` or ``MISSION_REQUEST`` -> ``MISSION_ITEM_INT`` exactly as stored
+  ``MISSION_REQUEST_INT`` or ``MISSION_REQUEST`` -> ``MISSION_ITEM_INT`` as the storage reports it
   (out of range -> ``MAV_MISSION_INVALID_SEQUENCE``); the GCS's ``MISSION_ACK`` ends it.
-* ``MISSION_CLEAR_ALL`` (``MAV_MISSION_TYPE_ALL`` clears every type) -> ``MISSION_ACK``.
+* ``MISSION_CLEAR_ALL`` (``MAV_MISSION_TYPE_ALL`` clears every type) -> ``MISSION_ACK``
+  (``clear_guard`` may refuse it, as ArduPilot does while flying the mission).
 * ``MISSION_SET_CURRENT`` -> ``MISSION_CURRENT``.
 
 Fault injection lives in the config: ``forced_result`` answers uploads with any
