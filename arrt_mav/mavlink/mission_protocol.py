@@ -16,7 +16,8 @@ Covered, for each of the mission types MISSION, FENCE and RALLY (stored separate
   ``MISSION_ACK(MAV_MISSION_OPERATION_CANCELLED)``. Duplicate items are ignored; an item
   ahead of the expected one is ignored and the expected one re-requested at once. The
   new list replaces the stored one only once complete (atomic; ArduPilot's storage
-  writes in place, see below). A ``MISSION_COUNT`` of 0 clears the list. Over ``capacity`` -> ``MAV_MISSION_NO_SPACE``.
+  writes in place, see below). A ``MISSION_COUNT`` of 0 clears the list. Over
+  ``capacity`` -> ``MAV_MISSION_NO_SPACE``.
 * **download** (vehicle -> GCS): ``MISSION_REQUEST_LIST`` -> ``MISSION_COUNT``;
   ``MISSION_REQUEST_INT`` or ``MISSION_REQUEST`` -> ``MISSION_ITEM_INT`` as the storage reports it
   (out of range -> ``MAV_MISSION_INVALID_SEQUENCE``); the GCS's ``MISSION_ACK`` ends it.
