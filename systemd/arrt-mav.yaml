@@ -1,4 +1,4 @@
-# arrt-mav serve settings (keys are arrt_mav.mavlink.daemon.DaemonConfig fields).
+# arrt-mav serve settings (keys are arrt_mav.mavlink.daemon_config.DaemonConfig fields).
 # Installed as /etc/arrt-mav/arrt-mav.yaml; the command line (--autopilot, --gcs, --map,
 # --planner, --system-id, --log-format, --signing-key, --allow-gcs) overrides what is set here.
 # Every setting is checked at start: a bad one exits 2 naming it, an unknown key too.
