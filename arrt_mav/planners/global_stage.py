@@ -22,7 +22,7 @@ are boxes; in practice a few, because only the boxes around the answer are ever 
 The result carries `certified`: True when the path is the shortest among the included boxes and
 free in the whole world (the relaxation argument above) on the visibility planner's default
 graph. Above `COARSE_ABOVE_BOXES` included boxes (unless a spacing is given) the graph keeps only
-corners and the gap nodes of touching boxes, to stay fast: its path is then a candidate, not certified. When the time
+corners and the gap nodes of touching boxes, joined up to 10 default spacings apart, to stay fast: its path is then a candidate, not certified. When the time
 budget, the box limit or the round limit runs out first there is no path from this stage and the
 caller relies on its other candidates.
 """
@@ -35,12 +35,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from arrt_mav.planners.checker import world_checker
-from arrt_mav.planners.visibility import shortest_path_m
+from arrt_mav.planners.visibility import default_edge_spacing_m, shortest_path_m
 from arrt_mav.world import World
 
 DEFAULT_MAX_ROUNDS = 64
 COARSE_ABOVE_BOXES = 32
 COARSE_SPACING_M = 1e9
+COARSE_PAIR_SPACINGS = 10.0
 
 
 @dataclass(frozen=True)
@@ -84,18 +85,21 @@ def global_shortest_path(
     while True:
         rounds += 1
         sub = World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in sorted(included)), world.clearance_m)
-        spacing, reach = edge_spacing_m, None
+        spacing, reach, pair_m = edge_spacing_m, None, None
         if spacing is None and len(included) > COARSE_ABOVE_BOXES:
-            # corners, and gap nodes only where boxes touch an edge; the bends then slide along their edges
+            # corners, gap nodes only where boxes touch an edge, node pairs only up to
+            # COARSE_PAIR_SPACINGS default spacings apart; the bends then slide along their edges
             spacing, reach, coarse = COARSE_SPACING_M, 0.0, True
+            pair_m = COARSE_PAIR_SPACINGS * default_edge_spacing_m(world)
+        kw = dict(edge_spacing_m=spacing, gap_reach_m=reach, max_pair_length_m=pair_m)
         # The raw graph path first (cheap); only once it is free in the whole world are its bends
         # slid along their edges, and that path is checked again.
-        path = shortest_path_m(sub, start, goal, edge_spacing_m=spacing, gap_reach_m=reach, optimise=False)
+        path = shortest_path_m(sub, start, goal, optimise=False, **kw)
         if path is not None and len(_boxes_hit(world, path)) == 0:
-            path = shortest_path_m(sub, start, goal, edge_spacing_m=spacing, gap_reach_m=reach)
+            path = shortest_path_m(sub, start, goal, **kw)
         elapsed = time.perf_counter() - t0
-        if path is None:
-            return GlobalResult(None, False, False, rounds, len(included), elapsed)
+        if path is None:  # a sparse (coarse) graph proves nothing; only the exact graph's "apart" counts
+            return GlobalResult(None, False, coarse, rounds, len(included), elapsed)
         new = set(_boxes_hit(world, path).tolist()) - included
         if not new:
             return GlobalResult(path, not coarse, True, rounds, len(included), elapsed)

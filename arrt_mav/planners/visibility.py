@@ -200,15 +200,21 @@ def _segments_hit_any(a_m: np.ndarray, b_m: np.ndarray, lo_m: np.ndarray, hi_m: 
     return hit
 
 
-def _visible_pairs(points_m: np.ndarray, sides: np.ndarray, node_edge: np.ndarray, lo_m: np.ndarray, hi_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _visible_pairs(
+    points_m: np.ndarray, sides: np.ndarray, node_edge: np.ndarray, lo_m: np.ndarray, hi_m: np.ndarray,
+    max_length_m: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Visible, tangency-screened node pairs i < j (pairs on one edge are never needed: a
-    straight run along an edge has no bend between)."""
+    straight run along an edge has no bend between); with max_length_m only pairs that close."""
     n = len(points_m)
     keep_i, keep_j = [], []
     rows_per_chunk = max(1, _PAIR_CHUNK // max(n, 1))
     for r0 in range(0, n, rows_per_chunk):
         iu, ju = _upper_rows(n, r0, min(n, r0 + rows_per_chunk))
         d = points_m[ju] - points_m[iu]
+        if max_length_m is not None:
+            close = np.einsum("ij,ij->i", d, d) <= max_length_m * max_length_m
+            iu, ju, d = iu[close], ju[close], d[close]
         useful = _useful_direction(sides[iu], d) & _useful_direction(sides[ju], -d) & (node_edge[iu] != node_edge[ju])
         iu, ju = iu[useful], ju[useful]
         if len(lo_m):
@@ -231,12 +237,14 @@ def _upper_rows(n: int, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray]:
 
 @functools.lru_cache(maxsize=8)
 def visibility_graph(
-    world: World, spacing_m: float, max_points_per_edge: int = DEFAULT_MAX_POINTS_PER_EDGE, gap_reach_m: float | None = None
+    world: World, spacing_m: float, max_points_per_edge: int = DEFAULT_MAX_POINTS_PER_EDGE, gap_reach_m: float | None = None,
+    max_pair_length_m: float | None = None,
 ) -> VisibilityGraph:
     """The node-node visibility graph of a world (its clearance applies), cached.
 
     gap_reach_m: how near a box must come to an edge to put gap nodes on it (`_gap_nodes`);
-    None = the smaller of the spacing and the default spacing (the guarantee of the module notes)."""
+    None = the smaller of the spacing and the default spacing (the guarantee of the module notes).
+    max_pair_length_m: join only nodes this close (a sparser, faster, no longer exact graph)."""
     edges = box_edges(world)
     lo_c, hi_c = planning_box_arrays(world)
     ce, ct, cs = _corner_nodes(edges)
@@ -251,7 +259,7 @@ def visibility_graph(
     free = ~points_in_boxes(points, lo_c, hi_c).any(axis=1) if len(lo_c) else np.ones(len(points), bool)
     free &= node_edge >= 0
     points, node_edge, node_t, sides = points[free], node_edge[free], node_t[free], sides[free]
-    pi, pj = _visible_pairs(points, sides, node_edge, lo_c, hi_c)
+    pi, pj = _visible_pairs(points, sides, node_edge, lo_c, hi_c, max_pair_length_m)
     lengths = np.linalg.norm(points[pj] - points[pi], axis=1)
     n = len(points)
     # csgraph treats explicit zeros as missing edges; coincident nodes are joined at ~0 cost.
@@ -355,6 +363,7 @@ def shortest_path_m(
     margin_fraction: float = DEFAULT_MARGIN_FRACTION,
     gap_reach_m: float | None = None,
     optimise: bool = True,
+    max_pair_length_m: float | None = None,
 ) -> np.ndarray | None:
     """The (refined) shortest free path start -> goal, (K, 3), or None if there is none.
 
@@ -368,7 +377,7 @@ def shortest_path_m(
     if checker.segment_free(start, goal):
         return np.array([start, goal])
     spacing = default_edge_spacing_m(world) if edge_spacing_m is None else float(edge_spacing_m)
-    graph = visibility_graph(world, spacing, int(max_points_per_edge), gap_reach_m)
+    graph = visibility_graph(world, spacing, int(max_points_per_edge), gap_reach_m, max_pair_length_m)
     lo_c, hi_c = planning_box_arrays(world)
     candidates = candidate_node_paths(
         graph, start, goal, lo_c, hi_c, max_candidates=max_candidates, margin_fraction=margin_fraction
