@@ -35,7 +35,9 @@ that is broadcast (target system 0, or component 0 of this system) is refused wi
 ``WRONG_TARGET``, so the sender learns where to send it; messages addressed to other
 components (the autopilot) or to other systems (another vehicle's companion) are left alone.
 A repeat counts as a retransmission only when it is the same request (same sender, id, frame
-and goal); a new goal under an old id is a new request.
+and goal); a new goal under an old id is a new request. A request from the vehicle's own
+system id, or from one outside ``allowed_system_ids``, is refused with ``SENDER_NOT_ALLOWED``
+(with the reason in words, never silence).
 """
 
 from __future__ import annotations
