@@ -133,7 +133,8 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                    help="the .plan's firmware (QGC firmwareType 12 or 3; QGC adds ArduPilot's home item "
                         "itself when it uploads) (default px4; with --plan-in, the drawn plan's)")
     p.add_argument("--vehicle-type", choices=["multirotor", "fixed-wing", "vtol", "rover"],
-                   help="the .plan's vehicle type (default multirotor; with --plan-in, the drawn plan's)")
+                   help="the .plan's vehicle type (default multirotor; with --plan-in, the drawn plan's); "
+                        "a rover neither takes off nor lands")
     p.add_argument("--fence", action="store_true",
                    help="add the map bounds as a QGC inclusion geofence to the .plan")
     p.add_argument("--takeoff-alt", type=_positive_float, default=5.0, metavar="M",
@@ -143,9 +144,9 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--margin", type=_non_negative_float, default=0.1, metavar="M",
                    help="extra clearance while planning, so the .plan's 1e-7 deg rounding cannot graze a box; "
                         "the checks use the mission's clearance (default 0.1)")
-    p.add_argument("--end", choices=["land", "loiter", "rtl", "none"], default="land",
+    p.add_argument("--end", choices=["land", "loiter", "rtl", "none"],
                    help="after the goal: land below it (checked), loiter, return to launch (the autopilot's "
-                        "own path, not checked) or nothing (default land)")
+                        "own path, not checked) or nothing (default land; none for a rover)")
     p.set_defaults(run=_run_plan)
 
 
@@ -188,8 +189,10 @@ def _run_plan(args: argparse.Namespace) -> int:
         stations=args.stations or mission.planner.stations,
         refine=not args.paper,
     )
-    flight = FlightOptions(takeoff=False if args.airborne else None, takeoff_alt_m=args.takeoff_alt,
-                           end_action=EndAction(args.end), planning_margin_m=args.margin)
+    rover = args.vehicle_type == "rover"  # drives: no takeoff and no landing
+    flight = FlightOptions(takeoff=False if args.airborne or rover else None, takeoff_alt_m=args.takeoff_alt,
+                           end_action=EndAction(args.end or ("none" if rover else "land")),
+                           planning_margin_m=args.margin)
     if args.plan_out and not args.plan_out.absolute().parent.is_dir():  # before planning, in words
         raise BadInput(f"--plan-out: folder {str(args.plan_out.parent)!r} does not exist")
     written: list[Path] = []

@@ -301,3 +301,11 @@ def test_default_plan_is_px4_multirotor_without_fence(tmp_path):
     document = json.loads(target.read_text())
     assert (document["mission"]["firmwareType"], document["mission"]["vehicleType"]) == (12, 2)
     assert document["geoFence"]["polygons"] == []
+
+
+def test_a_rover_neither_takes_off_nor_lands(tmp_path):
+    target = tmp_path / "rover.plan"
+    assert main(["plan", SMALL, "--vehicle", "uav1", "--iterations", "3", "--vehicle-type", "rover",
+                 "--plan-out", str(target)]) == 0
+    items, _ = read_plan(target)
+    assert {i.command for i in items} == {16} and json.loads(target.read_text())["mission"]["vehicleType"] == 10
