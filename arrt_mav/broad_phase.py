@@ -170,7 +170,7 @@ def _next_query(g) -> int:
     return g.counter[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _test_box(a, b, box, g, mode, d0, d1, d2, length_sq):
     """Mode 2's bounding-sphere screen (Algorithm 2: the height of the centre over the leg
     against R), then the exact test. Returns (hit, distance of the sphere from a)."""
@@ -196,7 +196,7 @@ def _slab_range(ua, ub, t0, t1, n):
     return _widened_range(ua + t0 * du, ua + t1 * du, n)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _visit_segment(a, b, g, mode, out):
     """Walk the cells of segment a-b and test each box once (scalars only: no allocation).
 
@@ -283,19 +283,19 @@ def _visit_segment(a, b, g, mode, out):
     return best if mode == 2 else count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def seg_free(a, b, g) -> bool:
     """True if the closed segment a-b meets no box."""
     return _visit_segment(a, b, g, 0, g.stamp) == 0  # `out` is unused in this mode
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def first_blocking_box(a, b, g) -> int:
     """The box nearest to a among those the leg a-b hits (sorting phase of Algorithm 2), or -1."""
     return _visit_segment(a, b, g, 2, g.stamp)  # `out` is unused in this mode
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def point_box(p, g) -> int:
     """The lowest index of a box containing p (closed), or -1. Every box containing p is
     registered in p's cell, and a cell lists its boxes in ascending order."""
