@@ -2,7 +2,10 @@
 bare MAVSDK MissionRaw, and the success rate on a lossy vehicle link.
 
     .venv/bin/python benchmarks/bench_daemon.py [--requests 50] [--lossy-requests 30] [--planner NAME]
+                                                [--upload-runs 10] [--losses 0.2,0.4] [--upload-deadline S]
                                                 [--out out/bench_daemon.json]
+
+(0 skips a part: --requests 0 --upload-runs 0 runs only the lossy requests.)
 
 1. Starts the mock vehicle (PX4 flavour) and `arrt-mav serve` (as `python -m
    arrt_mav.mavlink.daemon`) on free loopback ports, and a pymavlink GCS; after one warm-up
@@ -54,7 +57,8 @@ def percentile(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values), q))
 
 
-def bench_requests(n: int, planner: str | None, loss: float = 0.0, seed: int = 0) -> dict:
+def bench_requests(n: int, planner: str | None, loss: float = 0.0, seed: int = 0,
+                   upload_deadline_s: float | None = None) -> dict:
     from arrt_mav.mavlink.faults import FaultSettings
 
     mission = load_mission(MAP)
@@ -65,6 +69,9 @@ def bench_requests(n: int, planner: str | None, loss: float = 0.0, seed: int = 0
             "--gcs", f"udpin://127.0.0.1:{gcs_port}", "--map", str(MAP), "--log-format", "json"]
     if planner:
         args += ["--planner", planner]
+    if upload_deadline_s is not None:
+        (tmp / "daemon.yaml").write_text(f"upload_deadline_s: {upload_deadline_s}\n")
+        args += ["--config", str(tmp / "daemon.yaml")]
     log = (tmp / "daemon.log").open("w")
     daemon = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log)
     latencies: list[float] = []
@@ -164,6 +171,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lossy-requests", type=int, default=30, help="requests at each loss rate (0: skip)")
     parser.add_argument("--planner", default=None, help="planner name (default: the map file's)")
     parser.add_argument("--upload-items", type=int, default=200)
+    parser.add_argument("--upload-deadline", type=float, default=None, metavar="S",
+                        help="the daemon's upload_deadline_s in the lossy runs (default: its own, 30 s)")
+    parser.add_argument("--losses", default="0.2,0.4", help="loss rates of the lossy runs (default 0.2,0.4)")
     parser.add_argument("--upload-runs", type=int, default=10)
     parser.add_argument("--out", default=str(ROOT / "out" / "bench_daemon.json"), metavar="OUT.json",
                         help="where the results go as JSON (default out/bench_daemon.json)")
@@ -175,17 +185,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  p50 {req['p50_ms']:.0f} ms   p95 {req['p95_ms']:.0f} ms   mean {req['mean_ms']:.0f} ms   max {req['max_ms']:.0f} ms")
     for f in req.get("failures", []):
         print(f"  not accepted: {f}")
-    up = asyncio.run(_bench_upload(args.upload_runs, args.upload_items))
-    print(f"upload + verify of a {up['items']}-item mission, loopback, {up['runs']} runs:")
-    print(f"  uploader p50 {up['total_p50_ms']:.1f} ms  p95 {up['total_p95_ms']:.1f} ms"
-          f"  (backup download p50 {up['backup_p50_ms']:.1f} ms, upload p50 {up['upload_p50_ms']:.1f} ms,"
-          f" read-back p50 {up['verify_p50_ms']:.1f} ms)")
-    print(f"  bare MAVSDK MissionRaw upload + download p50 {up['bare_p50_ms']:.1f} ms  p95 {up['bare_p95_ms']:.1f} ms")
-    print(f"  ratio (p50) {up['ratio_p50']:.2f}x; without the backup download (upload + read-back only) "
-          f"{up['ratio_without_backup_p50']:.2f}x")
+    up = asyncio.run(_bench_upload(args.upload_runs, args.upload_items)) if args.upload_runs else None
+    if up is not None:
+        print(f"upload + verify of a {up['items']}-item mission, loopback, {up['runs']} runs:")
+        print(f"  uploader p50 {up['total_p50_ms']:.1f} ms  p95 {up['total_p95_ms']:.1f} ms"
+              f"  (backup download p50 {up['backup_p50_ms']:.1f} ms, upload p50 {up['upload_p50_ms']:.1f} ms,"
+              f" read-back p50 {up['verify_p50_ms']:.1f} ms)")
+        print(f"  bare MAVSDK MissionRaw upload + download p50 {up['bare_p50_ms']:.1f} ms  p95 {up['bare_p95_ms']:.1f} ms")
+        print(f"  ratio (p50) {up['ratio_p50']:.2f}x; without the backup download (upload + read-back only) "
+              f"{up['ratio_without_backup_p50']:.2f}x")
     lossy = []
-    for i, loss in enumerate((0.2, 0.4) if args.lossy_requests else ()):
-        r = bench_requests(args.lossy_requests, args.planner, loss=loss, seed=11 + i)
+    losses = [float(v) for v in args.losses.split(",") if v.strip()]
+    for i, loss in enumerate(losses if args.lossy_requests else ()):
+        r = bench_requests(args.lossy_requests, args.planner, loss=loss, seed=11 + i,
+                           upload_deadline_s=args.upload_deadline)
         lossy.append(r)
         line = f"  p50 {r['p50_ms']:.0f} ms  p95 {r['p95_ms']:.0f} ms" if r["accepted"] else ""
         print(f"{loss:.0%} loss on the vehicle link (both ways): {r['accepted']}/{r['requests']} ACCEPTED{line}")
