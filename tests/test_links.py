@@ -9,7 +9,7 @@ import os
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega, common as mavlink
 
-from arrt_mav.mavlink.links import FrameParser, LinkSpec, LinkStats, LinkUrlError, SerialLink, parse_link_url
+from arrt_mav.mavlink.links import FrameParser, LinkSpec, LinkStats, LinkUrlError, SerialLink, TcpOutLink, parse_link_url
 from arrt_mav.mavlink.signing import Signer, SigningKeyError, load_key, passphrase_key
 
 KEY = bytes(range(32))
@@ -124,6 +124,49 @@ def test_serial_link_on_a_pty():
         os.close(slave)
     assert [f.name for f in got] == ["COMMAND_INT"]
     assert echoed == frame()
+
+
+def test_a_handler_that_raises_does_not_kill_the_link():
+    # A TCP client link reads in a task: an exception from the frame handler escaping it would end
+    # the task, and with it the link (no more frames, no reconnect), while the daemon ran on deaf.
+    got = []
+
+    def handler(_link, f):
+        got.append(f.msg.seq)
+        if f.msg.seq == 0:
+            raise RuntimeError("handler bug")
+
+    async def go():
+        sent = asyncio.Event()
+
+        async def serve(reader, writer):
+            writer.write(frame(mavlink.MAVLink_mission_current_message(0)) +
+                         frame(mavlink.MAVLink_mission_current_message(1)))
+            await writer.drain()
+            await asyncio.sleep(0.05)
+            writer.write(frame(mavlink.MAVLink_mission_current_message(2)))
+            await writer.drain()
+            sent.set()
+            await reader.read()  # until the link closes
+
+        server = await asyncio.start_server(serve, "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+        link = TcpOutLink("autopilot", LinkSpec("tcpout", "127.0.0.1", port), handler)
+        await link.open()
+        try:
+            await asyncio.wait_for(sent.wait(), 5.0)
+            for _ in range(500):
+                if 2 in got:
+                    break
+                await asyncio.sleep(0.01)
+        finally:
+            link.close()
+            server.close()
+        return link.stats
+
+    stats = asyncio.run(go())
+    assert got == [0, 1, 2]
+    assert stats.handler_failed == 1
 
 
 # ------------------------------------------------------------------ signing

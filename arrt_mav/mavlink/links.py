@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import errno
+import logging
 import os
 import time
 from dataclasses import dataclass, field
@@ -33,6 +34,7 @@ COMPONENT_ID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 PEER_TIMEOUT_S = 10.0  # a udpin peer silent this long gets no more frames
 _MAX_FRAME = 280
 _STX_V1, _STX_V2 = 0xFE, 0xFD
+_log = logging.getLogger("arrt_mav.daemon")
 
 
 class LinkUrlError(ValueError):
@@ -98,6 +100,7 @@ class LinkStats:
     bad_in: int = 0  # garbage bytes runs, truncated frames, bad CRC, undecodable payloads
     frames_out: int = 0
     send_failed: int = 0
+    handler_failed: int = 0  # frames whose handler raised (logged; the link reads on)
 
 
 class FrameParser:
@@ -194,8 +197,15 @@ class Link:
         pass
 
     def _deliver(self, frames: list[Frame]) -> None:
+        # A handler's exception must not escape into the link's reader: on TCP that would end the
+        # read task, and the link with it, while the daemon ran on deaf.
         for frame in frames:
-            self.on_frame(self, frame)
+            try:
+                self.on_frame(self, frame)
+            except Exception:
+                self.stats.handler_failed += 1
+                _log.exception("frame handler failed", extra={"event": "message_error", "fields": {
+                    "link": self.name, "message": frame.name}})
 
     @property
     def description(self) -> str:
@@ -214,19 +224,43 @@ class _Datagram(asyncio.DatagramProtocol):
         pass
 
 
-class UdpInLink(Link):
-    """Listens on HOST:PORT; sends to every peer heard from in the last PEER_TIMEOUT_S."""
+class _DatagramLink(Link):
+    """UDP: one datagram transport and parser; a truncated frame ends with its datagram."""
 
     def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler) -> None:
         super().__init__(name, spec, on_frame)
         self._transport: asyncio.DatagramTransport | None = None
         self._parser = FrameParser(self.stats)
+
+    async def _open(self, **endpoint: Any) -> None:
+        loop = asyncio.get_running_loop()
+        self._transport, _ = await loop.create_datagram_endpoint(lambda: _Datagram(self._on_datagram), **endpoint)
+
+    def _on_datagram(self, data: bytes, addr: Any) -> None:
+        self._deliver(self._parser.feed(data, stream=False))
+
+    def _sendto(self, raw: bytes, addr: Any = None) -> None:
+        try:
+            self._transport.sendto(raw, addr)
+            self.stats.frames_out += 1
+        except OSError:
+            self.stats.send_failed += 1
+
+    def close(self) -> None:
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+
+
+class UdpInLink(_DatagramLink):
+    """Listens on HOST:PORT; sends to every peer heard from in the last PEER_TIMEOUT_S."""
+
+    def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler) -> None:
+        super().__init__(name, spec, on_frame)
         self.peers: dict[Any, float] = {}
 
     async def open(self) -> None:
-        loop = asyncio.get_running_loop()
-        self._transport, _ = await loop.create_datagram_endpoint(
-            lambda: _Datagram(self._on_datagram), local_addr=(self.spec.host, self.spec.port))
+        await self._open(local_addr=(self.spec.host, self.spec.port))
 
     @property
     def local_port(self) -> int:
@@ -245,46 +279,19 @@ class UdpInLink(Link):
         for addr, seen in list(self.peers.items()):
             if now - seen > PEER_TIMEOUT_S:
                 del self.peers[addr]
-                continue
-            try:
-                self._transport.sendto(raw, addr)
-                self.stats.frames_out += 1
-            except OSError:
-                self.stats.send_failed += 1
-
-    def close(self) -> None:
-        if self._transport is not None:
-            self._transport.close()
-            self._transport = None
+            else:
+                self._sendto(raw, addr)
 
 
-class UdpOutLink(Link):
+class UdpOutLink(_DatagramLink):
     """Sends to HOST:PORT from an ephemeral port; takes replies from there."""
 
-    def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler) -> None:
-        super().__init__(name, spec, on_frame)
-        self._transport: asyncio.DatagramTransport | None = None
-        self._parser = FrameParser(self.stats)
-
     async def open(self) -> None:
-        loop = asyncio.get_running_loop()
-        self._transport, _ = await loop.create_datagram_endpoint(
-            lambda: _Datagram(lambda data, addr: self._deliver(self._parser.feed(data, stream=False))),
-            remote_addr=(self.spec.host, self.spec.port))
+        await self._open(remote_addr=(self.spec.host, self.spec.port))
 
     def send(self, raw: bytes) -> None:
-        if self._transport is None:
-            return
-        try:
-            self._transport.sendto(raw)
-            self.stats.frames_out += 1
-        except OSError:
-            self.stats.send_failed += 1
-
-    def close(self) -> None:
         if self._transport is not None:
-            self._transport.close()
-            self._transport = None
+            self._sendto(raw)
 
 
 class _StreamLink(Link):
