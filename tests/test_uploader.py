@@ -60,6 +60,8 @@ class ScriptedTransport:
         if isinstance(outcome, Exception):
             if getattr(outcome, "stored", False):
                 self.stored = list(items)
+            if progress and getattr(outcome, "progress", None) is not None:
+                progress(outcome.progress)  # how far the transfer got, as MAVSDK reports it
             raise outcome
         self.stored = list(items)
         if progress:
@@ -441,3 +443,35 @@ def test_a_backup_given_by_the_caller_is_not_downloaded_again(mission):
         run(upload_verified(t, items_for(mission), dataclasses.replace(UploadPolicy(), attempts=1), backup=backup))
     assert t.calls == ["upload", "upload", "download"]  # no backup download; the restore and its read-back
     assert exc.value.recovery.action == "restored" and compare_items(previous, t.stored) == []
+
+
+def test_timeout_before_the_last_item_uploads_again_without_a_read_back(mission):
+    items = items_for(mission)  # n items: MAVSDK reports k/(n + 1) after item k
+    stalled = TransportError("TIMEOUT")
+    stalled.progress = 2 / (len(items) + 1)  # the vehicle never asked for the rest
+    transport = ScriptedTransport(uploads=[stalled, None], stored=[to_wire(i) for i in items[:2]])
+    report = run(upload_verified(transport, items, UploadPolicy(retry_delay_s=0, on_failure="none")))
+    assert transport.calls == ["upload", "upload", "download"]  # no read-back of a mission it cannot hold
+    assert report.attempts == 2 and not report.recovered_by_readback
+
+
+def test_timeout_after_the_last_item_is_read_back_not_uploaded_again(mission):
+    items = items_for(mission)
+    ack_lost = TransportError("TIMEOUT")
+    ack_lost.stored, ack_lost.progress = True, len(items) / (len(items) + 1)  # every item sent, the ACK lost
+    transport = ScriptedTransport(uploads=[ack_lost])
+    report = run(upload_verified(transport, items, UploadPolicy(retry_delay_s=0, on_failure="none")))
+    assert transport.calls == ["upload", "download"] and report.recovered_by_readback
+
+
+def test_every_attempt_stalled_part_way_is_a_timeout_never_accepted(mission):
+    items = items_for(mission)
+    stalls = []
+    for _ in range(3):
+        e = TransportError("TIMEOUT")
+        e.progress = 0.5
+        stalls.append(e)
+    transport = ScriptedTransport(uploads=stalls, stored=[to_wire(i) for i in items])  # already held: still no ACCEPT
+    with pytest.raises(UploadTimeoutError):
+        run(upload_verified(transport, items, UploadPolicy(retry_delay_s=0, on_failure="none")))
+    assert transport.calls == ["upload"] * 3

@@ -34,8 +34,11 @@ uploads. Retried: MAVSDK TIMEOUT / BUSY / PROTOCOL_ERROR / TRANSFER_CANCELLED / 
 UNKNOWN (lossy links, a vehicle that cancelled a stalled transfer), a failed download, and a
 read-back mismatch. Not retried: a definite refusal by the vehicle (NO_SPACE, DENIED,
 UNSUPPORTED(_FRAME), INVALID_*, ...), which would be refused again. After an upload TIMEOUT
-the mission is read back first: MAVSDK never resends an item unasked, so when only the final
-MISSION_ACK was lost the vehicle already holds the mission and a download proves it.
+that had sent every item the mission is read back first: MAVSDK never resends an item unasked,
+so when only the final MISSION_ACK was lost the vehicle already holds the mission and a
+download proves it (no second upload). A TIMEOUT before the last item was sent (the
+transport's progress says so) is uploaded again at once: the vehicle cannot hold that mission,
+and on a lossy link a read-back costs as much as an upload.
 
 Comparison (:func:`compare_items`), profile "generic": seq, frame, command, autocontinue and
 mission_type exactly; x / y (the wire's int32: lat/lon·1e7, or local metres·1e4) within
@@ -636,9 +639,20 @@ async def _upload_and_verify(
     def report(recovered: bool = False) -> UploadReport:
         return UploadReport(len(wire), attempt, upload_s, verify_s, clock() - t0, recovered)
 
+    sent = -1.0  # the transport's highest progress this attempt (-1: it reports none)
+
     def up_progress(fraction: float) -> None:
+        nonlocal sent
+        fraction = max(0.0, min(1.0, fraction))
+        sent = max(sent, fraction)
         if progress is not None:
-            progress(0.8 * max(0.0, min(1.0, fraction)))
+            progress(0.8 * fraction)
+
+    def never_sent_last() -> bool:
+        """The attempt stopped before the last item left: the vehicle cannot hold this mission, so a
+        read-back would only spend the deadline. MAVSDK reports k/(n+1) after sending item k and 1
+        on the final ACK; a transport that reports nothing is read back."""
+        return 0.0 <= sent < len(wire) / (len(wire) + 1) - 1e-6
 
     async def read_back() -> list[str] | None:
         """Differences, or None when the download itself failed (recorded in `last`)."""
@@ -671,6 +685,7 @@ async def _upload_and_verify(
         attempt += 1
         t = clock()
         timed_out = False
+        sent = -1.0
         try:
             await _bounded(transport.upload(wire, up_progress), deadline, clock)
         except asyncio.TimeoutError:
@@ -688,8 +703,13 @@ async def _upload_and_verify(
             log.info("upload attempt %d failed: %s", attempt, exc.result,
                      extra={"event": "upload_retry", "fields": {"attempt": attempt, "mavsdk_result": exc.result}})
             if exc.result == "TIMEOUT":
-                timed_out = True
                 last = UploadTimeoutError(f"upload timed out (MAVSDK TIMEOUT) after {attempt} attempt(s)", attempt)
+                if never_sent_last():
+                    log.info("upload attempt %d stopped at %.0f %% of the items: uploading again, no read-back",
+                             attempt, 100 * sent, extra={"event": "upload_incomplete",
+                                                         "fields": {"attempt": attempt, "progress": round(sent, 3)}})
+                    continue
+                timed_out = True
             else:
                 aborted = _aborted_by_vehicle(exc)
                 if aborted is not None:
