@@ -42,8 +42,8 @@ _TO_INT = {mavlink.MAV_FRAME_GLOBAL: mavlink.MAV_FRAME_GLOBAL_INT,
 
 ARDUPILOT_ALT_RESOLUTION_M = 0.01
 
-# Commands ArduPilot stores with a location (AP_Mission::stored_in_location).
-_AP_LOCATION = frozenset({
+# Commands ArduPilot stores with a location (AP_Mission::stored_in_location); the mock's storage uses them too.
+AP_LOCATION_COMMANDS = frozenset({
     mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_LOITER_TURNS,
     mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_TAKEOFF,
     mavlink.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT, mavlink.MAV_CMD_NAV_LOITER_TO_ALT,
@@ -53,7 +53,7 @@ _AP_LOCATION = frozenset({
 })
 
 # sanity_check_params: params (1-based) that may be NaN; inf is refused everywhere.
-_AP_NAN_ALLOWED: dict[int, frozenset[int]] = {
+AP_NAN_ALLOWED: dict[int, frozenset[int]] = {
     mavlink.MAV_CMD_NAV_WAYPOINT: frozenset({4}), mavlink.MAV_CMD_NAV_LAND: frozenset({4}),
     mavlink.MAV_CMD_NAV_TAKEOFF: frozenset({4}), mavlink.MAV_CMD_NAV_VTOL_TAKEOFF: frozenset({4}),
     mavlink.MAV_CMD_NAV_VTOL_LAND: frozenset({3, 4}),
@@ -142,7 +142,7 @@ def refused_params(profile: str, item: Any) -> list[str]:
     """Params `profile` would refuse in `item` (empty: none); e.g. ['param4 = nan']."""
     if profile != "ardupilot":
         return []
-    nan_ok = _AP_NAN_ALLOWED.get(int(item.command), frozenset())
+    nan_ok = AP_NAN_ALLOWED.get(int(item.command), frozenset())
     bad = []
     for n in (1, 2, 3, 4):
         v = float(getattr(item, f"param{n}"))
@@ -160,7 +160,7 @@ def compare_preserved(profile: str, e: Any, g: Any, *, xy_units: int, z_m: float
     ardupilot = profile == "ardupilot"
     if ignore_home and e.seq == 0:
         return diffs
-    located = not ardupilot or e.command in _AP_LOCATION
+    located = not ardupilot or e.command in AP_LOCATION_COMMANDS
     if not ardupilot and e.autocontinue != g.autocontinue:
         diffs.append(f"{where}: autocontinue {e.autocontinue} != {g.autocontinue}")
     if located:

@@ -47,6 +47,7 @@ from typing import Protocol
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from arrt_mav.mavlink.autopilot_readback import AP_LOCATION_COMMANDS, AP_NAN_ALLOWED
 from arrt_mav.mavlink.mission_protocol import MissionItemInt
 
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
@@ -233,25 +234,8 @@ class Px4Storage:
 # ------------------------------------------------------------------------- ArduPilot
 
 _LOCATION_ALT_MAX_M = 83000.0
-
-# Commands AP_Mission stores with a Location (stored_in_location()).
-_AP_LOCATION_COMMANDS = frozenset({
-    mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_LOITER_TURNS,
-    mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_TAKEOFF,
-    mavlink.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT, mavlink.MAV_CMD_NAV_LOITER_TO_ALT,
-    mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT, mavlink.MAV_CMD_DO_SET_HOME, mavlink.MAV_CMD_DO_LAND_START,
-    mavlink.MAV_CMD_DO_SET_ROI, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_LAND,
-    mavlink.MAV_CMD_NAV_PAYLOAD_PLACE,
-})
-
-# sanity_check_params: the params (1-based) that may be NaN, per command; inf is never allowed.
-_AP_NAN_ALLOWED: dict[int, frozenset[int]] = {
-    mavlink.MAV_CMD_NAV_WAYPOINT: frozenset({4}),
-    mavlink.MAV_CMD_NAV_LAND: frozenset({4}),
-    mavlink.MAV_CMD_NAV_TAKEOFF: frozenset({4}),
-    mavlink.MAV_CMD_NAV_VTOL_TAKEOFF: frozenset({4}),
-    mavlink.MAV_CMD_NAV_VTOL_LAND: frozenset({3, 4}),
-}
+# Which commands keep a location and which params may be NaN: AP_LOCATION_COMMANDS and
+# AP_NAN_ALLOWED, shared with the read-back check so the two cannot drift apart.
 
 
 def _u16(value: float) -> int:
@@ -284,7 +268,7 @@ class _ApCommand:
 def _ap_to_command(item: MissionItemInt) -> tuple[int, _ApCommand | None]:
     """mavlink_int_to_mission_cmd (Copter build)."""
     params = (item.param1, item.param2, item.param3, item.param4)
-    nan_ok = _AP_NAN_ALLOWED.get(item.command, frozenset())
+    nan_ok = AP_NAN_ALLOWED.get(item.command, frozenset())
     for n, value in enumerate(params, start=1):
         if math.isinf(value) or (math.isnan(value) and n not in nan_ok):
             return _INVALID_PARAM[n - 1], None
@@ -320,7 +304,7 @@ def _ap_to_command(item: MissionItemInt) -> tuple[int, _ApCommand | None]:
         kw = {"content": (_f32(p1), _f32(p2), float(int(p3)), float(_u8(p4)))}
     else:
         return mavlink.MAV_MISSION_UNSUPPORTED, None
-    if cmd in _AP_LOCATION_COMMANDS:
+    if cmd in AP_LOCATION_COMMANDS:
         if not -900_000_000 <= item.x <= 900_000_000:
             return mavlink.MAV_MISSION_INVALID_PARAM5_X, None
         if not -1_800_000_000 <= item.y <= 1_800_000_000:
@@ -365,7 +349,7 @@ def _ap_to_item(c: _ApCommand, seq: int) -> MissionItemInt | None:
         p[0] = _f32(c.p1 / 100.0)
     else:
         p = list(c.content)
-    if cmd in _AP_LOCATION_COMMANDS:
+    if cmd in AP_LOCATION_COMMANDS:
         z = _f32(np.float32(c.alt_cm) / np.float32(100.0))
         if c.terrain_alt:
             if not c.relative_alt:
