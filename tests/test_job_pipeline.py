@@ -46,14 +46,14 @@ def job(goals=((46.0, 10.0, 10.0),), takeoff=True, job_id=1):
                    goals_m=tuple(goals), takeoff=takeoff, received_s=0.0)
 
 
-def run_job(mission, transport, cfg=None, kind="px4", plan_job=None):
-    progress: list[float] = []
+def run_job(mission, transport, cfg=None, kind="px4", plan_job=None, mission_writes=lambda: 0, progress=None):
+    progress = [] if progress is None else progress
 
     async def go():
         cfg_ = cfg or config()
         pipeline = JobPipeline(cfg_, cfg_.planner)
         ctx = JobContext(mission=mission, autopilot_kind=kind, transport=transport, link_lost=asyncio.Event(),
-                         progress=lambda percent, note="": progress.append(percent))
+                         progress=lambda percent, note="": progress.append(percent), mission_writes=mission_writes)
         try:
             return await pipeline.run(plan_job or job(), ctx)
         finally:
@@ -117,7 +117,7 @@ def test_goal_out_of_room_fails_with_no_path(mission):
     transport = ScriptedTransport()
     outcome, _ = run_job(mission, transport, plan_job=job(goals=((30.0, 30.0, 30.0),)))
     assert outcome.reason in (Reason.NO_PATH, Reason.INTERNAL_ERROR), outcome
-    assert transport.calls == []
+    assert "upload" not in transport.calls and "clear" not in transport.calls  # at most the backup was read
 
 
 def test_typed_upload_errors():
@@ -162,3 +162,37 @@ def test_failed_verify_restores_the_previous_mission(mission):
     assert outcome.reason == Reason.VERIFY_MISMATCH, outcome
     assert "previous mission restored" in outcome.text, outcome.text
     assert transport.stored == held
+
+
+def test_backup_is_downloaded_while_planning_not_before_the_upload(mission):
+    # The backup download starts with the job and overlaps planning (the worker thread); the
+    # upload then finds it done and the uploader does not download again.
+    progress, seen = [], []
+    transport = ScriptedTransport(downloads=[lambda got: seen.append(list(progress)) or got])
+    outcome, _ = run_job(mission, transport, progress=progress)
+    assert outcome.ok, outcome
+    assert transport.calls == ["download", "upload", "download"]  # backup, upload, read-back
+    assert all(p < 60 for p in seen[0])  # the backup was read before the mission was built (60 %)
+
+
+def test_backup_taken_before_a_foreign_mission_write_is_downloaded_again(mission):
+    # Someone else writes the vehicle's mission while the job plans: the backup taken at the
+    # start is stale, so the uploader downloads the one to restore right before uploading.
+    writes = iter([0, 1])  # at the backup's start, then when the upload takes it
+    previous, _ = run_job(mission, first := ScriptedTransport())
+    held = list(first.stored)
+    corrupt = lambda got: [dataclasses.replace(w, z=w.z + 1.0) for w in got]  # noqa: E731
+    stale = lambda got: got[:1]  # noqa: E731  (what the vehicle held before the other write)
+    transport = ScriptedTransport(downloads=[stale, None, corrupt, corrupt, corrupt], stored=held)
+    outcome, _ = run_job(mission, transport, plan_job=job(goals=((15.0, 40.0, 20.0),)),
+                         mission_writes=lambda: next(writes))
+    assert outcome.reason == Reason.VERIFY_MISMATCH, outcome
+    assert transport.calls[:3] == ["download", "download", "upload"]
+    assert transport.stored == held  # the mission as it was when the upload began, not the stale backup
+
+
+def test_failed_backup_download_is_retried_by_the_uploader(mission):
+    transport = ScriptedTransport(downloads=[TransportError("TIMEOUT")])
+    outcome, _ = run_job(mission, transport)
+    assert outcome.ok, outcome
+    assert transport.calls == ["download", "download", "upload", "download"]

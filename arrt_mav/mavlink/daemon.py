@@ -96,6 +96,10 @@ __all__ = ["COMPONENT_ID", "Daemon", "DaemonConfig", "DaemonConfigError", "SdNot
            "config_from_args", "load_daemon_config", "main", "run_daemon"]
 
 
+#: GCS messages that start changing the vehicle's mission.
+_MISSION_WRITES = frozenset({"MISSION_COUNT", "MISSION_CLEAR_ALL", "MISSION_WRITE_PARTIAL_LIST"})
+
+
 def _target(msg: Any) -> tuple[int, int] | None:
     """(target system, target component) of a message that has them; None for one that has not."""
     if msg is None or not hasattr(msg, "target_system"):
@@ -130,6 +134,7 @@ class Daemon:
         self._landed: bool | None = None
         self._home_alt_m: float | None = None  # the autopilot's HOME_POSITION altitude, m AMSL
         self._mission_acks: collections.deque[int] = collections.deque(maxlen=64)
+        self.mission_writes = 0  # mission writes by other systems seen (JobContext.mission_writes)
         self._link_lost = asyncio.Event()
         self._tasks: list[asyncio.Task] = []
         self.planner_name = config.planner or mission.planner.algorithm
@@ -223,6 +228,8 @@ class Daemon:
             self._drop("not_allowed", frame)
             return  # nor is it routed to the autopilot
         if self.autopilot_link is not None and _target(frame.msg) != (self.config.system_id, COMPONENT_ID):
+            if frame.name in _MISSION_WRITES and getattr(frame.msg, "mission_type", 0) == 0:
+                self.mission_writes += 1  # a GCS starts writing the mission (its ACK is counted too)
             self.autopilot_link.send(frame.raw)
 
     def _drop(self, why: str, frame: Frame) -> None:
@@ -275,6 +282,8 @@ class Daemon:
                             }.get(int(msg.landed_state))
         elif name == "MISSION_ACK" and _target(msg) == (self.config.system_id, COMPONENT_ID):
             self._mission_acks.append(int(msg.type))
+        elif name == "MISSION_ACK" and getattr(msg, "mission_type", 0) == mavlink.MAV_MISSION_TYPE_MISSION:
+            self.mission_writes += 1  # another system wrote (or cleared) the mission: a backup may be stale
 
     def _autopilot_alive(self, src: tuple[int, int], now: float) -> None:
         """A frame from the autopilot: its link is up. Any frame counts, not only heartbeats, so a
@@ -356,6 +365,7 @@ class Daemon:
     def _job_context(self, job: PlanJob) -> JobContext:
         return JobContext(mission=self.state.mission, autopilot_kind=self._autopilot_kind, transport=self._transport,
                           link_lost=self._link_lost, link_timeout_s=self.config.link_timeout_s,
+                          mission_writes=lambda: self.mission_writes,
                           progress=lambda percent, note="": self._progress(job, percent, note))
 
     async def _run_job(self, job: PlanJob) -> None:

@@ -34,6 +34,7 @@ from arrt_mav.mavlink.daemon_log import event, finite_or_none, json_default
 from arrt_mav.mavlink.requests import JobOutcome, PlanJob, Reason, format_point
 from arrt_mav.mavlink.uploader import (
     MissionTransport,
+    TransportError,
     ReadbackMismatchError,
     Tolerance,
     TransferAbortedError,
@@ -175,6 +176,22 @@ class JobContext:
     link_lost: asyncio.Event  # set while the autopilot's heartbeats are missing
     progress: Callable[[float, str], None]  # (percent, note)
     link_timeout_s: float = 3.0
+    #: How often the daemon has seen the vehicle's mission written by another system (the
+    #: autopilot's MISSION_ACK to someone else, a mission write routed from the GCS link); None:
+    #: it cannot tell, so a backup taken while planning is always downloaded again.
+    mission_writes: Callable[[], int] | None = None
+
+
+@dataclass
+class Backup:
+    """The vehicle's mission, downloaded while the job plans, for ``upload_verified(backup=...)``."""
+
+    task: asyncio.Future  # -> list of wire items
+    writes: int | None  # ctx.mission_writes() when the download started
+    started_s: float
+    download_s: float = math.nan  # how long the download took (it ran beside planning)
+    wait_s: float = 0.0  # how long the upload then waited for it (the request pays this)
+    started: bool = False  # the download was asked of the transport
 
 
 class JobPipeline:
@@ -242,7 +259,62 @@ class JobPipeline:
         return int.from_bytes(digest[:8], "little")
 
     async def execute(self, job: PlanJob, ctx: JobContext) -> JobOutcome:
-        """Plan, build, upload and verify `job`; raises JobFailed with the reason."""
+        """Plan, build, upload and verify `job`; raises JobFailed with the reason. The vehicle's
+        mission, to restore after a failed upload, is downloaded while the job plans."""
+        backup = self.start_backup(ctx)
+        try:
+            return await self._execute(job, ctx, backup)
+        finally:
+            if backup is not None and not backup.task.done():  # planning failed first
+                backup.task.cancel()
+                await asyncio.gather(backup.task, return_exceptions=True)
+                if backup.started:  # MAVSDK's download goes on unless told, and the next transfer would be BUSY
+                    await ctx.transport.cancel()
+
+    def start_backup(self, ctx: JobContext) -> Backup | None:
+        """Start downloading the vehicle's mission beside planning (on_failure: restore only)."""
+        if self.config.on_failure != "restore" or ctx.transport is None:
+            return None
+        from arrt_mav.mavlink.uploader import download_mission
+
+        transport = ctx.transport
+        timeout_s = self.config.upload_deadline_s
+
+        async def download() -> list[Any]:
+            backup.started = True
+            return await download_mission(transport, timeout_s)
+
+        backup = Backup(asyncio.ensure_future(download()),
+                        ctx.mission_writes() if ctx.mission_writes is not None else None, time.monotonic())
+
+        def finished(task: asyncio.Future) -> None:
+            backup.download_s = time.monotonic() - backup.started_s
+
+        backup.task.add_done_callback(finished)
+        return backup
+
+    async def take_backup(self, job: PlanJob, ctx: JobContext, backup: Backup | None) -> list[Any] | None:
+        """The mission to restore after a failure, or None: the uploader downloads it itself (no
+        backup started, its download failed, or the mission may have changed since it began)."""
+        if backup is None:
+            return None
+        t = time.monotonic()
+        try:
+            items = await backup.task
+        except (TransportError, asyncio.TimeoutError) as exc:
+            event("info", "backup_download_again", job_id=job.job_id,
+                  error=getattr(exc, "result", None) or "timeout")
+            return None
+        finally:
+            backup.wait_s = time.monotonic() - t
+        writes = ctx.mission_writes() if ctx.mission_writes is not None else None
+        if writes is None or writes != backup.writes:
+            event("info", "backup_download_again", job_id=job.job_id,
+                  error="the mission may have changed since the backup" if writes is not None else "no write watch")
+            return None
+        return items
+
+    async def _execute(self, job: PlanJob, ctx: JobContext, backup: Backup | None) -> JobOutcome:
         from arrt_mav.mission import (
             CMD_NAV_LAND,
             EndAction,
@@ -313,10 +385,13 @@ class JobPipeline:
         if len(items) > self.config.max_items:
             raise JobFailed(Reason.TOO_MANY_ITEMS, f"{len(items)} items exceed the limit of {self.config.max_items}")
         # upload and verify (60-100 %)
-        report = await self.upload(job, ctx, items, Tolerance.for_autopilot("ardupilot" if ardupilot else "px4"))
+        report = await self.upload(job, ctx, items, Tolerance.for_autopilot("ardupilot" if ardupilot else "px4"),
+                                   backup)
         event("info", "mission_verified", job_id=job.job_id, items=report.item_count, attempts=report.attempts,
               upload_s=round(report.upload_s, 3), verify_s=round(report.verify_s, 3),
-              recovered_by_readback=report.recovered_by_readback)
+              recovered_by_readback=report.recovered_by_readback,
+              backup_download_s=finite_or_none(round(backup.download_s, 3)) if backup else None,
+              backup_wait_s=round(backup.wait_s, 3) if backup else None, backup_in_upload_s=round(report.backup_s, 3))
         text = f"{report.item_count} items uploaded and verified"
         if job.replaces_flown_mission:
             text += await self.fly_new_route(job, ctx, ardupilot)
@@ -371,9 +446,10 @@ class JobPipeline:
         event("info", "mission_current_set", job_id=job.job_id, seq=seq)
         return f"; flying it from item {seq}"
 
-    async def upload(self, job: PlanJob, ctx: JobContext, items: list[Any], tolerance: Tolerance) -> Any:
-        """Upload and verify `items`; the uploader's report, or JobFailed. The autopilot's link
-        lost meanwhile ends the transfer (UPLOAD_TIMEOUT)."""
+    async def upload(self, job: PlanJob, ctx: JobContext, items: list[Any], tolerance: Tolerance,
+                     backup: Backup | None = None) -> Any:
+        """Upload and verify `items` (after the backup, if one is still downloading); the uploader's
+        report, or JobFailed. The autopilot's link lost meanwhile ends the transfer (UPLOAD_TIMEOUT)."""
         from arrt_mav.mavlink.uploader import upload_verified
 
         transport = ctx.transport
@@ -382,8 +458,12 @@ class JobPipeline:
         policy = UploadPolicy(deadline_s=self.config.upload_deadline_s, attempts=self.config.upload_attempts,
                               max_items=self.config.max_items, tolerance=tolerance, on_failure=self.config.on_failure)
         ctx.progress(62, "uploading")
-        upload = asyncio.ensure_future(upload_verified(
-            transport, items, policy, progress=lambda f: ctx.progress(62 + 36 * f, "uploading")))
+
+        async def backed_up_upload() -> Any:
+            return await upload_verified(transport, items, policy, backup=await self.take_backup(job, ctx, backup),
+                                         progress=lambda f: ctx.progress(62 + 36 * f, "uploading"))
+
+        upload = asyncio.ensure_future(backed_up_upload())
         lost = asyncio.ensure_future(ctx.link_lost.wait())
         try:
             done, _ = await asyncio.wait({upload, lost}, return_when=asyncio.FIRST_COMPLETED)
