@@ -34,8 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arrt_mav.planners.base import path_length_m
 from arrt_mav.planners.checker import world_checker
-from arrt_mav.planners.visibility import default_edge_spacing_m, shortest_path_m
+from arrt_mav.planners.visibility import default_edge_spacing_m, graph_path_m, shortest_path_m
 from arrt_mav.world import World
 
 DEFAULT_MAX_ROUNDS = 64
@@ -92,11 +93,12 @@ def global_shortest_path(
             spacing, reach, coarse = COARSE_SPACING_M, 0.0, True
             pair_m = COARSE_PAIR_SPACINGS * default_edge_spacing_m(world)
         kw = dict(edge_spacing_m=spacing, gap_reach_m=reach, max_pair_length_m=pair_m)
-        # The raw graph path first (cheap); only once it is free in the whole world are its bends
-        # slid along their edges, and that path is checked again.
-        path = shortest_path_m(sub, start, goal, optimise=False, **kw)
+        # The raw graph path first, by A* testing pairs only as it expands nodes (cheap: no
+        # graph of all pairs is built); only once it is free in the whole world are its bends
+        # slid along their edges (the full graph, several candidates), and that path is checked again.
+        path = graph_path_m(sub, start, goal, **kw)
         if path is not None and len(_boxes_hit(world, path)) == 0:
-            path = shortest_path_m(sub, start, goal, **kw)
+            path = shortest_path_m(sub, start, goal, optimum_bound_m=path_length_m(path), **kw)
         elapsed = time.perf_counter() - t0
         if path is None:  # a sparse (coarse) graph proves nothing; only the exact graph's "apart" counts
             return GlobalResult(None, False, coarse, rounds, len(included), elapsed)

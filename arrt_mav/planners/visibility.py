@@ -43,7 +43,9 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from arrt_mav.collision import points_in_boxes
+from arrt_mav.collision import GridChecker, points_in_boxes
+from arrt_mav.planners._visibility_kernels import astar_path as astar_path_kernel
+from arrt_mav.planners._visibility_kernels import visible_pairs as visible_pairs_kernel
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
 from arrt_mav.planners.edge_geometry import (
     NODE_OFFSET_M,
@@ -59,7 +61,6 @@ from arrt_mav.planners.registry import register
 from arrt_mav.world import World
 
 DEFAULT_MAX_POINTS_PER_EDGE = 200
-_PAIR_CHUNK = 200_000
 DEFAULT_MAX_CANDIDATES = 6
 DEFAULT_MARGIN_FRACTION = 0.002
 _MAX_THROUGH_NODES = 400
@@ -184,55 +185,51 @@ def segments_hit_box_by_columns(a_m: np.ndarray, b_m: np.ndarray, lo_m: np.ndarr
     return inside & (t_in <= t_out)
 
 
-def _segments_hit_any(a_m: np.ndarray, b_m: np.ndarray, lo_m: np.ndarray, hi_m: np.ndarray) -> np.ndarray:
-    """Exact closed test against all boxes, each box only for the segments whose AABB
-    overlaps it (no other segment can hit it)."""
-    seg_lo = np.minimum(a_m, b_m)
-    seg_hi = np.maximum(a_m, b_m)
-    hit = np.zeros(len(a_m), dtype=bool)
-    for j in range(len(lo_m)):
-        near = ~hit
-        for axis in range(3):
-            near &= (seg_lo[:, axis] <= hi_m[j, axis]) & (seg_hi[:, axis] >= lo_m[j, axis])
-        near = np.flatnonzero(near)
-        if len(near):
-            hit[near] = segments_hit_box_by_columns(a_m[near], b_m[near], lo_m[j], hi_m[j])
-    return hit
-
-
 def _visible_pairs(
-    points_m: np.ndarray, sides: np.ndarray, node_edge: np.ndarray, lo_m: np.ndarray, hi_m: np.ndarray,
+    points_m: np.ndarray, sides: np.ndarray, node_edge: np.ndarray, checker: GridChecker,
     max_length_m: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Visible, tangency-screened node pairs i < j (pairs on one edge are never needed: a
-    straight run along an edge has no bend between); with max_length_m only pairs that close."""
-    n = len(points_m)
-    keep_i, keep_j = [], []
-    rows_per_chunk = max(1, _PAIR_CHUNK // max(n, 1))
-    for r0 in range(0, n, rows_per_chunk):
-        iu, ju = _upper_rows(n, r0, min(n, r0 + rows_per_chunk))
-        d = points_m[ju] - points_m[iu]
-        if max_length_m is not None:
-            close = np.einsum("ij,ij->i", d, d) <= max_length_m * max_length_m
-            iu, ju, d = iu[close], ju[close], d[close]
-        useful = _useful_direction(sides[iu], d) & _useful_direction(sides[ju], -d) & (node_edge[iu] != node_edge[ju])
-        iu, ju = iu[useful], ju[useful]
-        if len(lo_m):
-            free = ~_segments_hit_any(points_m[iu], points_m[ju], lo_m, hi_m)
-            iu, ju = iu[free], ju[free]
-        keep_i.append(iu)
-        keep_j.append(ju)
-    if not keep_i:
-        return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
-    return np.concatenate(keep_i), np.concatenate(keep_j)
+    straight run along an edge has no bend between); with max_length_m only pairs that close.
+    Visibility is the exact closed slab test through the world's broad phase (`checker`); the
+    loop is compiled (`_visibility_kernels`)."""
+    limit = np.inf if max_length_m is None else float(max_length_m) ** 2
+    return visible_pairs_kernel(
+        np.ascontiguousarray(points_m, dtype=float), np.ascontiguousarray(sides, dtype=float),
+        np.ascontiguousarray(node_edge, dtype=np.int64), limit, len(checker.lo_m) > 0, checker.grid,
+    )
 
 
-def _upper_rows(n: int, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray]:
-    """All pairs (i, j), r0 <= i < r1, i < j < n."""
-    counts = n - 1 - np.arange(r0, r1)
-    iu = np.repeat(np.arange(r0, r1), counts)
-    offsets = np.arange(len(iu)) - np.repeat(np.cumsum(counts) - counts, counts)
-    return iu, iu + 1 + offsets
+@dataclass(frozen=True, eq=False)
+class GraphNodes:
+    """The nodes of a world's visibility graph (before any pair is tested)."""
+
+    edges: EdgeSet
+    points_m: np.ndarray  # (N, 3)
+    node_edge: np.ndarray  # (N,)
+    node_t: np.ndarray  # (N,)
+    node_sides: np.ndarray  # (N, 3)
+
+
+@functools.lru_cache(maxsize=8)
+def graph_nodes(
+    world: World, spacing_m: float, max_points_per_edge: int = DEFAULT_MAX_POINTS_PER_EDGE, gap_reach_m: float | None = None
+) -> GraphNodes:
+    """Corners, edge points and gap nodes of every planning box, those inside a box dropped."""
+    edges = box_edges(world)
+    lo_c, hi_c = planning_box_arrays(world)
+    ce, ct, cs = _corner_nodes(edges)
+    ee, et, es = _edge_nodes(edges, spacing_m, max_points_per_edge)
+    reach = min(spacing_m, default_edge_spacing_m(world)) if gap_reach_m is None else gap_reach_m
+    ge, gt, gs = _gap_nodes(edges, lo_c, hi_c, reach)
+    ee, et, es = np.concatenate([ee, ge]), np.concatenate([et, gt]), np.concatenate([es, gs])
+    node_edge = np.concatenate([ce, ee])
+    node_t = np.concatenate([ct, et])
+    sides = np.concatenate([cs, es]).astype(float)
+    points = np.concatenate([edges.corners_m, edges.points_m(ee, et)]).reshape(-1, 3)
+    free = slab_checker(world).points_free(points) if len(lo_c) else np.ones(len(points), bool)
+    free &= node_edge >= 0
+    return GraphNodes(edges, points[free], node_edge[free], node_t[free], sides[free])
 
 
 @functools.lru_cache(maxsize=8)
@@ -245,50 +242,84 @@ def visibility_graph(
     gap_reach_m: how near a box must come to an edge to put gap nodes on it (`_gap_nodes`);
     None = the smaller of the spacing and the default spacing (the guarantee of the module notes).
     max_pair_length_m: join only nodes this close (a sparser, faster, no longer exact graph)."""
-    edges = box_edges(world)
-    lo_c, hi_c = planning_box_arrays(world)
-    ce, ct, cs = _corner_nodes(edges)
-    ee, et, es = _edge_nodes(edges, spacing_m, max_points_per_edge)
-    reach = min(spacing_m, default_edge_spacing_m(world)) if gap_reach_m is None else gap_reach_m
-    ge, gt, gs = _gap_nodes(edges, lo_c, hi_c, reach)
-    ee, et, es = np.concatenate([ee, ge]), np.concatenate([et, gt]), np.concatenate([es, gs])
-    node_edge = np.concatenate([ce, ee])
-    node_t = np.concatenate([ct, et])
-    sides = np.concatenate([cs, es]).astype(float)
-    points = np.concatenate([edges.corners_m, edges.points_m(ee, et)]).reshape(-1, 3)
-    free = ~points_in_boxes(points, lo_c, hi_c).any(axis=1) if len(lo_c) else np.ones(len(points), bool)
-    free &= node_edge >= 0
-    points, node_edge, node_t, sides = points[free], node_edge[free], node_t[free], sides[free]
-    pi, pj = _visible_pairs(points, sides, node_edge, lo_c, hi_c, max_pair_length_m)
+    nodes = graph_nodes(world, spacing_m, max_points_per_edge, gap_reach_m)
+    return _graph_of(nodes, np.ones(len(nodes.points_m), dtype=bool), slab_checker(world), max_pair_length_m)
+
+
+def _graph_of(nodes: GraphNodes, keep: np.ndarray, checker: GridChecker, max_pair_length_m: float | None) -> VisibilityGraph:
+    """The visibility graph over the kept nodes."""
+    points, node_edge, sides = nodes.points_m[keep], nodes.node_edge[keep], nodes.node_sides[keep]
+    pi, pj = _visible_pairs(points, sides, node_edge, checker, max_pair_length_m)
     lengths = np.linalg.norm(points[pj] - points[pi], axis=1)
     n = len(points)
     # csgraph treats explicit zeros as missing edges; coincident nodes are joined at ~0 cost.
     weights = np.maximum(lengths, 1e-12)
     matrix = coo_matrix((np.concatenate([weights, weights]), (np.concatenate([pi, pj]), np.concatenate([pj, pi]))), shape=(n, n)).tocsr()
-    return VisibilityGraph(edges, points, node_edge, node_t, sides, pi, pj, lengths, matrix)
+    return VisibilityGraph(nodes.edges, points, node_edge, nodes.node_t[keep], sides, pi, pj, lengths, matrix)
+
+
+def within_ellipse(points_m: np.ndarray, start_m: np.ndarray, goal_m: np.ndarray, length_m: float) -> np.ndarray:
+    """bool (N,): |start - p| + |p - goal| <= length_m: the only places a path of that length can pass."""
+    return np.linalg.norm(points_m - start_m, axis=1) + np.linalg.norm(points_m - goal_m, axis=1) <= length_m
+
+
+def graph_path_m(
+    world: World,
+    start_m: np.ndarray,
+    goal_m: np.ndarray,
+    *,
+    edge_spacing_m: float | None = None,
+    max_points_per_edge: int = DEFAULT_MAX_POINTS_PER_EDGE,
+    gap_reach_m: float | None = None,
+    max_pair_length_m: float | None = None,
+) -> np.ndarray | None:
+    """The shortest path of the visibility graph start -> goal (bends not slid), by A* whose
+    edges are tested only when a node is expanded (`_visibility_kernels.astar_path`), or None.
+
+    The graph is the one `shortest_path_m` searches (same nodes, pairs, tangency screen, exact
+    slab test), so the length is the same as its Dijkstra's (the path may differ among equal-length
+    ties), but only the pairs leaving nodes with g + |node - goal| below the optimum that would
+    improve a node are ever tested, not all N^2 pairs. Start and goal must be free."""
+    start = np.ascontiguousarray(start_m, dtype=float)
+    goal = np.ascontiguousarray(goal_m, dtype=float)
+    checker = slab_checker(world)
+    if not (checker.point_free(start) and checker.point_free(goal)):
+        return None
+    if checker.segment_free(start, goal):
+        return np.array([start, goal])
+    spacing = default_edge_spacing_m(world) if edge_spacing_m is None else float(edge_spacing_m)
+    nodes = graph_nodes(world, spacing, int(max_points_per_edge), gap_reach_m)
+    limit = np.inf if max_pair_length_m is None else float(max_pair_length_m) ** 2
+    order = astar_path_kernel(
+        np.ascontiguousarray(nodes.points_m), np.ascontiguousarray(nodes.node_sides, dtype=float),
+        np.ascontiguousarray(nodes.node_edge, dtype=np.int64), start, goal, limit, len(checker.lo_m) > 0, checker.grid,
+    )
+    if len(order) == 1 and order[0] < 0:
+        return None
+    return np.vstack([start, nodes.points_m[order], goal])
 
 
 # ------------------------------------------------------------------------- query
 
 
-def _endpoint_links(graph: VisibilityGraph, point_m: np.ndarray, lo_m: np.ndarray, hi_m: np.ndarray) -> np.ndarray:
+def _endpoint_links(graph: VisibilityGraph, point_m: np.ndarray, checker: GridChecker) -> np.ndarray:
     """Indices of graph nodes visible from a free point (tangency-screened at the node)."""
     n = len(graph.points_m)
     a = np.repeat(point_m[None], n, axis=0)
     useful = _useful_direction(graph.node_sides, a - graph.points_m)
     idx = np.flatnonzero(useful)
-    if len(lo_m) == 0:
+    if len(checker.lo_m) == 0 or len(idx) == 0:
         return idx
-    return idx[~_segments_hit_any(a[idx], graph.points_m[idx], lo_m, hi_m)]
+    return idx[checker.segments_free(a[idx], graph.points_m[idx])]
 
 
-def _from_endpoint(graph: VisibilityGraph, point_m: np.ndarray, lo_m: np.ndarray, hi_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _from_endpoint(graph: VisibilityGraph, point_m: np.ndarray, checker: GridChecker) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Dijkstra from a free point over the cached node graph: (links, dist (N,), pred (N,)).
 
     The point becomes row N of a directed copy of the symmetric node-node matrix (one row
     appended, no existing row touched, so building it is a cheap concatenation)."""
     n = len(graph.points_m)
-    links = _endpoint_links(graph, point_m, lo_m, hi_m)
+    links = _endpoint_links(graph, point_m, checker)
     weights = np.maximum(np.linalg.norm(graph.points_m[links] - point_m, axis=1), 1e-12)
     csr = graph.matrix
     matrix = csr_matrix(
@@ -313,8 +344,7 @@ def candidate_node_paths(
     graph: VisibilityGraph,
     start_m: np.ndarray,
     goal_m: np.ndarray,
-    lo_m: np.ndarray,
-    hi_m: np.ndarray,
+    checker: GridChecker,
     *,
     max_candidates: int,
     margin_fraction: float,
@@ -326,8 +356,8 @@ def candidate_node_paths(
     Why several: refinement is exact within one edge sequence, but the graph ranks sequences
     only up to its discretisation error, so a sequence whose *graph* path is slightly longer
     may refine to the true optimum."""
-    _, dist_s, pred_s = _from_endpoint(graph, start_m, lo_m, hi_m)
-    _, dist_g, pred_g = _from_endpoint(graph, goal_m, lo_m, hi_m)
+    _, dist_s, pred_s = _from_endpoint(graph, start_m, checker)
+    _, dist_g, pred_g = _from_endpoint(graph, goal_m, checker)
     through = dist_s + dist_g
     if len(through) == 0 or not np.isfinite(through).any():
         return []
@@ -364,11 +394,19 @@ def shortest_path_m(
     gap_reach_m: float | None = None,
     optimise: bool = True,
     max_pair_length_m: float | None = None,
+    optimum_bound_m: float | None = None,
 ) -> np.ndarray | None:
     """The (refined) shortest free path start -> goal, (K, 3), or None if there is none.
 
     Start and goal must be free and inside the bounds (as `check_free_endpoint` ensures).
-    optimise=False: the shortest graph path as it is (no bends slid along their edges)."""
+    optimise=False: the shortest graph path as it is (no bends slid along their edges).
+    optimum_bound_m: a length the graph's shortest path is known not to exceed (e.g.
+    `graph_path_m`'s). Then only the nodes within the ellipse |s - p| + |p - g| <= bound *
+    (1 + margin_fraction) join the graph, built for this query alone (not cached): every node of
+    every candidate lies there (its graph distances from both ends add up to no more than that,
+    and each is at least the straight distance), and so does every node of their shortest paths,
+    so the candidates are those of the whole graph (up to equal-length ties) at a fraction of its
+    pairs."""
     start = np.asarray(start_m, dtype=float)
     goal = np.asarray(goal_m, dtype=float)
     checker = slab_checker(world)
@@ -377,10 +415,14 @@ def shortest_path_m(
     if checker.segment_free(start, goal):
         return np.array([start, goal])
     spacing = default_edge_spacing_m(world) if edge_spacing_m is None else float(edge_spacing_m)
-    graph = visibility_graph(world, spacing, int(max_points_per_edge), gap_reach_m, max_pair_length_m)
-    lo_c, hi_c = planning_box_arrays(world)
+    if optimum_bound_m is None:
+        graph = visibility_graph(world, spacing, int(max_points_per_edge), gap_reach_m, max_pair_length_m)
+    else:
+        nodes = graph_nodes(world, spacing, int(max_points_per_edge), gap_reach_m)
+        bound = float(optimum_bound_m) * (1.0 + margin_fraction) * (1.0 + 1e-9)  # slack: sums in another order
+        graph = _graph_of(nodes, within_ellipse(nodes.points_m, start, goal, bound), checker, max_pair_length_m)
     candidates = candidate_node_paths(
-        graph, start, goal, lo_c, hi_c, max_candidates=max_candidates, margin_fraction=margin_fraction
+        graph, start, goal, checker, max_candidates=max_candidates, margin_fraction=margin_fraction
     )
     if not optimise:
         return np.vstack([start, graph.points_m[candidates[0]], goal]) if candidates else None
