@@ -12,11 +12,14 @@ bare MAVSDK MissionRaw, and the success rate on a lossy vehicle link.
    request it sends `--requests` planning requests on the small paper map (goals cycled over
    free points, the vehicle on the ground at the origin) one after the other and times each
    from sending the COMMAND_INT to receiving the final COMMAND_ACK ACCEPTED (planning, mission
-   build, backup download, upload and read-back included).
+   build, upload and read-back included; the backup download runs beside planning, and what
+   the upload still waited for it is read from the daemon's log, `backup_wait_s`).
 2. Uploads a 200-item mission straight to a mock vehicle, `--upload-runs` times, alternating
-   the uploader (backup download, MissionRaw upload, download, compare) and bare MAVSDK
-   MissionRaw (upload + download of the same items, nothing else), and reports both and their
-   ratio.
+   the daemon's upload stage and bare MAVSDK MissionRaw (upload + download of the same items,
+   nothing else), and reports both and their ratio. The daemon's stage is what it does: the
+   backup download (`download_mission`, which the job pipeline runs beside planning; timed on
+   its own) then `upload_verified(backup=...)` (MissionRaw upload, download, compare; timed as
+   the upload + verify stage).
 3. The same as 1 with the mock vehicle dropping each packet it receives and sends with
    probability 0.2, then 0.4 (seeded), `--lossy-requests` requests each: how many end ACCEPTED.
 
@@ -107,7 +110,14 @@ def bench_requests(n: int, planner: str | None, loss: float = 0.0, seed: int = 0
             daemon.kill()
         vehicle.stop()
         log.close()
+    verified = [json.loads(line) for line in (tmp / "daemon.log").read_text().splitlines()
+                if '"mission_verified"' in line]
+    waits = [v["backup_wait_s"] for v in verified if v.get("backup_wait_s") is not None]
+    downloads = [v["backup_download_s"] for v in verified if v.get("backup_download_s") is not None]
     return {"requests": n, "loss": loss, "accepted": len(latencies), "failures": failures,
+            "backup_download_p50_ms": 1e3 * percentile(downloads, 50) if downloads else None,
+            "backup_wait_p50_ms": 1e3 * percentile(waits, 50) if waits else None,
+            "backup_wait_p95_ms": 1e3 * percentile(waits, 95) if waits else None,
             "p50_ms": 1e3 * percentile(latencies, 50) if latencies else None,
             "p95_ms": 1e3 * percentile(latencies, 95) if latencies else None,
             "mean_ms": 1e3 * statistics.fmean(latencies) if latencies else None,
@@ -119,7 +129,14 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
     from mavsdk import log_subscribe
     from mavsdk.asyncio import Configuration, Mavsdk
 
-    from arrt_mav.mavlink.uploader import MavsdkMissionTransport, Tolerance, UploadPolicy, precheck, upload_verified
+    from arrt_mav.mavlink.uploader import (
+        MavsdkMissionTransport,
+        Tolerance,
+        UploadPolicy,
+        download_mission,
+        precheck,
+        upload_verified,
+    )
     from arrt_mav.mission import EndAction, ItemOptions, stations_to_items
 
     log_subscribe(lambda *a: True)
@@ -141,11 +158,14 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
         try:
             await transport.upload(wire)  # the vehicle holds a 200-item mission from here on (the backup's size)
             for _ in range(runs):
-                report = await upload_verified(transport, items, policy)
+                t0 = time.perf_counter()
+                backup = await download_mission(transport, 60)  # the daemon: beside planning
+                backups.append(time.perf_counter() - t0)
+                report = await upload_verified(transport, items, policy, backup=backup)
+                assert report.backup_s < 1e-3, report  # the backup was not downloaded again
                 totals.append(report.total_s)
                 uploads.append(report.upload_s)
                 verifies.append(report.verify_s)
-                backups.append(report.backup_s)
                 t0 = time.perf_counter()
                 await transport.upload(wire)
                 got = await transport.download()
@@ -162,7 +182,8 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
             "backup_p50_ms": 1e3 * percentile(backups, 50),
             "bare_p50_ms": 1e3 * percentile(bare, 50), "bare_p95_ms": 1e3 * percentile(bare, 95),
             "ratio_p50": percentile(totals, 50) / percentile(bare, 50),
-            "ratio_without_backup_p50": percentile([u + v for u, v in zip(uploads, verifies)], 50) / percentile(bare, 50)}
+            "ratio_with_backup_in_line_p50": percentile([b + t for b, t in zip(backups, totals)], 50)
+            / percentile(bare, 50)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -183,17 +204,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"request -> ACCEPTED, {req['accepted']}/{req['requests']} requests on paper-small, planner {req['planner']}:")
     if req["accepted"]:
         print(f"  p50 {req['p50_ms']:.0f} ms   p95 {req['p95_ms']:.0f} ms   mean {req['mean_ms']:.0f} ms   max {req['max_ms']:.0f} ms")
+        if req["backup_wait_p50_ms"] is not None:
+            print(f"  backup download beside planning p50 {req['backup_download_p50_ms']:.1f} ms; the upload waited "
+                  f"for it p50 {req['backup_wait_p50_ms']:.2f} ms, p95 {req['backup_wait_p95_ms']:.2f} ms")
     for f in req.get("failures", []):
         print(f"  not accepted: {f}")
     up = asyncio.run(_bench_upload(args.upload_runs, args.upload_items)) if args.upload_runs else None
     if up is not None:
         print(f"upload + verify of a {up['items']}-item mission, loopback, {up['runs']} runs:")
-        print(f"  uploader p50 {up['total_p50_ms']:.1f} ms  p95 {up['total_p95_ms']:.1f} ms"
-              f"  (backup download p50 {up['backup_p50_ms']:.1f} ms, upload p50 {up['upload_p50_ms']:.1f} ms,"
+        print(f"  daemon's upload + verify stage (upload_verified with the backup given) p50 {up['total_p50_ms']:.1f} ms"
+              f"  p95 {up['total_p95_ms']:.1f} ms  (upload p50 {up['upload_p50_ms']:.1f} ms,"
               f" read-back p50 {up['verify_p50_ms']:.1f} ms)")
         print(f"  bare MAVSDK MissionRaw upload + download p50 {up['bare_p50_ms']:.1f} ms  p95 {up['bare_p95_ms']:.1f} ms")
-        print(f"  ratio (p50) {up['ratio_p50']:.2f}x; without the backup download (upload + read-back only) "
-              f"{up['ratio_without_backup_p50']:.2f}x")
+        print(f"  ratio (p50) {up['ratio_p50']:.2f}x")
+        print(f"  backup download (the daemon runs it beside planning) p50 {up['backup_p50_ms']:.1f} ms; were it in line "
+              f"before the upload, the ratio would be {up['ratio_with_backup_in_line_p50']:.2f}x")
     lossy = []
     losses = [float(v) for v in args.losses.split(",") if v.strip()]
     for i, loss in enumerate(losses if args.lossy_requests else ()):

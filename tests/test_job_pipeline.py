@@ -37,7 +37,7 @@ def mission():
 
 def config(**kw):
     base = {"autopilot_url": "udpin://127.0.0.1:1", "gcs_url": "udpin://127.0.0.1:2", "map_path": str(MAP),
-            "worker": "thread", "planner": "visibility", "upload_deadline_s": 5.0}
+            "worker": "thread", "planner": "visibility", "upload_deadline_s": 5.0, "upload_attempts": 3}
     return DaemonConfig(**{**base, **kw})
 
 

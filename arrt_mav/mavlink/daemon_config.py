@@ -75,7 +75,7 @@ class DaemonConfig:
     replace_in_flight: str = "on_request"
     # upload
     upload_deadline_s: float = 30.0
-    upload_attempts: int = 3
+    upload_attempts: int = 5  # inside upload_deadline_s; a lossy link stalls whole MAVSDK transfers
     max_items: int = 500
     on_failure: str = "restore"  # after a failed upload or verify: restore the previous mission, or clear
     # protocol

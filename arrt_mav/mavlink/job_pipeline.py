@@ -223,8 +223,9 @@ class JobPipeline:
 
     def budget_s(self, job: PlanJob) -> float:
         """Past this the watchdog counts the job stuck: every leg may take plan_timeout_s (a
-        sparse mission has up to max_sparse_items legs), then the upload."""
-        return self.config.plan_timeout_s * len(job.goals_m) + self.config.upload_deadline_s + 30.0
+        sparse mission has up to max_sparse_items legs), then the backup's download (when it outlasts
+        planning), the upload and the recovery."""
+        return self.config.plan_timeout_s * len(job.goals_m) + 2 * self.config.upload_deadline_s + 30.0
 
     # ------------------------------------------------------------ run
 

@@ -433,11 +433,18 @@ class MavsdkMissionTransport:
             self._mission_acks()  # forget older ACKs
         loop = asyncio.get_running_loop()
         done: asyncio.Future = loop.create_future()
+        last_sent = len(items) / (len(items) + 1) - 1e-6  # MAVSDK's fraction once the last item left
+        passed = [-1.0]  # the last fraction handed to the event loop (only MAVSDK's thread writes it)
 
         def on_result(result: Any, data: Any, _user: Any = None) -> None:
             if result == MissionRawResult.NEXT:
                 if progress is not None and data is not None and math.isfinite(data.progress):
-                    loop.call_soon_threadsafe(progress, float(data.progress))
+                    fraction = float(data.progress)
+                    # Every 2 % and the last item: waking the loop per item of a long mission costs
+                    # as much as the transfer's own work on loopback.
+                    if fraction - passed[0] >= 0.02 or (fraction >= last_sent > passed[0]):
+                        passed[0] = fraction
+                        loop.call_soon_threadsafe(progress, fraction)
                 return
             loop.call_soon_threadsafe(_resolve, done, result)
 
