@@ -196,3 +196,16 @@ def test_failed_backup_download_is_retried_by_the_uploader(mission):
     outcome, _ = run_job(mission, transport)
     assert outcome.ok, outcome
     assert transport.calls == ["download", "download", "upload", "download"]
+
+
+def test_daemon_counts_mission_writes_by_other_systems(mission):
+    # What JobContext.mission_writes reads: the autopilot's MISSION_ACK to another system ends a
+    # write of the mission; its ACKs to the daemon itself (our own uploads) and fence ACKs do not count.
+    from arrt_mav.mavlink.daemon import COMPONENT_ID, Daemon
+
+    d = Daemon(config(), mission)
+    d._on_vehicle_message(mavlink.MAVLink_mission_ack_message(255, 190, 0, 0), (1, 1), 0.0)
+    assert d.mission_writes == 1
+    d._on_vehicle_message(mavlink.MAVLink_mission_ack_message(1, COMPONENT_ID, 0, 0), (1, 1), 0.0)
+    d._on_vehicle_message(mavlink.MAVLink_mission_ack_message(255, 190, 0, 1), (1, 1), 0.0)  # a geofence
+    assert d.mission_writes == 1 and d._take_mission_acks() == [0]
