@@ -279,6 +279,15 @@ def bidirectional_block(uniform, biased, along, jitter, push_out, n, newest, pos
     return n, n_links, best
 
 
+def branch_points(pos_m: np.ndarray, parent: np.ndarray, i: int) -> np.ndarray:
+    """Root-first points of the branch ending at vertex i of a parent-linked tree, (K, 3)."""
+    chain = []
+    while i >= 0:
+        chain.append(i)
+        i = int(parent[i])
+    return pos_m[chain[::-1]].copy()
+
+
 class Forest:
     """The flat arrays the kernels grow: one tree per root (side 0, 1, ...)."""
 
@@ -304,11 +313,7 @@ class Forest:
 
     def path_to(self, i: int) -> np.ndarray:
         """Root-first points of the branch ending at vertex i, (K, 3)."""
-        chain = []
-        while i >= 0:
-            chain.append(i)
-            i = int(self.parent[i])
-        return self.pos_m[chain[::-1]].copy()
+        return branch_points(self.pos_m, self.parent, i)
 
 
 class GrowingTree:
@@ -338,8 +343,5 @@ class GrowingTree:
         return int(np.argmin(np.einsum("ij,ij->i", d, d)))
 
     def path_to(self, i: int) -> np.ndarray:
-        chain = []
-        while i >= 0:
-            chain.append(i)
-            i = int(self.parent[i])
-        return self.pos_m[chain[::-1]].copy()
+        """Root-first points of the branch ending at vertex i, (K, 3)."""
+        return branch_points(self.pos_m, self.parent, i)
