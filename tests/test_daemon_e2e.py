@@ -22,10 +22,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from daemon_rig import ROOT, log_events, map_goal, spawn_daemon, stop_daemon
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.collision import path_collision_free
-from arrt_mav.frames import enu_to_geodetic
+from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.gcs_client import GcsClient
 from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
 from arrt_mav.mavlink.requests import Reason
@@ -33,7 +34,6 @@ from arrt_mav.mavlink.uploader import Tolerance, compare_items, from_wire, to_wi
 from arrt_mav.mission import MissionItem, items_to_stations
 from arrt_mav.world import World, load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "missions" / "paper-small.yaml"
 TIMEOUT_S = 60.0
 
@@ -49,20 +49,13 @@ class Rig:
     notes: list | None = None  # sd_notify lines received, when started with a NOTIFY_SOCKET
 
     def goal(self, enu):
-        lat, lon, alt = enu_to_geodetic(np.asarray(enu, dtype=float), MISSION.origin)
-        return float(lat), float(lon), float(alt)
+        return map_goal(enu, MISSION.origin)
 
     def request(self, enu, **kw):
         return self.gcs.request_plan(self.goal(enu), timeout_s=TIMEOUT_S, **kw)
 
     def log_events(self):
-        events = []
-        for line in self.log_path.read_text().splitlines():
-            try:
-                events.append(json.loads(line))
-            except ValueError:
-                pass
-        return events
+        return log_events(self.log_path)
 
 
 MISSION = load_mission(MAP)
@@ -79,21 +72,15 @@ def start_rig(autopilot: str, tmp: Path, env: dict | None = None, worker: str = 
         "progress_interval_s": 0.5, "log_format": "json", "worker": worker,
     }))
     log_path = tmp / "daemon.log"
-    daemon = subprocess.Popen(
-        [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{ap_port}",
-         "--gcs", f"udpin://127.0.0.1:{gcs_port}", "--map", str(map_path), "--config", str(config)],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log_path.open("w"), env={**os.environ, **(env or {})})
+    daemon = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--gcs", f"udpin://127.0.0.1:{gcs_port}",
+                           "--map", str(map_path), "--config", str(config)], log_path,
+                          env={**os.environ, **(env or {})})
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     rig = Rig(autopilot, vehicle, daemon, gcs, tmp / "state", log_path)
     try:
         gcs.wait_heartbeat(1, 191, TIMEOUT_S)
         gcs.wait_heartbeat(1, 1, TIMEOUT_S)
-        deadline = time.monotonic() + TIMEOUT_S  # until the daemon has the vehicle's position
-        while True:
-            r = rig.gcs.request_plan(rig.goal((46, 10, 10)), timeout_s=TIMEOUT_S)
-            if r.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE) or time.monotonic() > deadline:
-                break
-            time.sleep(0.2)
+        r = rig.gcs.request_plan_when_vehicle_known(rig.goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
         assert r.accepted, (r, log_path.read_text()[-2000:])
     except BaseException:
         stop_rig(rig)
@@ -102,14 +89,7 @@ def start_rig(autopilot: str, tmp: Path, env: dict | None = None, worker: str = 
 
 
 def stop_rig(rig: Rig) -> int | None:
-    rc = None
-    if rig.daemon.poll() is None:
-        rig.daemon.send_signal(signal.SIGTERM)
-        try:
-            rc = rig.daemon.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            rig.daemon.kill()
-            rig.daemon.wait()
+    rc = stop_daemon(rig.daemon)
     rig.gcs.close()
     rig.vehicle.stop()
     return rc
@@ -302,7 +282,8 @@ def test_vehicle_ending_the_transfer_is_upload_failed_not_timeout(px4, code):
 def test_corrupted_read_back_fails_and_restores_the_previous_mission(px4):
     assert px4.request((46, 10, 10)).accepted
     before = [to_wire(from_wire(i)) for i in px4.vehicle.stored_items(0)]
-    px4.vehicle.update_faults(corrupt_uploads=3)  # every attempt is stored 1 m off; the restore is not
+    # Every upload attempt (the rig runs with the default number) is stored 1 m off; the restore is not.
+    px4.vehicle.update_faults(corrupt_uploads=DaemonConfig.upload_attempts)
     try:
         r = px4.request((15, 40, 20))
     finally:

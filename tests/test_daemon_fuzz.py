@@ -8,18 +8,14 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import socket
-import subprocess
-import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
+from daemon_rig import ROOT, log_events, map_goal, spawn_daemon, stop_daemon
 from pymavlink.dialects.v20 import common as mavlink
 
-from arrt_mav.frames import enu_to_geodetic
 from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
 from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
 from arrt_mav.mavlink.requests import Reason
@@ -27,7 +23,6 @@ from arrt_mav.mavlink.uploader import compare_items, to_wire
 from arrt_mav.mission import MissionItem
 from arrt_mav.world import load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "missions" / "paper-small.yaml"
 MISSION = load_mission(MAP)
 FRAMES_PER_LINK = 10_000
@@ -41,8 +36,7 @@ _INT_RANGES = {"uint8_t": (0, 2**8), "int8_t": (-2**7, 2**7), "uint16_t": (0, 2*
 
 
 def goal(enu):
-    lat, lon, alt = enu_to_geodetic(np.asarray(enu, dtype=float), MISSION.origin)
-    return float(lat), float(lon), float(alt)
+    return map_goal(enu, MISSION.origin)
 
 
 class Fuzzer:
@@ -138,11 +132,9 @@ def test_fuzzed_links_never_crash_nor_accept_a_mission_not_held(tmp_path):
     vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap_port}")).start()
     log_path = tmp_path / "daemon.log"
     state_dir = tmp_path / "state"
-    daemon = subprocess.Popen(
-        [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{ap_port}",
-         "--gcs", f"udpin://127.0.0.1:{gcs_port}", "--map", str(MAP), "--planner", "visibility"],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log_path.open("w"),
-        env={**os.environ, "STATE_DIRECTORY": str(state_dir)})
+    daemon = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--gcs", f"udpin://127.0.0.1:{gcs_port}",
+                           "--map", str(MAP), "--planner", "visibility"], log_path,
+                          env={**os.environ, "STATE_DIRECTORY": str(state_dir)})
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     stop = threading.Event()
     try:
@@ -181,15 +173,10 @@ def test_fuzzed_links_never_crash_nor_accept_a_mission_not_held(tmp_path):
     finally:
         stop.set()
         gcs.close()
-        daemon.send_signal(signal.SIGTERM)
-        try:
-            rc = daemon.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            daemon.kill()
-            rc = daemon.wait()
+        rc = stop_daemon(daemon)
         vehicle.stop()
     assert rc == 0, log_path.read_text(errors="replace")[-3000:]
-    stopping = [json.loads(line) for line in log_path.read_text(errors="replace").splitlines() if '"stopping"' in line]
+    stopping = log_events(log_path, "stopping")
     links = stopping[-1]["links"]
     # The daemon really read the fuzz: most of the valid frames sent arrived and were decoded.
     assert links["gcs"]["frames_in"] >= 0.8 * gcs_fuzz.valid, links

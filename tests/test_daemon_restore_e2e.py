@@ -7,24 +7,16 @@ mission flown before back on the vehicle (read back equal).
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-import time
-from pathlib import Path
-
-import numpy as np
 import pytest
 import yaml
+from daemon_rig import ROOT, map_goal, spawn_daemon, stop_daemon
 
-from arrt_mav.frames import enu_to_geodetic
 from arrt_mav.mavlink.gcs_client import GcsClient
 from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
 from arrt_mav.mavlink.requests import Reason
 from arrt_mav.mavlink.uploader import Tolerance, compare_items
 from arrt_mav.world import load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "missions" / "paper-small.yaml"
 MISSION = load_mission(MAP)
 TIMEOUT_S = 60.0
@@ -32,8 +24,7 @@ ATTEMPTS = 2
 
 
 def goal(enu):
-    lat, lon, alt = enu_to_geodetic(np.asarray(enu, dtype=float), MISSION.origin)
-    return float(lat), float(lon), float(alt)
+    return map_goal(enu, MISSION.origin)
 
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
@@ -44,19 +35,13 @@ def test_corrupted_readback_fails_and_the_previous_mission_is_restored(tmp_path,
     config.write_text(yaml.safe_dump({"state_dir": str(tmp_path / "state"), "upload_deadline_s": 40.0,
                                       "upload_attempts": ATTEMPTS, "log_format": "json", "worker": "thread"}))
     log_path = tmp_path / "daemon.log"
-    daemon = subprocess.Popen(
-        [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{ap_port}",
-         "--gcs", f"udpin://127.0.0.1:{gcs_port}", "--map", str(MAP), "--config", str(config)],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log_path.open("w"), env=dict(os.environ))
+    daemon = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--gcs", f"udpin://127.0.0.1:{gcs_port}",
+                           "--map", str(MAP), "--config", str(config)], log_path)
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     try:
         gcs.wait_heartbeat(1, 191, TIMEOUT_S)
-        deadline = time.monotonic() + TIMEOUT_S
-        while True:  # the first mission, verified
-            first = gcs.request_plan(goal((46, 10, 10)), timeout_s=TIMEOUT_S)
-            if first.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE) or time.monotonic() > deadline:
-                break
-            time.sleep(0.2)
+        # the first mission, verified
+        first = gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
         assert first.accepted, (first, log_path.read_text()[-2000:])
         before = vehicle.reported_items(0)
         vehicle.update_faults(corrupt_uploads=ATTEMPTS)  # every attempt at the next mission is stored 1 m off
@@ -68,12 +53,6 @@ def test_corrupted_readback_fails_and_the_previous_mission_is_restored(tmp_path,
         uploads = [e for e in vehicle.mission_events() if e.kind == "upload" and e.ok]
         assert len(uploads) == 1 + ATTEMPTS + 1  # first, the corrupted attempts, the restore
     finally:
-        if daemon.poll() is None:
-            daemon.terminate()
-            try:
-                daemon.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                daemon.kill()
-                daemon.wait()
+        stop_daemon(daemon)
         gcs.close()
         vehicle.stop()

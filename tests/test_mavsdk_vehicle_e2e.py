@@ -11,18 +11,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
-import sys
 import threading
-import time
-from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
+from daemon_rig import ROOT, map_goal, spawn_daemon, stop_daemon
 
-from arrt_mav.frames import enu_to_geodetic
 from arrt_mav.mavlink.gcs_client import GcsClient
 from arrt_mav.mavlink.mock_vehicle import free_udp_port
 from arrt_mav.mavlink.requests import Reason
@@ -34,7 +28,6 @@ mavsdk = pytest.importorskip("mavsdk")
 mission_raw_server = pytest.importorskip("mavsdk.plugins.mission_raw_server")
 telemetry_server = pytest.importorskip("mavsdk.plugins.telemetry_server")
 
-ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "missions" / "paper-small.yaml"
 MISSION = load_mission(MAP)
 TIMEOUT_S = 60.0
@@ -91,8 +84,7 @@ def _heard(gcs: GcsClient, ids: tuple[int, int]) -> bool:
 
 
 def goal(enu):
-    lat, lon, alt = enu_to_geodetic(np.asarray(enu, dtype=float), MISSION.origin)
-    return float(lat), float(lon), float(alt)
+    return map_goal(enu, MISSION.origin)
 
 
 def test_daemon_mission_is_accepted_after_readback_through_mavsdk_vehicle(tmp_path):
@@ -103,20 +95,13 @@ def test_daemon_mission_is_accepted_after_readback_through_mavsdk_vehicle(tmp_pa
     config.write_text(yaml.safe_dump({"state_dir": str(tmp_path / "state"), "upload_deadline_s": 40.0,
                                       "log_format": "json", "worker": "thread"}))
     log_path = tmp_path / "daemon.log"
-    daemon = subprocess.Popen(
-        [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{ap_port}",
-         "--gcs", f"udpin://127.0.0.1:{gcs_port}", "--map", str(MAP), "--config", str(config)],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log_path.open("w"), env=dict(os.environ))
+    daemon = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--gcs", f"udpin://127.0.0.1:{gcs_port}",
+                           "--map", str(MAP), "--config", str(config)], log_path)
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     try:
         if daemon.poll() is not None or not _heard(gcs, (1, 191)):
             pytest.fail(f"daemon did not come up: {log_path.read_text()[-3000:]}")
-        deadline = time.monotonic() + TIMEOUT_S
-        while True:  # until the daemon has found the vehicle and its position
-            r = gcs.request_plan(goal((50, 50, 50)), timeout_s=TIMEOUT_S)
-            if r.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE) or time.monotonic() > deadline:
-                break
-            time.sleep(0.3)
+        r = gcs.request_plan_when_vehicle_known(goal((50, 50, 50)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S, pause_s=0.3)
         assert r.accepted and r.reason == Reason.OK, (r, log_path.read_text()[-3000:])
         assert any("verified" in t for t in r.texts)
         doc = json.loads((tmp_path / "state" / "last-mission.json").read_text())
@@ -127,12 +112,6 @@ def test_daemon_mission_is_accepted_after_readback_through_mavsdk_vehicle(tmp_pa
         assert compare_items([to_wire(i) for i in planned], held, Tolerance(autopilot="generic")) == []
         assert planned[0].command == 22 and planned[-1].command == 21  # takeoff ... land
     finally:
-        if daemon.poll() is None:
-            daemon.terminate()
-            try:
-                daemon.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                daemon.kill()
-                daemon.wait()
+        stop_daemon(daemon)
         gcs.close()
         vehicle.close()

@@ -15,7 +15,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,12 +26,22 @@ MAP = shipped_mission("paper-small")  # the checkout's missions/ or, installed, 
 GOAL_ENU_M = (50.0, 50.0, 50.0)
 
 
+def stop_daemon(proc: subprocess.Popen, timeout_s: float = 20.0) -> int:
+    """SIGTERM (a clean stop exits 0), SIGKILL when it has not stopped within `timeout_s`; the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            return proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return proc.wait()
+
+
 def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike = MAP, autopilot: str = "px4") -> int:
     from arrt_mav.collision import path_collision_free
     from arrt_mav.frames import enu_to_geodetic
     from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
     from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
-    from arrt_mav.mavlink.requests import Reason
     from arrt_mav.mavlink.uploader import from_wire
     from arrt_mav.mission import commands_summary, items_to_stations, plan_document, write_plan
     from arrt_mav.world import World, load_mission
@@ -57,7 +66,6 @@ def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike 
             print("GCS hears the daemon (1, 191) and, through it, the autopilot (1, 1)")
             lat, lon, alt = (float(v) for v in enu_to_geodetic(np.asarray(GOAL_ENU_M), mission.origin))
             print(f"request: plan to map {GOAL_ENU_M} = lat {lat:.7f} lon {lon:.7f} alt {alt:.1f} m (frame 6)")
-            deadline = time.monotonic() + 60
             shown: list[int] = []
 
             def show(percent: int) -> None:
@@ -65,11 +73,8 @@ def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike 
                     shown.append(percent)
                     print(f"  progress {percent:3d} %", flush=True)
 
-            while True:
-                result = gcs.request_plan((lat, lon, alt), timeout_s=120, on_progress=show)
-                if result.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE) or time.monotonic() > deadline:
-                    break
-                time.sleep(0.3)  # the daemon has not had the vehicle's position yet
+            result = gcs.request_plan_when_vehicle_known((lat, lon, alt), wait_s=60, pause_s=0.3, timeout_s=120,
+                                                         on_progress=show)
             for text in result.texts:
                 print(f"  STATUSTEXT {text}")
             print(f"final: {result.result_name} (reason {result.reason} {result.reason_name()}) "
@@ -96,12 +101,7 @@ def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike 
         print(f"demo failed: {exc} (daemon log: {log_path})", file=sys.stderr)
         status = 1
     finally:
-        daemon.send_signal(signal.SIGTERM)
-        try:
-            rc = daemon.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            daemon.kill()
-            rc = daemon.wait()
+        rc = stop_daemon(daemon)
         vehicle.stop()
         log_file.close()
         print(f"daemon stopped (exit {rc}); log in {log_path}")

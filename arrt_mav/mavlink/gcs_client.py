@@ -271,6 +271,19 @@ class GcsClient:
         self.send(msg)
         return self._wait_final(t0, timeout_s, on_progress, lambda: self.send(msg), mark)
 
+    def request_plan_when_vehicle_known(self, goal: Sequence[float], *, wait_s: float = 60.0, pause_s: float = 0.2,
+                                        **request_kw: Any) -> RequestResult:
+        """:meth:`request_plan`, asked again while the daemon answers NO_VEHICLE or NO_POSITION (it
+        has not yet heard the vehicle or its position), for up to `wait_s`; the last answer."""
+        from arrt_mav.mavlink.requests import Reason
+
+        deadline = time.monotonic() + wait_s
+        while True:
+            result = self.request_plan(goal, **request_kw)
+            if result.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE) or time.monotonic() > deadline:
+                return result
+            time.sleep(pause_s)
+
     def request_message(self, goal: Sequence[float], *, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                         request_id: int | None = None, target: tuple[int, int] | None = None,
                         replace_in_flight: bool = False) -> Any:
