@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -16,16 +15,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from daemon_rig import ROOT, log_events, map_goal, spawn_daemon, stop_daemon
 from pymavlink.dialects.v20 import common as mavlink
 
-from arrt_mav.frames import enu_to_geodetic
 from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
 from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
 from arrt_mav.mavlink.requests import Reason
 from arrt_mav.mavlink.uploader import from_wire
 from arrt_mav.world import load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "missions" / "paper-small.yaml"
 MISSION = load_mission(MAP)
 TIMEOUT_S = 60.0
@@ -33,8 +31,7 @@ KEY = bytes(range(32))
 
 
 def goal(enu):
-    lat, lon, alt = enu_to_geodetic(np.asarray(enu, dtype=float), MISSION.origin)
-    return float(lat), float(lon), float(alt)
+    return map_goal(enu, MISSION.origin)
 
 
 class Daemon:
@@ -43,11 +40,9 @@ class Daemon:
         self.vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{self.ap_port}")).start()
         self.log_path = tmp / "daemon.log"
         self.state_dir = tmp / "state"
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{self.ap_port}",
-             "--gcs", f"udpin://127.0.0.1:{self.gcs_port}", "--map", str(MAP), "--log-format", "json", *extra],
-            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=self.log_path.open("w"),
-            env={**os.environ, "STATE_DIRECTORY": str(self.state_dir)})
+        self.proc = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{self.ap_port}", "--gcs",
+                                  f"udpin://127.0.0.1:{self.gcs_port}", "--map", str(MAP), "--log-format", "json",
+                                  *extra], self.log_path, env={**os.environ, "STATE_DIRECTORY": str(self.state_dir)})
 
     def gcs(self, **kw) -> GcsClient:
         return GcsClient(f"udpout://127.0.0.1:{self.gcs_port}", **kw).start()
@@ -55,36 +50,27 @@ class Daemon:
     def serve_first(self, gcs: GcsClient) -> None:
         """Wait until the daemon plans (it has the vehicle's position), with one ACCEPTED request."""
         gcs.wait_heartbeat(1, 191, TIMEOUT_S)
-        deadline = time.monotonic() + TIMEOUT_S
-        while True:
-            r = gcs.request_plan(goal((46, 10, 10)), timeout_s=TIMEOUT_S)
-            if r.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE) or time.monotonic() > deadline:
-                break
-            time.sleep(0.2)
+        r = gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
         assert r.accepted, (r, self.log_path.read_text()[-2000:])
 
     def events(self, name: str) -> list[dict]:
-        out = []
-        for line in self.log_path.read_text().splitlines():
-            try:
-                doc = json.loads(line)
-            except ValueError:
-                continue
-            if doc.get("event") == name:
-                out.append(doc)
-        return out
+        return log_events(self.log_path, name)
 
     def stop(self) -> int | None:
-        rc = None
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                rc = self.proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        rc = stop_daemon(self.proc)
         self.vehicle.stop()
         return rc
+
+
+def assert_sender_refused(d: Daemon, why: str, **gcs_kw) -> None:
+    """A request from a new GCS (`gcs_kw`) is DENIED SENDER_NOT_ALLOWED with `why` in its STATUSTEXT."""
+    other = d.gcs(**gcs_kw)
+    try:
+        r = other.request_plan(goal((46, 10, 10)), timeout_s=TIMEOUT_S)
+    finally:
+        other.close()
+    assert r.result == mavlink.MAV_RESULT_DENIED and r.reason == Reason.SENDER_NOT_ALLOWED, r
+    assert any(why in t for t in r.texts), r.texts
 
 
 @pytest.fixture(scope="module")
@@ -150,13 +136,7 @@ def test_telemetry_spoofed_on_the_gcs_link_is_ignored(plain):
 
 def test_gcs_with_the_vehicles_system_id_gets_a_reason(plain):
     d, _ = plain
-    twin = d.gcs(system_id=1, component_id=190)
-    try:
-        r = twin.request_plan(goal((46, 10, 10)), timeout_s=TIMEOUT_S)
-    finally:
-        twin.close()
-    assert r.result == mavlink.MAV_RESULT_DENIED and r.reason == Reason.SENDER_NOT_ALLOWED, r
-    assert any("vehicle's own" in t for t in r.texts), r.texts
+    assert_sender_refused(d, "vehicle's own", system_id=1, component_id=190)
 
 
 def test_infinite_goal_is_named_inf(plain):
@@ -261,13 +241,7 @@ def test_replayed_signed_frame_is_dropped(signed):
 
 def test_sender_outside_the_allow_list_is_denied(signed):
     d, _ = signed
-    other = d.gcs(system_id=42, signing_key=KEY)
-    try:
-        r = other.request_plan(goal((46, 10, 10)), timeout_s=TIMEOUT_S)
-    finally:
-        other.close()
-    assert r.result == mavlink.MAV_RESULT_DENIED and r.reason == Reason.SENDER_NOT_ALLOWED, r
-    assert any("allowed_gcs_system_ids" in t for t in r.texts), r.texts
+    assert_sender_refused(d, "allowed_gcs_system_ids", system_id=42, signing_key=KEY)
 
 
 def test_key_file_readable_by_others_is_refused_at_start(tmp_path):
@@ -323,22 +297,38 @@ def test_without_a_gcs_link_requests_come_over_the_autopilot_link(tmp_path):
     ap_port = free_udp_port()
     vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap_port}")).start()
     log_path = tmp_path / "daemon.log"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "arrt_mav.mavlink.daemon", "--autopilot", f"udpin://127.0.0.1:{ap_port}",
-         "--map", str(MAP)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log_path.open("w"))
+    proc = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--map", str(MAP)], log_path)
     gcs = GcsClient(f"udpout://127.0.0.1:{ap_port}").start()
     try:
         gcs.wait_heartbeat(1, 191, TIMEOUT_S)
-        deadline = time.monotonic() + TIMEOUT_S
-        while True:
-            r = gcs.request_plan(goal((46, 10, 10)), timeout_s=TIMEOUT_S)
-            if r.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE) or time.monotonic() > deadline:
-                break
-            time.sleep(0.2)
+        r = gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
         assert r.accepted, (r, log_path.read_text()[-2000:])
         assert len(vehicle.stored_items(0)) > 2
     finally:
         gcs.close()
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=20) == 0
+        assert stop_daemon(proc) == 0
         vehicle.stop()
+
+
+def test_unsigned_sender_on_a_signed_gcs_link_is_not_answered(tmp_path):
+    # The GCS link (udpin) answers every peer; a sender that cannot sign must not become one, or
+    # anyone could make the daemon stream the autopilot's traffic to any address it names.
+    from arrt_mav.mavlink.daemon import Daemon
+    from arrt_mav.mavlink.daemon_config import DaemonConfig
+    from arrt_mav.mavlink.links import LinkSpec, UdpInLink
+    from arrt_mav.mavlink.signing import Signer
+
+    key_file = tmp_path / "gcs.key"
+    key_file.write_text(KEY.hex() + "\n")
+    key_file.chmod(0o600)
+    daemon = Daemon(DaemonConfig("udpin://127.0.0.1:1", "udpin://127.0.0.1:2", str(MAP),
+                                 signing_key_path=str(key_file)), MISSION)
+    link = UdpInLink("gcs", LinkSpec("udpin", "127.0.0.1", 0), daemon.on_gcs_frame)
+    mav = mavlink.MAVLink(None, 255, 190)
+    heartbeat = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 4, 3)
+    unsigned = heartbeat.pack(mav)
+    link._on_datagram(unsigned, ("127.0.0.1", 40001))
+    link._on_datagram(bytes(Signer(bytes(32)).sign(unsigned)), ("127.0.0.1", 40002))  # another key
+    assert link.peers == {} and daemon.dropped == {"unsigned": 1, "bad_signature": 1}
+    link._on_datagram(Signer(KEY).sign(unsigned), ("127.0.0.1", 40003))
+    assert list(link.peers) == [("127.0.0.1", 40003)]

@@ -9,7 +9,17 @@ import os
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega, common as mavlink
 
-from arrt_mav.mavlink.links import FrameParser, LinkSpec, LinkStats, LinkUrlError, SerialLink, TcpOutLink, parse_link_url
+from arrt_mav.mavlink.links import (
+    MAX_UDP_PEERS,
+    FrameParser,
+    LinkSpec,
+    LinkStats,
+    LinkUrlError,
+    SerialLink,
+    TcpOutLink,
+    UdpInLink,
+    parse_link_url,
+)
 from arrt_mav.mavlink.signing import Signer, SigningKeyError, load_key, passphrase_key
 
 KEY = bytes(range(32))
@@ -167,6 +177,19 @@ def test_a_handler_that_raises_does_not_kill_the_link():
     stats = asyncio.run(go())
     assert got == [0, 1, 2]
     assert stats.handler_failed == 1
+
+
+def test_udp_peers_are_senders_the_handler_took_and_bounded():
+    # A udpin link sends to every peer: a sender whose frames the handler refuses (an unsigned one
+    # on a signed GCS link) must not become one, nor may a flood of source ports grow the set.
+    link = UdpInLink("gcs", LinkSpec("udpin", "127.0.0.1", 0), lambda _link, f: f.src[0] != 66)
+    link._on_datagram(frame(src=(66, 190)), ("127.0.0.1", 1000))
+    assert link.peers == {}
+    for port in range(2000, 2000 + 3 * MAX_UDP_PEERS):
+        link._on_datagram(frame(), ("127.0.0.1", port))
+    assert len(link.peers) == MAX_UDP_PEERS
+    assert ("127.0.0.1", 2000 + 3 * MAX_UDP_PEERS - 1) in link.peers  # the newest kept, the oldest gone
+    assert ("127.0.0.1", 2000) not in link.peers
 
 
 # ------------------------------------------------------------------ signing

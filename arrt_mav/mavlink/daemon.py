@@ -210,12 +210,13 @@ class Daemon:
         if self.autopilot_link is not None:
             self.autopilot_link.send(frame.raw)
 
-    def on_gcs_frame(self, link: Link, frame: Frame) -> None:
+    def on_gcs_frame(self, link: Link, frame: Frame) -> bool:
+        """False for a frame that fails signing: its sender is not answered (no udpin peer)."""
         if self.signer is not None:
             verdict = self.signer.verify(frame.raw)
             if verdict != "ok":
                 self._drop(verdict, frame)
-                return
+                return False
         allowed = self.config.allowed_gcs_system_ids
         src_ok = not allowed or frame.src[0] in allowed
         if frame.msg is not None and (frame.name in _REQUEST_TYPES or frame.name.startswith("MISSION_")):
@@ -226,11 +227,12 @@ class Daemon:
                     "link": "gcs", "message": frame.name}})
         if not src_ok:
             self._drop("not_allowed", frame)
-            return  # nor is it routed to the autopilot
+            return True  # answered (SENDER_NOT_ALLOWED) but not routed to the autopilot
         if self.autopilot_link is not None and _target(frame.msg) != (self.config.system_id, COMPONENT_ID):
             if frame.name in _MISSION_WRITES and getattr(frame.msg, "mission_type", 0) == 0:
                 self.mission_writes += 1  # a GCS starts writing the mission (its ACK is counted too)
             self.autopilot_link.send(frame.raw)
+        return True
 
     def _drop(self, why: str, frame: Frame) -> None:
         self.dropped[why] += 1

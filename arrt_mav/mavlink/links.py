@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 PEER_TIMEOUT_S = 10.0  # a udpin peer silent this long gets no more frames
+MAX_UDP_PEERS = 16  # a udpin link answers at most this many peers (the ones heard last)
 _MAX_FRAME = 280
 _STX_V1, _STX_V2 = 0xFE, 0xFD
 _log = logging.getLogger("arrt_mav.daemon")
@@ -175,7 +176,8 @@ class FrameParser:
 # ------------------------------------------------------------------ links
 
 
-FrameHandler = Callable[["Link", Frame], None]
+# Returns False for a frame it refused (e.g. unsigned on a signed link): its sender is no udpin peer.
+FrameHandler = Callable[["Link", Frame], "bool | None"]
 
 
 class Link:
@@ -196,16 +198,19 @@ class Link:
     def close(self) -> None:
         pass
 
-    def _deliver(self, frames: list[Frame]) -> None:
+    def _deliver(self, frames: list[Frame]) -> bool:
+        """Hands each frame to the handler; True when it took at least one."""
         # A handler's exception must not escape into the link's reader: on TCP that would end the
         # read task, and the link with it, while the daemon ran on deaf.
+        took = False
         for frame in frames:
             try:
-                self.on_frame(self, frame)
+                took |= self.on_frame(self, frame) is not False
             except Exception:
                 self.stats.handler_failed += 1
                 _log.exception("frame handler failed", extra={"event": "message_error", "fields": {
                     "link": self.name, "message": frame.name}})
+        return took
 
     @property
     def description(self) -> str:
@@ -253,7 +258,11 @@ class _DatagramLink(Link):
 
 
 class UdpInLink(_DatagramLink):
-    """Listens on HOST:PORT; sends to every peer heard from in the last PEER_TIMEOUT_S."""
+    """Listens on HOST:PORT; sends to every peer heard from in the last PEER_TIMEOUT_S.
+
+    A peer is a sender of frames the handler took (an unsigned sender on a signed GCS link is
+    none), and only the MAX_UDP_PEERS heard last are kept, so a flood of source addresses
+    neither grows memory nor multiplies what the daemon sends."""
 
     def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler) -> None:
         super().__init__(name, spec, on_frame)
@@ -268,9 +277,15 @@ class UdpInLink(_DatagramLink):
 
     def _on_datagram(self, data: bytes, addr: Any) -> None:
         frames = self._parser.feed(data, stream=False)
-        if frames:
-            self.peers[addr] = time.monotonic()  # only a sender of real frames is a peer
-        self._deliver(frames)
+        if not frames:
+            return
+        known = addr in self.peers
+        self.peers.pop(addr, None)
+        self.peers[addr] = time.monotonic()  # before delivery: a reply to this very frame must reach it
+        if not self._deliver(frames) and not known:
+            del self.peers[addr]
+        elif len(self.peers) > MAX_UDP_PEERS:
+            del self.peers[next(iter(self.peers))]  # dict order is the order last heard
 
     def send(self, raw: bytes) -> None:
         if self._transport is None:
