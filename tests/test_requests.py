@@ -12,6 +12,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from arrt_mav.frames import enu_to_geodetic
 from arrt_mav.mavlink.requests import (
     CancelJob,
+    MAX_REMEMBERED_FINALS,
     JobOutcome,
     Log,
     Reason,
@@ -448,3 +449,19 @@ def test_sparse_legacy_item_with_non_finite_position_is_refused_not_raised(missi
     srv.tick(3.0)
     srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=3.0))
     assert jobs(feed(srv, cmd_int(mission, (46, 10, 10), request_id=9), 3.1))  # still serving
+
+
+def test_remembered_finals_are_bounded_and_the_newest_still_replays(mission):
+    # Every final is remembered for replay_window_s; a sender flooding distinct request ids must not
+    # grow that memory without bound (it is pruned every tick), and recent retransmissions still replay.
+    srv = server(mission)
+    n = 3 * MAX_REMEMBERED_FINALS
+    for rid in range(1, n + 1):
+        out = feed(srv, cmd_int(mission, (500, 500, 500), request_id=rid))  # outside the map: refused
+        assert not jobs(out) and acks(out)[-1].result != mavlink.MAV_RESULT_ACCEPTED
+    assert len(srv._finals) == MAX_REMEMBERED_FINALS
+    newest = feed(srv, cmd_int(mission, (500, 500, 500), request_id=n))
+    assert any(isinstance(a, Log) and a.event == "replayed_final" for a in newest), newest
+    oldest = feed(srv, cmd_int(mission, (500, 500, 500), request_id=1))
+    assert not any(isinstance(a, Log) and a.event == "replayed_final" for a in oldest)
+    assert any(isinstance(a, Log) and a.event == "request_final" for a in oldest)

@@ -59,6 +59,9 @@ from arrt_mav.world import Mission, Origin, World
 MAV_CMD_USER_1 = mavlink.MAV_CMD_USER_1  # 31010
 COMPANION_COMPONENT_ID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 STATUSTEXT_CHUNK = 50  # characters of text in one STATUSTEXT
+# Finals remembered for replay_window_s (retransmissions get them again); bounded, so a flood of
+# distinct request ids (any sender may send them) cannot grow memory or the per-tick pruning.
+MAX_REMEMBERED_FINALS = 256
 
 
 class Reason(IntEnum):
@@ -653,7 +656,11 @@ class RequestServer:
                remember: bool = True, fingerprint: tuple | None = None, **fields: Any) -> list[Action]:
         result = REASON_RESULT[reason]
         if remember:
-            self._finals[(src[0], src[1], request_id)] = _Final(reason, text, now_s, fingerprint)
+            key = (src[0], src[1], request_id)
+            self._finals.pop(key, None)  # re-inserted last: the dict stays in time order
+            self._finals[key] = _Final(reason, text, now_s, fingerprint)
+            if len(self._finals) > MAX_REMEMBERED_FINALS:
+                del self._finals[next(iter(self._finals))]  # the oldest
         severity = mavlink.MAV_SEVERITY_INFO if reason == Reason.OK else (
             mavlink.MAV_SEVERITY_WARNING if result in (mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
             else mavlink.MAV_SEVERITY_ERROR)
