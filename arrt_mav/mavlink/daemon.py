@@ -127,7 +127,6 @@ class Daemon:
         self._stop = asyncio.Event()
         self._exit_code = 0
         self._last_hb_s: float | None = None  # last frame from the autopilot (after its first heartbeat)
-        self._heard_once = False
         self._autopilot_kind: str | None = None if config.autopilot == "auto" else config.autopilot
         self._autopilot_comp = mavlink.MAV_COMP_ID_AUTOPILOT1
         self.vehicle_heartbeat: Any = None  # the autopilot's last HEARTBEAT (armed state, flight mode)
@@ -290,9 +289,9 @@ class Daemon:
     def _autopilot_alive(self, src: tuple[int, int], now: float) -> None:
         """A frame from the autopilot: its link is up. Any frame counts, not only heartbeats, so a
         lossy link (40 % lost) that still carries telemetry is not taken for a lost one."""
+        first = self._last_hb_s is None
         self._last_hb_s = now
-        if self._link_lost.is_set() or not self._heard_once:
-            self._heard_once = True
+        if first or self._link_lost.is_set():
             self._link_lost.clear()
             self.notify.notify(f"STATUS=serving; autopilot {self._autopilot_kind} sysid {src[0]}")
         self.apply(self.state.on_vehicle_link(True, now))

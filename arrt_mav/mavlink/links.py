@@ -346,15 +346,15 @@ class _StreamLink(Link):
 
 
 class TcpInLink(_StreamLink):
+    _server: asyncio.Server | None = None
+
     async def open(self) -> None:
-        server = await asyncio.start_server(self._serve, self.spec.host, self.spec.port)
-        self._server = server
+        self._server = await asyncio.start_server(self._serve, self.spec.host, self.spec.port)
 
     def close(self) -> None:
         super().close()
-        server = getattr(self, "_server", None)
-        if server is not None:
-            server.close()
+        if self._server is not None:
+            self._server.close()
 
 
 class TcpOutLink(_StreamLink):
