@@ -73,16 +73,20 @@ def assert_sender_refused(d: Daemon, why: str, **gcs_kw) -> None:
     assert any(why in t for t in r.texts), r.texts
 
 
-@pytest.fixture(scope="module")
-def plain(tmp_path_factory):
-    d = Daemon(tmp_path_factory.mktemp("plain"))
-    gcs = d.gcs()
+def serving(d: Daemon, **gcs_kw):
+    """A module fixture's body: (daemon, a GCS with `gcs_kw`) once a first request was served; stopped after."""
+    gcs = d.gcs(**gcs_kw)
     try:
         d.serve_first(gcs)
         yield d, gcs
     finally:
         gcs.close()
         d.stop()
+
+
+@pytest.fixture(scope="module")
+def plain(tmp_path_factory):
+    yield from serving(Daemon(tmp_path_factory.mktemp("plain")))
 
 
 def planned_stations(d: Daemon) -> np.ndarray:
@@ -162,14 +166,7 @@ def signed(tmp_path_factory):
     key_file = tmp / "gcs.key"
     key_file.write_text(KEY.hex() + "\n")
     key_file.chmod(0o600)
-    d = Daemon(tmp, "--signing-key", str(key_file), "--allow-gcs", "255,250")
-    gcs = d.gcs(signing_key=KEY)
-    try:
-        d.serve_first(gcs)
-        yield d, gcs
-    finally:
-        gcs.close()
-        d.stop()
+    yield from serving(Daemon(tmp, "--signing-key", str(key_file), "--allow-gcs", "255,250"), signing_key=KEY)
 
 
 def _no_answer(client: GcsClient, request_id: int) -> bool:
