@@ -123,6 +123,10 @@ class DrawnItem:
             return "altitude calculated above terrain by QGC (null in the file), which the map cannot do"
         if lat is None or lon is None or alt is None:
             return "no latitude, longitude or altitude"
+        if not -90.0 <= lat <= 90.0:
+            return f"latitude {lat:g} is not within -90..90 degrees"
+        if not -180.0 <= lon <= 180.0:
+            return f"longitude {lon:g} is not within -180..180 degrees"
         if self.frame not in _RELATIVE | _ABSOLUTE:
             return f"frame {self.frame} ({frame_name(self.frame)}) is not a global frame"
         return None

@@ -70,6 +70,19 @@ def test_do_jump_is_refused(tmp_path, capsys):
     assert "item 4 (DO_JUMP): DO_JUMP: its target would move" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("index, value, fragment", [(4, 95.0, "latitude 95"), (5, -400.0, "longitude -400")])
+def test_a_position_off_the_globe_is_refused_with_its_item_number(tmp_path, capsys, index, value, fragment):
+    document = json.loads(DRAWN.read_text())
+    positional = [n for n, e in enumerate(document["mission"]["items"], 1) if e.get("command") == 16]
+    number = positional[0]
+    document["mission"]["items"][number - 1]["params"][index] = value
+    path = tmp_path / "off.plan"
+    path.write_text(json.dumps(document))
+    assert main(["plan", SMALL, "--vehicle", "uav1", "--plan-in", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"item {number} (WAYPOINT): {fragment}" in err and len(err.splitlines()) == 1, err
+
+
 def test_several_vehicles_need_one_named(capsys):
     assert main(["plan", SMALL, "--plan-in", str(DRAWN)]) == 2
     assert "name the one that flies it with one --vehicle" in capsys.readouterr().err
