@@ -147,6 +147,9 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--end", choices=["land", "loiter", "rtl", "none"],
                    help="after the goal: land below it (checked), loiter, return to launch (the autopilot's "
                         "own path, not checked) or nothing (default land; none for a rover)")
+    from arrt_mav.fleet.plan_command import add_fleet_options
+
+    add_fleet_options(p)  # --independent, --strategic, --intents-out (docs/fleet.md)
     p.set_defaults(run=_run_plan)
 
 
@@ -196,22 +199,43 @@ def _run_plan(args: argparse.Namespace) -> int:
     if args.plan_out and not args.plan_out.absolute().parent.is_dir():  # before planning, in words
         raise BadInput(f"--plan-out: folder {str(args.plan_out.parent)!r} does not exist")
     written: list[Path] = []
+    fleet = None  # the vehicles flown together (arrt_mav.fleet.plan_command)
     if args.plan_in:
         plans, written = _plan_drawn(args, mission, algorithm, settings, flight)
     else:
+        from arrt_mav.fleet.plan_command import run_fleet
+
         plans = plan_mission(mission, algorithm, settings, args.seed, args.vehicle, flight)
-    if args.plan_out and not args.plan_in:
+        fleet = run_fleet(args, mission, algorithm, settings, flight, plans)
+        plans = fleet.fleet.plans if fleet.fleet else plans
+    if args.plan_out and not args.plan_in and not fleet.conflict:
+        from arrt_mav.fleet.plan_command import fleet_items
         from arrt_mav.plan_export import export_plans
 
         # before printing: a .plan whose rounded items leave no room marks its vehicle as failed
-        plans, written = export_plans(args.plan_out, mission, plans, flight.end_action, _plan_style(args))
+        plans, written = export_plans(args.plan_out, mission, plans, flight.end_action, _plan_style(args),
+                                      lambda vid, items: fleet_items(fleet, vid, items, mission))
     if args.json:
-        print(json.dumps(plan_json(mission.name, algorithm, plans)))
+        from arrt_mav.fleet.plan_command import extend_json
+
+        document = plan_json(mission.name, algorithm, plans)
+        print(json.dumps(extend_json(document, fleet) if fleet else document))
     else:
+        from arrt_mav.fleet.plan_command import summary_lines
+
         print_plan_table(Console(), mission.name, algorithm, plans)
+        for line in summary_lines(fleet) if fleet else []:
+            print(line)
     for plan in plans:
         if not plan.ok:
             print(f"arrt-mav plan: {plan.vehicle.id}: {plan.reason}", file=sys.stderr)
+    if fleet and fleet.conflict:
+        print(f"arrt-mav plan: {fleet.conflict}", file=sys.stderr)
+    if fleet and args.intents_out:
+        from arrt_mav.fleet.plan_command import write_intents
+
+        for line in write_intents(args.intents_out, fleet, mission):
+            print(line, file=sys.stderr)
     for path in written:
         print(f"wrote {path}", file=sys.stderr)
     if args.png:
@@ -223,9 +247,13 @@ def _run_plan(args: argparse.Namespace) -> int:
                    for plan in plans}
         starts = {plan.vehicle.id: plan.vehicle.start_m for plan in plans}
         goals = {plan.vehicle.id: plan.vehicle.goal_m for plan in plans}
+        from arrt_mav.fleet.plan_command import figure_panel
+
         png = save_plan_figure(args.png, mission.world, results, f"{mission.name} — {algorithm}", starts, goals,
-                               routes)
+                               routes, figure_panel(fleet) if fleet else None)
         print(f"wrote {png}", file=sys.stderr)
+    if fleet and fleet.conflict:
+        return EXIT_NO_PATH
     return EXIT_OK if all(plan.ok for plan in plans) else EXIT_NO_PATH
 
 

@@ -7,6 +7,7 @@ no file and is reported failed with the reason.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from arrt_mav.mission import (
     VEHICLE_TYPES,
     EndAction,
     ItemOptions,
+    MissionItem,
     bounds_fence_deg,
     plan_document,
     stations_to_items,
@@ -46,8 +48,12 @@ def _fence(mission: Mission, style: PlanFileStyle) -> list[tuple[float, float]] 
 
 
 def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_action: EndAction,
-                 style: PlanFileStyle = PlanFileStyle()) -> tuple[list[VehiclePlan], list[Path]]:
-    """Write a .plan per vehicle with a route; returns (the plans, failed ones marked so, the files written)."""
+                 style: PlanFileStyle = PlanFileStyle(),
+                 schedule: Callable[[str, list[MissionItem]], list[MissionItem]] | None = None,
+                 ) -> tuple[list[VehiclePlan], list[Path]]:
+    """Write a .plan per vehicle with a route; returns (the plans, failed ones marked so, the files written).
+
+    `schedule(vehicle_id, items)` adds a fleet's timing items (arrt_mav.fleet.plan_command.fleet_items)."""
     written, checked = [], []
     for plan in plans:
         if not plan.ok:
@@ -58,6 +64,8 @@ def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_a
                               takeoff_alt_m=flown.takeoff.climb_m if flown.takeoff else None,
                               ground_z_m=mission.world.bounds_min_m[2], end_action=end_action)
         items = stations_to_items(flown.stations_m, mission.origin, options)
+        if schedule is not None:
+            items = schedule(plan.vehicle.id, items)
         try:
             check_flown_items(mission.world, flown.start_m, items, mission.origin)
         except NoRoomError as exc:

@@ -8,7 +8,7 @@ goals as stars. `plot_convergence` draws best-cost-per-iteration curves (Figs. 1
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -198,6 +198,7 @@ def save_plan_figure(
     starts: PointsLike = None,
     goals: PointsLike = None,
     routes: Mapping[str, np.ndarray] | None = None,
+    extra_panel: Callable[[Axes, Axes], None] | None = None,
 ) -> Path:
     """One PNG: the 3D view of every vehicle's path beside their convergence curves.
 
@@ -205,10 +206,12 @@ def save_plan_figure(
     `cost_m`, `status` and `convergence`). Starts/goals default to each path's ends; give
     them for vehicles without a path so their endpoints still show. `routes` (per vehicle id)
     replaces the drawn path, e.g. by the flown route with its takeoff and landing.
+    `extra_panel(ax3d, ax)` draws into the 3D view and a third panel (the fleet's separation).
     """
-    fig = plt.figure(figsize=(15, 6.2))
-    ax3d = fig.add_subplot(1, 2, 1, projection="3d")
-    ax_conv = fig.add_subplot(1, 2, 2)
+    panels = 3 if extra_panel is not None else 2
+    fig = plt.figure(figsize=(7.5 * panels, 6.2))
+    ax3d = fig.add_subplot(1, panels, 1, projection="3d")
+    ax_conv = fig.add_subplot(1, panels, 2)
     names = list(results_by_vehicle)
     colors = dict(zip(names, series_colors(len(names))))
     paths: dict[str, np.ndarray | None] = {}
@@ -235,6 +238,8 @@ def save_plan_figure(
         colors=colors,
     )
     plot_convergence(curves, ax=ax_conv, title="convergence", colors=colors)
+    if extra_panel is not None:
+        extra_panel(ax3d, fig.add_subplot(1, panels, 3))
     if title:
         fig.suptitle(title)
     return save_figure(fig, path_png)

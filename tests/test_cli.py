@@ -22,7 +22,7 @@ def test_plan_json_contract(capsys):
     for v in out["vehicles"]:
         assert v["status"] == "ok"
         assert set(v) == {"id", "status", "cost", "stations", "flown", "takeoff_climb_m", "reason", "time_s",
-                          "convergence", "winner"}
+                          "convergence", "winner", "times_s"}
         assert len(v["convergence"]) == 40 and v["cost"] > 0 and v["reason"] is None
         assert all(len(s) == 3 for s in v["stations"])
     uav1 = out["vehicles"][0]
@@ -64,7 +64,8 @@ def test_plan_writes_plan_files_and_png(tmp_path, capsys):
     assert mode == 0o666 & ~_umask()  # the usual file mode, not mkstemp's 0600
     for vid in ("uav1", "uav2", "uav3"):
         items, home = read_plan(tmp_path / f"small-{vid}.plan")
-        assert items[0].command == 22 and items[-1].command == 21  # takeoff from the ground ... land
+        positional = [item for item in items if item.is_positional]  # a fleet's NAV_DELAY may come first
+        assert positional[0].command == 22 and positional[-1].command == 21  # takeoff from the ground ... land
         assert home.lat_deg == pytest.approx(47.3977419)
     assert "uav1" in capsys.readouterr().out
 
