@@ -3,6 +3,7 @@ bare MAVSDK MissionRaw, and the success rate on a lossy vehicle link.
 
     .venv/bin/python benchmarks/bench_daemon.py [--requests 50] [--lossy-requests 30] [--planner NAME]
                                                 [--upload-runs 10] [--losses 0.2,0.4] [--upload-deadline S]
+                                                [--fault-seed 11]
                                                 [--out out/bench_daemon.json]
 
 (0 skips a part: --requests 0 --upload-runs 0 runs only the lossy requests.)
@@ -196,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="the daemon's upload_deadline_s in the lossy runs (default: its own, 30 s)")
     parser.add_argument("--losses", default="0.2,0.4", help="loss rates of the lossy runs (default 0.2,0.4)")
     parser.add_argument("--upload-runs", type=int, default=10)
+    parser.add_argument("--fault-seed", type=int, default=11,
+                        help="seed of the first lossy run's packet drops (the next runs count up; default 11)")
     parser.add_argument("--out", default=str(ROOT / "out" / "bench_daemon.json"), metavar="OUT.json",
                         help="where the results go as JSON (default out/bench_daemon.json)")
     args = parser.parse_args(argv)
@@ -222,11 +225,14 @@ def main(argv: list[str] | None = None) -> int:
     lossy = []
     losses = [float(v) for v in args.losses.split(",") if v.strip()]
     for i, loss in enumerate(losses if args.lossy_requests else ()):
-        r = bench_requests(args.lossy_requests, args.planner, loss=loss, seed=11 + i,
+        r = bench_requests(args.lossy_requests, args.planner, loss=loss, seed=args.fault_seed + i,
                            upload_deadline_s=args.upload_deadline)
         lossy.append(r)
         line = f"  p50 {r['p50_ms']:.0f} ms  p95 {r['p95_ms']:.0f} ms" if r["accepted"] else ""
         print(f"{loss:.0%} loss on the vehicle link (both ways): {r['accepted']}/{r['requests']} ACCEPTED{line}")
+        if r["backup_wait_p50_ms"] is not None:
+            print(f"  backup download p50 {r['backup_download_p50_ms']:.0f} ms; the upload waited for it p50 "
+                  f"{r['backup_wait_p50_ms']:.0f} ms, p95 {r['backup_wait_p95_ms']:.0f} ms")
         for f in r["failures"]:
             print(f"  not accepted: {f}")
     print(f"  machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}")
