@@ -48,3 +48,15 @@ def test_lazy_astar_reports_no_path_when_the_graph_is_apart():
     world = World(case.bounds_min_m, case.bounds_max_m, case.boxes, case.clearance_m)
     # a graph whose pairs are too short to cross the map connects nothing
     assert graph_path_m(world, np.array(v.start_m), np.array(v.goal_m), edge_spacing_m=1e9, gap_reach_m=0.0, max_pair_length_m=1e-3) is None
+
+
+@pytest.mark.parametrize("world,start,goal", list(_pairs()))
+def test_sliding_the_lazy_paths_bends_keeps_it_free_and_no_longer(world, start, goal):
+    from arrt_mav.planners.edge_geometry import exact_checker
+
+    raw = graph_path_m(world, start, goal, **COARSE)
+    if raw is None:
+        return
+    slid = graph_path_m(world, start, goal, optimise=True, **COARSE)
+    assert exact_checker(world).path_free(slid)
+    assert path_length_m(slid) <= path_length_m(raw) + 1e-9

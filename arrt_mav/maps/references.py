@@ -8,7 +8,8 @@ and `budget` (what found it), and `certified_optimum_m` when the global stage's 
 obstacle inclusion finished (`global_stage.py`: the shortest path among a subset of the boxes
 that is free among all of them is the optimum, to the visibility planner's accuracy), else
 null. `cost_m` is never above a certified optimum by more than refine's rounding. The methods
-tried: the global stage without limits other than `GLOBAL_TIME_S`, and OMPL InformedRRT* for
+tried: the global stage without limits other than `GLOBAL_TIME_S` (on the full graph up to
+`GLOBAL_MAX_BOXES` boxes, above that on its coarse graph, then refine), and OMPL InformedRRT* for
 `OMPL_TIME_S` then our refine (when OMPL is installed); a benchmark run that finds a shorter
 valid path may be recorded with `record_better`.
 """
@@ -28,7 +29,7 @@ import numpy as np
 
 REFERENCES_JSON = Path(__file__).with_name("hard_references.json")
 GLOBAL_TIME_S = 240.0
-GLOBAL_MAX_BOXES = 2000  # beyond this the visibility rounds take hours; the other methods stand
+GLOBAL_MAX_BOXES = 2000  # beyond this the full graph's rounds take hours; the coarse graph is tried
 OMPL_TIME_S = 10.0
 
 
@@ -79,6 +80,14 @@ def compute_reference(map_name: str, vehicle_id: str, cache_root: Path) -> Refer
             cost = path_length_m(g.path_m)
             found.append((cost, "global stage (lazy visibility graph)", f"{time.perf_counter() - t0:.1f} s, {g.rounds} rounds"))
             certified = cost if g.certified else None
+    else:  # the coarse graph (global_stage.COARSE_*): a candidate, never certified
+        t0 = time.perf_counter()
+        g = global_shortest_path(mission.world, start, goal, time_limit_s=GLOBAL_TIME_S, max_rounds=10_000)
+        if g.path_m is not None:
+            refined = refine_path(g.path_m, mission.world)
+            if path_collision_free(mission.world, refined):
+                budget = f"{time.perf_counter() - t0:.1f} s, {g.rounds} rounds, {g.boxes_included} boxes"
+                found.append((path_length_m(refined), "global stage, coarse graph (lazy A*) + refine", budget))
     if "ompl-informed-rrtstar" in registry.available():
         result = registry.get("ompl-informed-rrtstar").solve(
             Problem(mission.world, start, goal), PlannerSettings(refine=False, time_limit_s=OMPL_TIME_S), np.random.default_rng(0)

@@ -82,15 +82,69 @@ def visible_pairs(points, sides, node_edge, max_length_sq, check, g):
 
 
 @njit(cache=True)
+def _bucket(points, cell_m):
+    """Nodes bucketed in a uniform grid of cubes of side cell_m: (origin, shape, start, nodes),
+    CSR lists per cell (cell id (x * ny + y) * nz + z)."""
+    n = points.shape[0]
+    origin = np.empty(3)
+    shape = np.ones(3, dtype=np.int64)
+    for k in range(3):
+        origin[k] = points[:, k].min() if n else 0.0
+        top = points[:, k].max() if n else 0.0
+        shape[k] = max(1, min(256, int(np.floor((top - origin[k]) / cell_m)) + 1))
+    cell = np.empty(n, dtype=np.int64)
+    counts = np.zeros(shape[0] * shape[1] * shape[2] + 1, dtype=np.int64)
+    for i in range(n):
+        c = 0
+        for k in range(3):
+            j = min(shape[k] - 1, int(np.floor((points[i, k] - origin[k]) / cell_m)))
+            c = c * shape[k] + j
+        cell[i] = c
+        counts[c + 1] += 1
+    start = np.cumsum(counts)
+    fill = start[:-1].copy()
+    nodes = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        nodes[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+    return origin, shape, start, nodes
+
+
+@njit(cache=True, inline="always")
+def _offer(u, v, gu, pts, sides, node_edge, n, max_length_sq, closed, h, heap, s_idx):
+    """Lazy A*: push pair u -> v untested (the screens only); it is tested when popped."""
+    if closed[v] or v == s_idx:
+        return
+    node_pair = u < n and v < n
+    if node_pair and node_edge[u] == node_edge[v]:
+        return
+    d0 = pts[v, 0] - pts[u, 0]
+    d1 = pts[v, 1] - pts[u, 1]
+    d2 = pts[v, 2] - pts[u, 2]
+    length_sq = d0 * d0 + d1 * d1 + d2 * d2
+    if node_pair and length_sq > max_length_sq:
+        return
+    if u < n and not _useful(sides, u, d0, d1, d2, 1.0):
+        return
+    if v < n and not _useful(sides, v, d0, d1, d2, -1.0):
+        return
+    tentative = gu + max(np.sqrt(length_sq), 1e-12)
+    heapq.heappush(heap, (tentative + h[v], tentative, v, u))
+
+
+@njit(cache=True)
 def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g):
     """Bend nodes (indices into points) of a shortest graph path start -> goal, in order, or
     [-1] when the graph does not connect them.
 
     The graph is `visible_pairs`' over the nodes plus start and goal (joined to every visible,
-    tangency-screened node at any length). A* with the straight-line distance to the goal (a
-    consistent heuristic: closed nodes are final); a pair is tested only when its first node is
-    expanded and it would lower the other's cost, so the tests follow the nodes whose
-    cost + heuristic is below the optimum, not all pairs."""
+    tangency-screened node at any length). Lazy A* with the straight-line distance to the goal
+    (a consistent heuristic): pairs are queued untested and tested only when popped; pops come
+    in order of cost + heuristic, so the first free pair that reaches a node is its shortest,
+    and only pairs whose cost + heuristic is below the optimum and that come first to their
+    node are ever tested (measured 2-3x fewer tests than testing on expansion). With a finite
+    pair length a node meets only the nodes in the 27 grid cubes (side: that length) around its
+    own. The queue holds every screened pair leaving an expanded node."""
     n = points.shape[0]
     s_idx = n
     g_idx = n + 1
@@ -98,49 +152,41 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g):
     pts[:n] = points
     pts[s_idx] = start
     pts[g_idx] = goal
-    cost = np.full(n + 2, np.inf)
     parent = np.full(n + 2, -1, dtype=np.int64)
     closed = np.zeros(n + 2, dtype=np.bool_)
     h = np.empty(n + 2)
     for v in range(n + 2):
         h[v] = np.sqrt((pts[v, 0] - goal[0]) ** 2 + (pts[v, 1] - goal[1]) ** 2 + (pts[v, 2] - goal[2]) ** 2)
-    cost[s_idx] = 0.0
-    heap = [(h[s_idx], s_idx)]
+    bounded = max_length_sq < np.inf and n > 0
+    cell_m = np.sqrt(max_length_sq) if bounded else 1.0
+    origin, shape, cell_start, cell_nodes = _bucket(points, cell_m if bounded else 1e300)
+    heap = [(h[s_idx], 0.0, s_idx, -1)]
     found = False
     while len(heap) > 0:
-        f, u = heapq.heappop(heap)
-        if closed[u] or f > cost[u] + h[u]:
+        f, gu, u, p = heapq.heappop(heap)
+        if closed[u]:
             continue
+        if p >= 0 and check and not seg_free(pts[p], pts[u], g):
+            continue
+        closed[u] = True
+        parent[u] = p
         if u == g_idx:
             found = True
             break
-        closed[u] = True
-        a = pts[u]
-        for v in range(n + 2):
-            if closed[v] or v == s_idx:
-                continue
-            node_pair = u < n and v < n
-            if node_pair and node_edge[u] == node_edge[v]:
-                continue
-            b = pts[v]
-            d0 = b[0] - a[0]
-            d1 = b[1] - a[1]
-            d2 = b[2] - a[2]
-            length_sq = d0 * d0 + d1 * d1 + d2 * d2
-            if node_pair and length_sq > max_length_sq:
-                continue
-            tentative = cost[u] + max(np.sqrt(length_sq), 1e-12)
-            if tentative >= cost[v]:
-                continue
-            if u < n and not _useful(sides, u, d0, d1, d2, 1.0):
-                continue
-            if v < n and not _useful(sides, v, d0, d1, d2, -1.0):
-                continue
-            if check and not seg_free(a, b, g):
-                continue
-            cost[v] = tentative
-            parent[v] = u
-            heapq.heappush(heap, (tentative + h[v], v))
+        if not bounded or u == s_idx:
+            for v in range(n):
+                _offer(u, v, gu, pts, sides, node_edge, n, max_length_sq, closed, h, heap, s_idx)
+        else:
+            cx = min(shape[0] - 1, int(np.floor((pts[u, 0] - origin[0]) / cell_m)))
+            cy = min(shape[1] - 1, int(np.floor((pts[u, 1] - origin[1]) / cell_m)))
+            cz = min(shape[2] - 1, int(np.floor((pts[u, 2] - origin[2]) / cell_m)))
+            for x in range(max(0, cx - 1), min(shape[0], cx + 2)):
+                for y in range(max(0, cy - 1), min(shape[1], cy + 2)):
+                    for z in range(max(0, cz - 1), min(shape[2], cz + 2)):
+                        c = (x * shape[1] + y) * shape[2] + z
+                        for e in range(cell_start[c], cell_start[c + 1]):
+                            _offer(u, cell_nodes[e], gu, pts, sides, node_edge, n, max_length_sq, closed, h, heap, s_idx)
+        _offer(u, g_idx, gu, pts, sides, node_edge, n, max_length_sq, closed, h, heap, s_idx)
     if not found:
         return np.full(1, -1, dtype=np.int64)
     count = 0

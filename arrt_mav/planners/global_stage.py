@@ -6,11 +6,14 @@ of a block. This stage finds the shortest path's homotopy class directly, by laz
 inclusion:
 
 1. start with the boxes the straight line start -> goal hits;
-2. plan the exact shortest path (`visibility.shortest_path_m`: nodes on the box edges, at every
-   narrow gap too, Dijkstra, bends slid along their edges) among the included boxes only (the
-   raw graph path while it still hits other boxes: sliding the bends is the costly part);
-3. check it against every box of the world (`collision.py`'s slab test); if it hits boxes not yet
-   included, add them and repeat; otherwise it is the answer.
+2. find the shortest path of the visibility graph among the included boxes only
+   (`visibility.graph_path_m`: nodes on the box edges, at every narrow gap too; lazy A* that
+   tests a pair through the broad phase only when it comes first to its node, so no graph of
+   all pairs is built);
+3. check it against every box of the world (the broad phase's segment test); if it hits boxes
+   not yet included, add them and repeat; otherwise slide its bends along their edges (on the
+   exact graph: `visibility.shortest_path_m`, several candidate edge sequences) and check that
+   path again.
 
 Why it is sound: the included boxes are a subset of the world's, so the free space only grows
 when boxes are left out: the relaxed shortest path is never longer than the true one, and once it
@@ -21,8 +24,10 @@ are boxes; in practice a few, because only the boxes around the answer are ever 
 
 The result carries `certified`: True when the path is the shortest among the included boxes and
 free in the whole world (the relaxation argument above) on the visibility planner's default
-graph. Above `COARSE_ABOVE_BOXES` included boxes (unless a spacing is given) the graph keeps only
-corners and the gap nodes of touching boxes, joined up to 10 default spacings apart, to stay fast: its path is then a candidate, not certified. When the time
+graph. Above `COARSE_ABOVE_BOXES` included boxes (unless a spacing is given) the graph keeps
+corners, points every `COARSE_SPACING_DEFAULTS` default spacings and the gap nodes of touching
+boxes, joined up to `COARSE_PAIR_SPACINGS` default spacings apart, and the bends of its one
+shortest path are slid: its path is then a candidate, not certified. When the time
 budget, the box limit or the round limit runs out first there is no path from this stage and the
 caller relies on its other candidates.
 """
@@ -34,14 +39,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arrt_mav.planners.base import path_length_m
 from arrt_mav.planners.checker import world_checker
 from arrt_mav.planners.visibility import default_edge_spacing_m, graph_path_m, shortest_path_m
 from arrt_mav.world import World
 
 DEFAULT_MAX_ROUNDS = 64
 COARSE_ABOVE_BOXES = 32
-COARSE_SPACING_M = 1e9
+COARSE_SPACING_DEFAULTS = 1.7  # the coarse graph's edge spacing, in default spacings (measured: 25 m on the 1 km cities)
 COARSE_PAIR_SPACINGS = 10.0
 
 
@@ -90,7 +94,7 @@ def global_shortest_path(
         if spacing is None and len(included) > COARSE_ABOVE_BOXES:
             # corners, gap nodes only where boxes touch an edge, node pairs only up to
             # COARSE_PAIR_SPACINGS default spacings apart; the bends then slide along their edges
-            spacing, reach, coarse = COARSE_SPACING_M, 0.0, True
+            spacing, reach, coarse = COARSE_SPACING_DEFAULTS * default_edge_spacing_m(world), 0.0, True
             pair_m = COARSE_PAIR_SPACINGS * default_edge_spacing_m(world)
         kw = dict(edge_spacing_m=spacing, gap_reach_m=reach, max_pair_length_m=pair_m)
         # The raw graph path first, by A* testing pairs only as it expands nodes (cheap: no
@@ -98,7 +102,10 @@ def global_shortest_path(
         # slid along their edges (the full graph, several candidates), and that path is checked again.
         path = graph_path_m(sub, start, goal, **kw)
         if path is not None and len(_boxes_hit(world, path)) == 0:
-            path = shortest_path_m(sub, start, goal, optimum_bound_m=path_length_m(path), **kw)
+            if coarse:  # the coarse graph ranks edge sequences too roughly for several candidates to pay
+                path = graph_path_m(sub, start, goal, optimise=True, **kw)
+            else:  # the sub-world's full graph is cached: the same boxes recur across vehicles and plans
+                path = shortest_path_m(sub, start, goal, **kw)
         elapsed = time.perf_counter() - t0
         if path is None:  # a sparse (coarse) graph proves nothing; only the exact graph's "apart" counts
             return GlobalResult(None, False, coarse, rounds, len(included), elapsed)

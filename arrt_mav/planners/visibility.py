@@ -272,14 +272,17 @@ def graph_path_m(
     max_points_per_edge: int = DEFAULT_MAX_POINTS_PER_EDGE,
     gap_reach_m: float | None = None,
     max_pair_length_m: float | None = None,
+    optimise: bool = False,
 ) -> np.ndarray | None:
-    """The shortest path of the visibility graph start -> goal (bends not slid), by A* whose
-    edges are tested only when a node is expanded (`_visibility_kernels.astar_path`), or None.
+    """The shortest path of the visibility graph start -> goal, by lazy A* whose pairs are
+    tested only when they come first to their node (`_visibility_kernels.astar_path`), or None. optimise=True:
+    its bends then slid along their edges (this one edge sequence; `shortest_path_m` refines
+    several).
 
     The graph is the one `shortest_path_m` searches (same nodes, pairs, tangency screen, exact
     slab test), so the length is the same as its Dijkstra's (the path may differ among equal-length
-    ties), but only the pairs leaving nodes with g + |node - goal| below the optimum that would
-    improve a node are ever tested, not all N^2 pairs. Start and goal must be free."""
+    ties), but only a few pairs leaving the nodes with g + |node - goal| below the optimum are
+    ever tested, not all N^2 pairs. Start and goal must be free."""
     start = np.ascontiguousarray(start_m, dtype=float)
     goal = np.ascontiguousarray(goal_m, dtype=float)
     checker = slab_checker(world)
@@ -296,6 +299,8 @@ def graph_path_m(
     )
     if len(order) == 1 and order[0] < 0:
         return None
+    if optimise:
+        return _slide_bends(world, nodes, order, start, goal)
     return np.vstack([start, nodes.points_m[order], goal])
 
 
@@ -428,17 +433,23 @@ def shortest_path_m(
         return np.vstack([start, graph.points_m[candidates[0]], goal]) if candidates else None
     best: np.ndarray | None = None
     for nodes in candidates:
-        bends = EdgeBends(
-            path_m=np.vstack([start, graph.points_m[nodes], goal]),
-            edge=np.concatenate([[-1], graph.node_edge[nodes], [-1]]).astype(int),
-            t=np.concatenate([[0.0], graph.node_t[nodes], [0.0]]),
-        )
-        refined = optimise_on_edges(bends, graph.edges, checker).path_m
-        if not exact_checker(world).path_free(refined):  # cannot happen (every move is checked)
-            refined = bends.path_m
+        refined = _slide_bends(world, graph, nodes, start, goal)
         if best is None or path_length_m(refined) < path_length_m(best):
             best = refined
     return best
+
+
+def _slide_bends(world: World, graph: VisibilityGraph | GraphNodes, nodes, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """The graph path start, nodes..., goal with every bend slid along its edge (optimise_on_edges)."""
+    bends = EdgeBends(
+        path_m=np.vstack([start, graph.points_m[nodes], goal]),
+        edge=np.concatenate([[-1], graph.node_edge[nodes], [-1]]).astype(int),
+        t=np.concatenate([[0.0], graph.node_t[nodes], [0.0]]),
+    )
+    refined = optimise_on_edges(bends, graph.edges, slab_checker(world)).path_m
+    if not exact_checker(world).path_free(refined):  # cannot happen (every move is checked)
+        refined = bends.path_m
+    return refined
 
 
 @functools.lru_cache(maxsize=256)
