@@ -150,7 +150,7 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
     port = free_udp_port()
     vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{port}")).start()
     sdk = Mavsdk(Configuration.create_manual(1, 191, True))
-    totals, uploads, verifies, backups, bare = [], [], [], [], []
+    totals, uploads, verifies, backups, bare, bare_uploads = [], [], [], [], [], []
     policy = UploadPolicy(deadline_s=60, tolerance=Tolerance.for_autopilot("px4"))
     try:
         await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
@@ -162,15 +162,18 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
                 t0 = time.perf_counter()
                 backup = await download_mission(transport, 60)  # the daemon: beside planning
                 backups.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()  # wall time: the pre-check and the comparison count too
                 report = await upload_verified(transport, items, policy, backup=backup)
+                totals.append(time.perf_counter() - t0)
                 assert report.backup_s < 1e-3, report  # the backup was not downloaded again
-                totals.append(report.total_s)
                 uploads.append(report.upload_s)
                 verifies.append(report.verify_s)
                 t0 = time.perf_counter()
                 await transport.upload(wire)
+                t1 = time.perf_counter()
                 got = await transport.download()
                 bare.append(time.perf_counter() - t0)
+                bare_uploads.append(t1 - t0)
                 assert len(got) == n_items
         finally:
             transport.close()
@@ -182,6 +185,7 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
             "upload_p50_ms": 1e3 * percentile(uploads, 50), "verify_p50_ms": 1e3 * percentile(verifies, 50),
             "backup_p50_ms": 1e3 * percentile(backups, 50),
             "bare_p50_ms": 1e3 * percentile(bare, 50), "bare_p95_ms": 1e3 * percentile(bare, 95),
+            "bare_upload_p50_ms": 1e3 * percentile(bare_uploads, 50),
             "ratio_p50": percentile(totals, 50) / percentile(bare, 50),
             "ratio_with_backup_in_line_p50": percentile([b + t for b, t in zip(backups, totals)], 50)
             / percentile(bare, 50)}
@@ -218,7 +222,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  daemon's upload + verify stage (upload_verified with the backup given) p50 {up['total_p50_ms']:.1f} ms"
               f"  p95 {up['total_p95_ms']:.1f} ms  (upload p50 {up['upload_p50_ms']:.1f} ms,"
               f" read-back p50 {up['verify_p50_ms']:.1f} ms)")
-        print(f"  bare MAVSDK MissionRaw upload + download p50 {up['bare_p50_ms']:.1f} ms  p95 {up['bare_p95_ms']:.1f} ms")
+        print(f"  bare MAVSDK MissionRaw upload + download p50 {up['bare_p50_ms']:.1f} ms  p95 {up['bare_p95_ms']:.1f} ms"
+              f"  (upload p50 {up['bare_upload_p50_ms']:.1f} ms)")
         print(f"  ratio (p50) {up['ratio_p50']:.2f}x")
         print(f"  backup download (the daemon runs it beside planning) p50 {up['backup_p50_ms']:.1f} ms; were it in line "
               f"before the upload, the ratio would be {up['ratio_with_backup_in_line_p50']:.2f}x")

@@ -475,3 +475,17 @@ def test_every_attempt_stalled_part_way_is_a_timeout_never_accepted(mission):
     with pytest.raises(UploadTimeoutError):
         run(upload_verified(transport, items, UploadPolicy(retry_delay_s=0, on_failure="none")))
     assert transport.calls == ["upload"] * 3
+
+
+def test_exact_read_back_skips_the_field_checks_but_any_change_is_still_found(mission):
+    # The float32 wire carriage alone is no difference; a changed preserved field still is, under each profile.
+    wire = [to_wire(i) for i in items_for(mission)]
+    carried = [dataclasses.replace(w, z=float(np.float32(w.z)), param1=float(np.float32(w.param1))) for w in wire]
+    for profile in ("generic", "px4"):  # (ArduPilot never echoes a PX4-built mission unchanged)
+        tol = Tolerance.for_autopilot(profile)
+        assert compare_items(wire, carried, tol) == []
+        moved = list(carried)
+        moved[2] = dataclasses.replace(moved[2], x=moved[2].x + 50)
+        assert compare_items(wire, moved, tol), profile
+    huge = dataclasses.replace(wire[1], param3=1e39)  # beyond float32: checked in full, not by the fast path
+    assert compare_items([huge], [huge]) == []

@@ -58,6 +58,7 @@ import asyncio
 import dataclasses
 import logging
 import math
+import struct
 import time
 from dataclasses import dataclass, field
 from typing import Any, Awaitable, Callable, Protocol, Sequence
@@ -346,6 +347,18 @@ def _param_equal(a: float, b: float, tol: Tolerance) -> bool:
     return abs(a - b) <= tol.param_abs + tol.param_rel * max(abs(a), abs(b))
 
 
+_FLOAT32S = struct.Struct("<5f")
+
+
+def _as_carried(w: WireItem) -> tuple:
+    """The item's compared fields as MISSION_ITEM_INT carries them (NaN never equals: checked in full)."""
+    try:
+        floats = _FLOAT32S.unpack(_FLOAT32S.pack(w.param1, w.param2, w.param3, w.param4, w.z))
+    except (OverflowError, struct.error):  # beyond float32: no exact match, the full check decides
+        floats = (object(),)  # a fresh object equals nothing (math.nan would: tuples compare identity first)
+    return (w.seq, w.frame, w.command, w.autocontinue, w.x, w.y, w.mission_type) + floats
+
+
 def compare_items(expected: Sequence[Any], actual: Sequence[Any], tol: Tolerance = Tolerance()) -> list[str]:
     """Differences between two wire-level item lists (empty = equal within `tol`)."""
     exp = [_wire(i) for i in expected]
@@ -354,13 +367,16 @@ def compare_items(expected: Sequence[Any], actual: Sequence[Any], tol: Tolerance
         return [f"count: uploaded {len(exp)} items, vehicle holds {len(got)}"]
     diffs: list[str] = []
     profile = tol.profile
+    # An item read back exactly as the wire carried it (params and z as float32) matches under any
+    # profile; only the others (the autopilot changed something) go through the field checks.
+    pairs = [(e, g) for e, g in zip(exp, got) if _as_carried(e) != _as_carried(g)]
     if profile != "generic":
-        for e, g in zip(exp, got):
+        for e, g in pairs:
             diffs.extend(compare_preserved(profile, e, g, xy_units=tol.xy_units, z_m=tol.z_m,
                                            params=lambda a, b: _param_equal(a, b, tol), ignore_home=tol.ignore_home
                                            or profile == "ardupilot"))
         return diffs
-    for e, g in zip(exp, got):
+    for e, g in pairs:
         where = f"item {e.seq}"
         for name in ("seq", "command", "mission_type"):
             if getattr(e, name) != getattr(g, name):
@@ -440,9 +456,9 @@ class MavsdkMissionTransport:
             if result == MissionRawResult.NEXT:
                 if progress is not None and data is not None and math.isfinite(data.progress):
                     fraction = float(data.progress)
-                    # Every 2 % and the last item: waking the loop per item of a long mission costs
+                    # Every 10 % and the last item: waking the loop per item of a long mission costs
                     # as much as the transfer's own work on loopback.
-                    if fraction - passed[0] >= 0.02 or (fraction >= last_sent > passed[0]):
+                    if fraction - passed[0] >= 0.1 or (fraction >= last_sent > passed[0]):
                         passed[0] = fraction
                         loop.call_soon_threadsafe(progress, fraction)
                 return
