@@ -350,26 +350,25 @@ def _param_equal(a: float, b: float, tol: Tolerance) -> bool:
 _FLOAT32S = struct.Struct("<5f")
 
 
-def _as_carried(w: WireItem) -> tuple:
+def _as_carried(w: Any) -> tuple:
     """The item's compared fields as MISSION_ITEM_INT carries them (NaN never equals: checked in full)."""
     try:
         floats = _FLOAT32S.unpack(_FLOAT32S.pack(w.param1, w.param2, w.param3, w.param4, w.z))
     except (OverflowError, struct.error):  # beyond float32: no exact match, the full check decides
         floats = (object(),)  # a fresh object equals nothing (math.nan would: tuples compare identity first)
-    return (w.seq, w.frame, w.command, w.autocontinue, w.x, w.y, w.mission_type) + floats
+    return (w.seq, w.frame, w.command, w.autocontinue, w.x, w.y, getattr(w, "mission_type", 0)) + floats
 
 
 def compare_items(expected: Sequence[Any], actual: Sequence[Any], tol: Tolerance = Tolerance()) -> list[str]:
     """Differences between two wire-level item lists (empty = equal within `tol`)."""
     exp = [_wire(i) for i in expected]
-    got = [_wire(i) for i in actual]
-    if len(exp) != len(got):
-        return [f"count: uploaded {len(exp)} items, vehicle holds {len(got)}"]
+    if len(exp) != len(actual):
+        return [f"count: uploaded {len(exp)} items, vehicle holds {len(actual)}"]
     diffs: list[str] = []
     profile = tol.profile
     # An item read back exactly as the wire carried it (params and z as float32) matches under any
-    # profile; only the others (the autopilot changed something) go through the field checks.
-    pairs = [(e, g) for e, g in zip(exp, got) if _as_carried(e) != _as_carried(g)]
+    # profile; only the others (the autopilot changed something) are converted and checked field by field.
+    pairs = [(e, _wire(g)) for e, g in zip(exp, actual) if _as_carried(e) != _as_carried(g)]
     if profile != "generic":
         for e, g in pairs:
             diffs.extend(compare_preserved(profile, e, g, xy_units=tol.xy_units, z_m=tol.z_m,
