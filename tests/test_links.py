@@ -192,6 +192,18 @@ def test_udp_peers_are_senders_the_handler_took_and_bounded():
     assert ("127.0.0.1", 2000) not in link.peers
 
 
+def test_a_first_peer_only_link_ignores_every_other_sender():
+    got = []
+    link = UdpInLink("mavsdk", LinkSpec("udpin", "127.0.0.1", 0), lambda _link, f: got.append(f.src),
+                     first_peer_only=True)
+    link._on_datagram(b"garbage", ("127.0.0.1", 3000))  # no frame: pins nothing
+    link._on_datagram(frame(src=(1, 191)), ("127.0.0.1", 3001))
+    link._on_datagram(frame(src=(1, 191)), ("127.0.0.1", 3002))  # another local process
+    link._on_datagram(frame(src=(1, 191), seq=1), ("127.0.0.1", 3001))
+    assert got == [(1, 191), (1, 191)] and list(link.peers) == [("127.0.0.1", 3001)]
+    assert link.stats.foreign_in == 1
+
+
 # ------------------------------------------------------------------ signing
 
 

@@ -406,7 +406,9 @@ class Daemon:
                 event("error", "connection_failed", link=name, url=url, error=str(exc))
                 return f"cannot open the {name} link {url}: {exc.strerror or exc}"
             setattr(self, f"{name}_link", link)
-        self.mavsdk_link = UdpInLink("mavsdk", LinkSpec("udpin", "127.0.0.1", 0), self.on_mavsdk_frame)
+        # Pinned to MAVSDK's socket: another local sender must not reach the autopilot unsigned.
+        self.mavsdk_link = UdpInLink("mavsdk", LinkSpec("udpin", "127.0.0.1", 0), self.on_mavsdk_frame,
+                                     first_peer_only=True)
         await self.mavsdk_link.open()
         return None
 

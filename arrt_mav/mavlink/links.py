@@ -102,6 +102,7 @@ class LinkStats:
     frames_out: int = 0
     send_failed: int = 0
     handler_failed: int = 0  # frames whose handler raised (logged; the link reads on)
+    foreign_in: int = 0  # datagrams from another sender than a first-peer-only link's peer
 
 
 class FrameParser:
@@ -262,11 +263,16 @@ class UdpInLink(_DatagramLink):
 
     A peer is a sender of frames the handler took (an unsigned sender on a signed GCS link is
     none), and only the MAX_UDP_PEERS heard last are kept, so a flood of source addresses
-    neither grows memory nor multiplies what the daemon sends."""
+    neither grows memory nor multiplies what the daemon sends. With `first_peer_only` the first
+    sender of frames is the link's only peer for good and every other sender is ignored (the
+    daemon's loopback link to MAVSDK: no other local process may reach the autopilot through it,
+    around the GCS link's signing and allow-list)."""
 
-    def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler) -> None:
+    def __init__(self, name: str, spec: LinkSpec, on_frame: FrameHandler, *, first_peer_only: bool = False) -> None:
         super().__init__(name, spec, on_frame)
         self.peers: dict[Any, float] = {}
+        self._first_peer_only = first_peer_only
+        self._pinned: Any = None  # the one peer of a first-peer-only link, once heard
 
     async def open(self) -> None:
         await self._open(local_addr=(self.spec.host, self.spec.port))
@@ -276,9 +282,14 @@ class UdpInLink(_DatagramLink):
         return self._transport.get_extra_info("sockname")[1] if self._transport else 0
 
     def _on_datagram(self, data: bytes, addr: Any) -> None:
+        if self._pinned is not None and addr != self._pinned:
+            self.stats.foreign_in += 1
+            return
         frames = self._parser.feed(data, stream=False)
         if not frames:
             return
+        if self._first_peer_only:
+            self._pinned = addr
         known = addr in self.peers
         self.peers.pop(addr, None)
         self.peers[addr] = time.monotonic()  # before delivery: a reply to this very frame must reach it
