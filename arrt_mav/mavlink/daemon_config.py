@@ -107,7 +107,7 @@ class DaemonConfig:
             raise DaemonConfigError(f"system_id: must be a whole number 1..255, got {self.system_id!r}")
         choices = {"autopilot": ("auto", "px4", "ardupilot"), "worker": ("process", "thread"),
                    "end_action": ("land", "loiter", "rtl", "none"), "log_format": ("json", "text"),
-                   "on_failure": ("restore", "clear"),
+                   "on_failure": ("restore", "clear"), "replace_in_flight": ("on_request", "never", "always"),
                    "log_level": ("debug", "info", "warning", "error")}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -123,15 +123,11 @@ class DaemonConfig:
                                 ("min_acceptance_radius_m", 0.01, 100.0), ("home_alt_tolerance_m", 0.1, 1000.0),
                                 ("max_home_offset_m", 1.0, 10000.0)):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-                    and low <= value <= high):
+            if not (_is_number(value) and low <= value <= high):
                 raise DaemonConfigError(f"{name}: must be a number of metres within [{low:g}, {high:g}], got {value!r}")
         if self.min_acceptance_radius_m > self.acceptance_radius_m:
             raise DaemonConfigError(f"min_acceptance_radius_m: {self.min_acceptance_radius_m!r} exceeds "
                                     f"acceptance_radius_m {self.acceptance_radius_m!r}")
-        if self.replace_in_flight not in ("on_request", "never", "always"):
-            raise DaemonConfigError(f"replace_in_flight: expected one of on_request, never, always, "
-                                    f"got {self.replace_in_flight!r}")
         for name in ("upload_attempts", "max_items", "max_sparse_items"):
             if not (_is_int(getattr(self, name)) and getattr(self, name) >= 1):
                 raise DaemonConfigError(f"{name}: must be a whole number >= 1, got {getattr(self, name)!r}")
