@@ -181,3 +181,29 @@ def test_e2e_mission_being_flown_is_replaced_only_when_asked_and_flown_from_the_
         assert any(e.get("event") == "mission_current_set" for e in rig.log_events())
     finally:
         stop_rig(rig)
+
+
+def test_another_components_heartbeat_does_not_replace_the_autopilots_flight_mode():
+    # A companion script heartbeating as (1, 91) with MAV_AUTOPILOT_GENERIC, or a peripheral claiming
+    # an autopilot type, must not make a vehicle flying AUTO look disarmed (its mission could then be
+    # swapped without the replace flag) nor take the position source away from the autopilot.
+    from arrt_mav.mavlink.daemon import Daemon
+    from arrt_mav.mavlink.daemon_config import DaemonConfig
+
+    d = Daemon(DaemonConfig("udpin://127.0.0.1:1", "udpin://127.0.0.1:2", str(ROOT / "missions" / "paper-small.yaml")),
+               MISSION)
+    armed_custom = mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    auto = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                             armed_custom, 3, mavlink.MAV_STATE_ACTIVE, 3)  # Copter AUTO
+    d._on_vehicle_message(auto, (1, 1), 0.0)
+    assert d.state._flight_mode.executing_mission
+    others = [
+        ((1, 91), mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_GENERIC,
+                                                    0, 0, mavlink.MAV_STATE_ACTIVE, 3)),
+        ((1, 154), mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                     0, 0, mavlink.MAV_STATE_STANDBY, 3)),
+    ]
+    for src, heartbeat in others:
+        d._on_vehicle_message(heartbeat, src, 0.5)
+        assert d.state._flight_mode.executing_mission, src
+        assert d._autopilot_comp == 1 and d.vehicle_heartbeat is auto, src

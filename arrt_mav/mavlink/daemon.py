@@ -92,6 +92,15 @@ _REQUEST_TYPES = frozenset({"COMMAND_INT", "COMMAND_LONG"})
 _FOR_MAVSDK = frozenset({"HEARTBEAT", "COMMAND_ACK", "COMMAND_LONG", "COMMAND_INT", "AUTOPILOT_VERSION",
                          "PROTOCOL_VERSION", "TIMESYNC", "PING"})
 
+# MAV_TYPEs of components that are no flight controller, whatever their HEARTBEAT's autopilot field
+# says (companion scripts often send MAV_AUTOPILOT_GENERIC): their base/custom mode is not the vehicle's.
+_NOT_A_VEHICLE = frozenset({
+    mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_ADSB,
+    mavlink.MAV_TYPE_CAMERA, mavlink.MAV_TYPE_CHARGING_STATION, mavlink.MAV_TYPE_FLARM, mavlink.MAV_TYPE_SERVO,
+    mavlink.MAV_TYPE_ODID, mavlink.MAV_TYPE_BATTERY, mavlink.MAV_TYPE_PARACHUTE, mavlink.MAV_TYPE_LOG,
+    mavlink.MAV_TYPE_OSD, mavlink.MAV_TYPE_IMU, mavlink.MAV_TYPE_GPS, mavlink.MAV_TYPE_WINCH,
+})
+
 __all__ = ["COMPONENT_ID", "Daemon", "DaemonConfig", "DaemonConfigError", "SdNotify", "add_arguments", "close_pool",
            "config_from_args", "load_daemon_config", "main", "run_daemon"]
 
@@ -255,8 +264,10 @@ class Daemon:
     def _on_vehicle_message(self, msg: Any, src: tuple[int, int], now: float) -> None:
         name = msg.get_type()
         if name == "HEARTBEAT":
-            if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
-                return  # a camera, a gimbal, MAVSDK: not the autopilot
+            if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type in _NOT_A_VEHICLE:
+                return  # a camera, a gimbal, MAVSDK, a companion script: not the autopilot
+            if self._last_hb_s is not None and src[1] not in (self._autopilot_comp, mavlink.MAV_COMP_ID_AUTOPILOT1):
+                return  # the autopilot is known; another component claiming an autopilot type does not replace it
             self._autopilot_comp = src[1]
             self.vehicle_heartbeat = msg
             if self._autopilot_kind is None:
