@@ -278,3 +278,22 @@ def test_key_files(tmp_path):
     with pytest.raises(SigningKeyError, match="No such file"):
         load_key(tmp_path / "missing")
     assert passphrase_key("secret") == hashlib.sha256(b"secret").digest()
+
+
+def test_crc_extras_recovered_for_unknown_ids_are_bounded(monkeypatch):
+    # The autopilot link may carry ids our dialect lacks (up to 2**24 of them): the extras recovered
+    # from their CRCs are cached, but not without bound.
+    from pymavlink.dialects.v20 import ardupilotmega
+
+    from arrt_mav.mavlink import signing
+
+    monkeypatch.setattr(signing, "_UNKNOWN_CRC_EXTRA", {})
+    n = signing.MAX_UNKNOWN_CRC_EXTRAS + 100
+    for i in range(n):
+        msg_id, extra = 0x700000 + i, (7 * i) % 256
+        header = bytes([0xFD, 4, 0, 0, 0, 1, 1]) + msg_id.to_bytes(3, "little")
+        crc = ardupilotmega.x25crc(header[1:] + b"abcd")
+        crc.accumulate(bytes([extra]))
+        raw = header + b"abcd" + crc.crc.to_bytes(2, "little")
+        assert signing.crc_extra(msg_id, raw) == extra
+    assert len(signing._UNKNOWN_CRC_EXTRA) == signing.MAX_UNKNOWN_CRC_EXTRAS

@@ -139,6 +139,7 @@ class Signer:
 
 
 _UNKNOWN_CRC_EXTRA: dict[int, int] = {}
+MAX_UNKNOWN_CRC_EXTRAS = 1024  # message ids are 24 bits: the cache of recovered extras is bounded
 
 
 def crc_extra(msg_id: int, frame: bytes) -> int:
@@ -155,7 +156,8 @@ def crc_extra(msg_id: int, frame: bytes) -> int:
         crc = mavlink.x25crc(bytes(frame[1:end - 2]))
         crc.accumulate(bytes([extra]))
         if crc.crc == want:
-            _UNKNOWN_CRC_EXTRA[msg_id] = extra
+            if len(_UNKNOWN_CRC_EXTRA) < MAX_UNKNOWN_CRC_EXTRAS:
+                _UNKNOWN_CRC_EXTRA[msg_id] = extra
             return extra
     return 0
 
