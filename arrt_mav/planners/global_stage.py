@@ -6,10 +6,11 @@ of a block. This stage finds the shortest path's homotopy class directly, by laz
 inclusion:
 
 1. start with the boxes the straight line start -> goal hits;
-2. find the shortest path of the visibility graph among the included boxes only
-   (`visibility.graph_path_m`: nodes on the box edges, at every narrow gap too; lazy A* that
-   tests a pair through the broad phase only when it comes first to its node, so no graph of
-   all pairs is built);
+2. find the shortest path of the visibility graph among the included boxes only (nodes on
+   the box edges, at every narrow gap too): on the coarse graph (below) by lazy A*
+   (`visibility.graph_path_m`, which tests a pair through the broad phase only when it comes
+   first to its node, so no graph of all pairs is built), on the exact graph by Dijkstra over
+   the sub-world's cached full graph (`visibility.shortest_path_m`);
 3. check it against every box of the world (the broad phase's segment test); if it hits boxes
    not yet included, add them and repeat; otherwise slide its bends along their edges (on the
    exact graph: `visibility.shortest_path_m`, several candidate edge sequences) and check that
@@ -97,10 +98,16 @@ def global_shortest_path(
             spacing, reach, coarse = COARSE_SPACING_DEFAULTS * default_edge_spacing_m(world), 0.0, True
             pair_m = COARSE_PAIR_SPACINGS * default_edge_spacing_m(world)
         kw = dict(edge_spacing_m=spacing, gap_reach_m=reach, max_pair_length_m=pair_m)
-        # The raw graph path first, by A* testing pairs only as it expands nodes (cheap: no
-        # graph of all pairs is built); only once it is free in the whole world are its bends
-        # slid along their edges (the full graph, several candidates), and that path is checked again.
-        path = graph_path_m(sub, start, goal, **kw)
+        # The raw graph path first; only once it is free in the whole world are its bends slid
+        # along their edges, and that path is checked again. Coarse rounds search by lazy A*
+        # (no graph of all pairs is built: the sub-worlds of a big map are new every round);
+        # exact rounds use the sub-world's full graph, cached (small maps: the same sub-worlds
+        # recur across vehicles and plans, and a long corridor's many edge nodes make A*'s
+        # queue of untested pairs large).
+        if coarse:
+            path = graph_path_m(sub, start, goal, **kw)
+        else:
+            path = shortest_path_m(sub, start, goal, optimise=False, **kw)
         if path is not None and len(_boxes_hit(world, path)) == 0:
             if coarse:  # the coarse graph ranks edge sequences too roughly for several candidates to pay
                 path = graph_path_m(sub, start, goal, optimise=True, **kw)
