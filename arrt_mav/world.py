@@ -303,12 +303,18 @@ def _parse_clearance(data: dict, where: _Where) -> float:
 def check_free_endpoint(world: World, point_m: Vec3, label: str, source: str = "<request>") -> None:
     """Raise MissionError if a start or goal is outside the bounds or inside an obstacle (with clearance)."""
     where = _Where(source)
+    point = _plain(point_m)  # numpy scalars would print as np.float64(...)
     if not world.in_bounds(np.asarray(point_m)):
-        raise where.fail(label, f"{list(point_m)} is outside the map bounds {list(world.bounds_min_m)}..{list(world.bounds_max_m)}")
+        raise where.fail(label, f"{point} is outside the map bounds {_plain(world.bounds_min_m)}..{_plain(world.bounds_max_m)}")
     hits = world.boxes_containing(np.asarray(point_m))
     if hits:
         extra = f" (with clearance {world.clearance_m} m)" if world.clearance_m > 0 else ""
-        raise where.fail(label, f"{list(point_m)} is inside obstacle '{hits[0].name}'{extra}; move it out")
+        raise where.fail(label, f"{point} is inside obstacle '{hits[0].name}'{extra}; move it out")
+
+
+def _plain(point_m: Vec3) -> list[float]:
+    """A point as plain rounded floats, for messages."""
+    return [round(float(v), 3) for v in point_m]
 
 
 def _load_obstacle_file(reference: str, where: _Where, base_dir: Path) -> tuple[Box, ...]:

@@ -3,7 +3,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arrt_mav.world import MissionError, World, Box, load_mission, load_obstacles
+from arrt_mav.world import MissionError, World, Box, check_free_endpoint, load_mission, load_obstacles
 
 PAPER = ["small", "medium", "crowded", "large"]
 ROOT = Path(__file__).resolve().parents[1]
@@ -185,3 +185,11 @@ def test_every_shipped_mission_loads():
     assert {"paper-small", "paper-large", "city"} <= set(names)
     for name in names:
         assert load_mission(data_dir("missions") / f"{name}.yaml").vehicles
+
+
+def test_endpoint_message_prints_plain_numbers() -> None:
+    world = World((0, 0, 0), (10, 10, 10), ())
+    with pytest.raises(MissionError) as info:
+        check_free_endpoint(world, np.array([11.0, 2.0, 3.0]), "vehicles[0].goal", "m.yaml")
+    message = str(info.value)
+    assert "np.float64" not in message and "[11.0, 2.0, 3.0] is outside the map bounds [0.0, 0.0, 0.0]..[10.0, 10.0, 10.0]" in message
