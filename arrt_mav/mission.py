@@ -641,16 +641,22 @@ def parse_plan(document: Any, source: str = "<plan>", *, ardupilot_home: bool | 
 
 def read_plan(path: str | os.PathLike, *, ardupilot_home: bool | None = None) -> tuple[list[MissionItem], Origin]:
     """Read a `.plan` file: (items, planned home). See `parse_plan`."""
+    return parse_plan(load_plan_json(path), str(path), ardupilot_home=ardupilot_home)
+
+
+def load_plan_json(path: str | os.PathLike) -> dict:
+    """A `.plan` file's JSON document, or PlanFileError saying in one line why it cannot be read."""
     path = Path(path)
+    if path.is_dir():
+        raise PlanFileError(f"{path}: is a folder, not a .plan file")
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise PlanFileError(f"{path}: file not found") from None
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise PlanFileError(f"{path}: cannot read: {exc}") from None
-    return parse_plan(document, str(path), ardupilot_home=ardupilot_home)
 
 
 def commands_summary(items: Iterable[MissionItem]) -> list[str]:

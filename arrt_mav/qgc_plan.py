@@ -21,7 +21,6 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -52,6 +51,7 @@ from arrt_mav.mission import (
     ItemOptions,
     PlanFileError,
     POSITIONAL_COMMANDS,
+    load_plan_json,
 )
 from arrt_mav.world import Mission, MissionError, Origin, Vehicle, check_free_endpoint
 
@@ -209,18 +209,7 @@ def parse_drawn_plan(document: Any, source: str = "<plan>") -> DrawnPlan:
 
 
 def read_drawn_plan(path: str | os.PathLike) -> DrawnPlan:
-    path = Path(path)
-    if path.is_dir():
-        raise PlanFileError(f"{path}: is a folder, not a .plan file")
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise PlanFileError(f"{path}: file not found") from None
-    except json.JSONDecodeError as exc:
-        raise PlanFileError(f"{path}: malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PlanFileError(f"{path}: cannot read: {exc}") from None
-    return parse_drawn_plan(document, str(path))
+    return parse_drawn_plan(load_plan_json(path), str(path))
 
 
 # ------------------------------------------------------------------ planning the drawn mission

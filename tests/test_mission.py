@@ -372,6 +372,8 @@ def test_read_plan_errors_name_file_and_field(tmp_path, text, match):
     assert str(path) in str(info.value)
     with pytest.raises(PlanFileError, match="file not found"):
         read_plan(tmp_path / "missing.plan")
+    with pytest.raises(PlanFileError, match="is a folder, not a .plan file"):
+        read_plan(tmp_path)
 
 
 def test_parse_plan_written_by_qgc():
