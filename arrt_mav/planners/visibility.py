@@ -263,6 +263,19 @@ def within_ellipse(points_m: np.ndarray, start_m: np.ndarray, goal_m: np.ndarray
     return np.linalg.norm(points_m - start_m, axis=1) + np.linalg.norm(points_m - goal_m, axis=1) <= length_m
 
 
+def _endpoints(world: World, start_m: np.ndarray, goal_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, GridChecker, np.ndarray | None]:
+    """Start, goal (contiguous floats), the world's checker, and the answer when no graph is needed:
+    an empty path when an end is not free, the straight line when it is free; None otherwise."""
+    start = np.ascontiguousarray(start_m, dtype=float)
+    goal = np.ascontiguousarray(goal_m, dtype=float)
+    checker = slab_checker(world)
+    if not (checker.point_free(start) and checker.point_free(goal)):
+        return start, goal, checker, np.zeros((0, 3))
+    if checker.segment_free(start, goal):
+        return start, goal, checker, np.array([start, goal])
+    return start, goal, checker, None
+
+
 def graph_path_m(
     world: World,
     start_m: np.ndarray,
@@ -283,13 +296,9 @@ def graph_path_m(
     slab test), so the length is the same as its Dijkstra's (the path may differ among equal-length
     ties), but only a few pairs leaving the nodes with g + |node - goal| below the optimum are
     ever tested, not all N^2 pairs. Start and goal must be free."""
-    start = np.ascontiguousarray(start_m, dtype=float)
-    goal = np.ascontiguousarray(goal_m, dtype=float)
-    checker = slab_checker(world)
-    if not (checker.point_free(start) and checker.point_free(goal)):
-        return None
-    if checker.segment_free(start, goal):
-        return np.array([start, goal])
+    start, goal, checker, trivial = _endpoints(world, start_m, goal_m)
+    if trivial is not None:
+        return trivial if len(trivial) else None
     spacing = default_edge_spacing_m(world) if edge_spacing_m is None else float(edge_spacing_m)
     nodes = graph_nodes(world, spacing, int(max_points_per_edge), gap_reach_m)
     limit = np.inf if max_pair_length_m is None else float(max_pair_length_m) ** 2
@@ -412,13 +421,9 @@ def shortest_path_m(
     and each is at least the straight distance), and so does every node of their shortest paths,
     so the candidates are those of the whole graph (up to equal-length ties) at a fraction of its
     pairs."""
-    start = np.asarray(start_m, dtype=float)
-    goal = np.asarray(goal_m, dtype=float)
-    checker = slab_checker(world)
-    if not (checker.point_free(start) and checker.point_free(goal)):
-        return None
-    if checker.segment_free(start, goal):
-        return np.array([start, goal])
+    start, goal, checker, trivial = _endpoints(world, start_m, goal_m)
+    if trivial is not None:
+        return trivial if len(trivial) else None
     spacing = default_edge_spacing_m(world) if edge_spacing_m is None else float(edge_spacing_m)
     if optimum_bound_m is None:
         graph = visibility_graph(world, spacing, int(max_points_per_edge), gap_reach_m, max_pair_length_m)
