@@ -191,7 +191,7 @@ def test_backup_taken_before_a_foreign_mission_write_is_downloaded_again(mission
     assert transport.stored == held  # the mission as it was when the upload began, not the stale backup
 
 
-def test_failed_backup_download_is_tried_again_before_the_upload(mission):
+def test_failed_backup_download_is_retried_by_the_uploader(mission):
     transport = ScriptedTransport(downloads=[TransportError("TIMEOUT")])
     outcome, _ = run_job(mission, transport)
     assert outcome.ok, outcome
@@ -209,13 +209,3 @@ def test_daemon_counts_mission_writes_by_other_systems(mission):
     d._on_vehicle_message(mavlink.MAVLink_mission_ack_message(1, COMPONENT_ID, 0, 0), (1, 1), 0.0)
     d._on_vehicle_message(mavlink.MAVLink_mission_ack_message(255, 190, 0, 1), (1, 1), 0.0)  # a geofence
     assert d.mission_writes == 1 and d._take_mission_acks() == [0]
-
-
-def test_backup_that_never_downloads_leaves_it_to_the_uploader(mission):
-    # Every download fails: the pipeline stops trying upload_deadline_s after the first began,
-    # the upload still runs, and the final text says the previous mission was unknown.
-    transport = ScriptedTransport(uploads=[TransportError("DENIED", mavlink.MAV_MISSION_DENIED)],
-                                  downloads=[TransportError("TIMEOUT")] * 50)
-    outcome, _ = run_job(mission, transport, cfg=config(upload_deadline_s=0.5))
-    assert outcome.reason == Reason.UPLOAD_FAILED, outcome
-    assert transport.calls.count("upload") == 1 and "previous mission unknown" in outcome.text, outcome.text

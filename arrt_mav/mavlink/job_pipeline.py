@@ -296,31 +296,18 @@ class JobPipeline:
 
     async def take_backup(self, job: PlanJob, ctx: JobContext, backup: Backup | None) -> list[Any] | None:
         """The mission to restore after a failure, or None: the uploader downloads it itself (no
-        backup started, every download failed, or the mission may have changed since it began).
-        A failed download is tried again here, until upload_deadline_s after the first began: on a
-        lossy link that time is not taken from the upload's own deadline."""
+        backup started, its download failed, or the mission may have changed since it began)."""
         if backup is None:
             return None
-        from arrt_mav.mavlink.uploader import download_mission
-
         t = time.monotonic()
         try:
             items = await backup.task
         except (TransportError, asyncio.TimeoutError) as exc:
-            items = None
-            while items is None:
-                event("info", "backup_download_again", job_id=job.job_id,
-                      error=getattr(exc, "result", None) or "timeout")
-                remaining_s = backup.started_s + self.config.upload_deadline_s - time.monotonic()
-                if remaining_s <= 0:
-                    backup.wait_s = time.monotonic() - t
-                    return None
-                try:
-                    await asyncio.sleep(min(0.2, remaining_s))  # a transport that fails at once must not spin
-                    items = await download_mission(ctx.transport, max(0.01, remaining_s - 0.2))
-                except (TransportError, asyncio.TimeoutError) as again:
-                    exc = again
-        backup.wait_s = time.monotonic() - t
+            event("info", "backup_download_again", job_id=job.job_id,
+                  error=getattr(exc, "result", None) or "timeout")
+            return None
+        finally:
+            backup.wait_s = time.monotonic() - t
         writes = ctx.mission_writes() if ctx.mission_writes is not None else None
         if writes is None or writes != backup.writes:
             event("info", "backup_download_again", job_id=job.job_id,
