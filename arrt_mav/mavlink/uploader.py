@@ -637,12 +637,13 @@ async def _recover(transport: MissionTransport, policy: UploadPolicy, backup: li
     return Recovery("cleared", True, detail or "mission cleared and read back empty")
 
 
-def _aborted_by_vehicle(exc: TransportError) -> int | None:
-    """The MAV_MISSION_* code when the vehicle itself ended the transfer (ERROR / OPERATION_CANCELLED)."""
+def _ended_by_vehicle(exc: TransportError, transfer: str, attempt: int) -> TransferAbortedError | None:
+    """The error to report when the vehicle itself ended the `transfer` (ERROR / OPERATION_CANCELLED), else None."""
     code = exc.mission_result if exc.mission_result is not None else MAVSDK_RESULT_TO_MISSION.get(exc.result)
-    if code in (mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_OPERATION_CANCELLED):
-        return code
-    return None
+    if code not in (mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_OPERATION_CANCELLED):
+        return None
+    return TransferAbortedError(f"vehicle ended the {transfer}: {mission_result_name(code)} ({code}); MAVSDK {exc.result}",
+                                code, exc.result, attempt)
 
 
 async def _upload_and_verify(
@@ -687,13 +688,7 @@ async def _upload_and_verify(
             last = UploadTimeoutError("read-back did not complete within the deadline", attempt)
             return None
         except TransportError as exc:
-            code = _aborted_by_vehicle(exc)
-            if code is not None:
-                last = TransferAbortedError(
-                    f"vehicle ended the read-back: {mission_result_name(code)} ({code}); MAVSDK {exc.result}",
-                    code, exc.result, attempt)
-            else:
-                last = UploadTimeoutError(f"read-back failed: {exc.result}", attempt)
+            last = _ended_by_vehicle(exc, "read-back", attempt) or UploadTimeoutError(f"read-back failed: {exc.result}", attempt)
             return None
         finally:
             verify_s += clock() - t
@@ -733,14 +728,9 @@ async def _upload_and_verify(
                     continue
                 timed_out = True
             else:
-                aborted = _aborted_by_vehicle(exc)
-                if aborted is not None:
-                    # The vehicle said so itself: not a timeout (retried, as a stalled lossy link ends this way).
-                    last = TransferAbortedError(
-                        f"vehicle ended the upload: {mission_result_name(aborted)} ({aborted}); MAVSDK {exc.result}",
-                        aborted, exc.result, attempt)
-                else:
-                    last = UploadTimeoutError(f"upload failed: MAVSDK {exc.result}, vehicle {mission_result_name(code)}", attempt)
+                # The vehicle said so itself: not a timeout (retried, as a stalled lossy link ends this way).
+                last = _ended_by_vehicle(exc, "upload", attempt) or UploadTimeoutError(
+                    f"upload failed: MAVSDK {exc.result}, vehicle {mission_result_name(code)}", attempt)
                 continue
         else:
             upload_s += clock() - t
