@@ -561,6 +561,16 @@ _PLAN_FRAME_TO_UPLOAD_FRAME = {
 }
 
 
+def plan_mission_section(document: Any, source: str) -> dict:
+    """The `mission` object of a QGroundControl `.plan` document, or PlanFileError naming what is wrong."""
+    if not isinstance(document, dict) or document.get("fileType") != "Plan":
+        raise PlanFileError(f'{source}: fileType: not a QGroundControl plan (expected "fileType": "Plan")')
+    mission = document.get("mission")
+    if not isinstance(mission, dict):
+        raise PlanFileError(f"{source}: mission: missing or not an object")
+    return mission
+
+
 def parse_plan(document: Any, source: str = "<plan>", *, ardupilot_home: bool | None = None) -> tuple[list[MissionItem], Origin]:
     """Items (in the upload frames: lat/lon x 1e7 ints) and planned home of a `.plan` document.
 
@@ -579,11 +589,7 @@ def parse_plan(document: Any, source: str = "<plan>", *, ardupilot_home: bool | 
             raise fail(field_name, f"expected a finite number{' or null' if allow_null else ''}, got {value!r}")
         return value
 
-    if not isinstance(document, dict) or document.get("fileType") != "Plan":
-        raise fail("fileType", 'not a QGroundControl plan (expected "fileType": "Plan")')
-    mission = document.get("mission")
-    if not isinstance(mission, dict):
-        raise fail("mission", "missing or not an object")
+    mission = plan_mission_section(document, source)
     home = mission.get("plannedHomePosition")
     if not isinstance(home, list) or len(home) != 3:
         raise fail("mission.plannedHomePosition", f"expected [lat, lon, alt AMSL], got {home!r}")

@@ -52,6 +52,7 @@ from arrt_mav.mission import (
     PlanFileError,
     POSITIONAL_COMMANDS,
     load_plan_json,
+    plan_mission_section,
 )
 from arrt_mav.world import Mission, MissionError, Origin, Vehicle, check_free_endpoint
 
@@ -171,11 +172,7 @@ def parse_drawn_plan(document: Any, source: str = "<plan>") -> DrawnPlan:
     def fail(field_name: str, what: str) -> PlanFileError:
         return PlanFileError(f"{source}: {field_name}: {what}")
 
-    if not isinstance(document, dict) or document.get("fileType") != "Plan":
-        raise fail("fileType", 'not a QGroundControl plan (expected "fileType": "Plan")')
-    mission = document.get("mission")
-    if not isinstance(mission, dict):
-        raise fail("mission", "missing or not an object")
+    mission = plan_mission_section(document, source)
     home = mission.get("plannedHomePosition")
     values = [_number_or_none(v) for v in home] if isinstance(home, list) and len(home) == 3 else []
     if len(values) != 3 or None in values or abs(values[0]) > 90 or abs(values[1]) > 180:
