@@ -34,14 +34,6 @@ def test_lazy_astar_finds_the_full_graphs_shortest_path(world, start, goal, grap
         assert np.array_equal(lazy[0], start) and np.array_equal(lazy[-1], goal)
 
 
-@pytest.mark.parametrize("world,start,goal", list(_pairs()))
-def test_the_ellipse_graph_refines_to_the_full_graphs_path(world, start, goal):
-    full = shortest_path_m(world, start, goal)
-    bound = graph_path_m(world, start, goal)
-    pruned = shortest_path_m(world, start, goal, optimum_bound_m=path_length_m(bound))
-    assert path_length_m(pruned) == pytest.approx(path_length_m(full), rel=1e-9)
-
-
 def test_lazy_astar_reports_no_path_when_the_graph_is_apart():
     case = hard.hard_case("hard-enclosure-roof-1")
     v = case.vehicles[0]

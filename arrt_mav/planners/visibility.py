@@ -243,24 +243,14 @@ def visibility_graph(
     None = the smaller of the spacing and the default spacing (the guarantee of the module notes).
     max_pair_length_m: join only nodes this close (a sparser, faster, no longer exact graph)."""
     nodes = graph_nodes(world, spacing_m, max_points_per_edge, gap_reach_m)
-    return _graph_of(nodes, np.ones(len(nodes.points_m), dtype=bool), slab_checker(world), max_pair_length_m)
-
-
-def _graph_of(nodes: GraphNodes, keep: np.ndarray, checker: GridChecker, max_pair_length_m: float | None) -> VisibilityGraph:
-    """The visibility graph over the kept nodes."""
-    points, node_edge, sides = nodes.points_m[keep], nodes.node_edge[keep], nodes.node_sides[keep]
-    pi, pj = _visible_pairs(points, sides, node_edge, checker, max_pair_length_m)
+    points, node_edge, sides = nodes.points_m, nodes.node_edge, nodes.node_sides
+    pi, pj = _visible_pairs(points, sides, node_edge, slab_checker(world), max_pair_length_m)
     lengths = np.linalg.norm(points[pj] - points[pi], axis=1)
     n = len(points)
     # csgraph treats explicit zeros as missing edges; coincident nodes are joined at ~0 cost.
     weights = np.maximum(lengths, 1e-12)
     matrix = coo_matrix((np.concatenate([weights, weights]), (np.concatenate([pi, pj]), np.concatenate([pj, pi]))), shape=(n, n)).tocsr()
-    return VisibilityGraph(nodes.edges, points, node_edge, nodes.node_t[keep], sides, pi, pj, lengths, matrix)
-
-
-def within_ellipse(points_m: np.ndarray, start_m: np.ndarray, goal_m: np.ndarray, length_m: float) -> np.ndarray:
-    """bool (N,): |start - p| + |p - goal| <= length_m: the only places a path of that length can pass."""
-    return np.linalg.norm(points_m - start_m, axis=1) + np.linalg.norm(points_m - goal_m, axis=1) <= length_m
+    return VisibilityGraph(nodes.edges, points, node_edge, nodes.node_t, sides, pi, pj, lengths, matrix)
 
 
 def _endpoints(world: World, start_m: np.ndarray, goal_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, GridChecker, np.ndarray | None]:
@@ -408,29 +398,16 @@ def shortest_path_m(
     gap_reach_m: float | None = None,
     optimise: bool = True,
     max_pair_length_m: float | None = None,
-    optimum_bound_m: float | None = None,
 ) -> np.ndarray | None:
     """The (refined) shortest free path start -> goal, (K, 3), or None if there is none.
 
     Start and goal must be free and inside the bounds (as `check_free_endpoint` ensures).
-    optimise=False: the shortest graph path as it is (no bends slid along their edges).
-    optimum_bound_m: a length the graph's shortest path is known not to exceed (e.g.
-    `graph_path_m`'s). Then only the nodes within the ellipse |s - p| + |p - g| <= bound *
-    (1 + margin_fraction) join the graph, built for this query alone (not cached): every node of
-    every candidate lies there (its graph distances from both ends add up to no more than that,
-    and each is at least the straight distance), and so does every node of their shortest paths,
-    so the candidates are those of the whole graph (up to equal-length ties) at a fraction of its
-    pairs."""
+    optimise=False: the shortest graph path as it is (no bends slid along their edges)."""
     start, goal, checker, trivial = _endpoints(world, start_m, goal_m)
     if trivial is not None:
         return trivial if len(trivial) else None
     spacing = default_edge_spacing_m(world) if edge_spacing_m is None else float(edge_spacing_m)
-    if optimum_bound_m is None:
-        graph = visibility_graph(world, spacing, int(max_points_per_edge), gap_reach_m, max_pair_length_m)
-    else:
-        nodes = graph_nodes(world, spacing, int(max_points_per_edge), gap_reach_m)
-        bound = float(optimum_bound_m) * (1.0 + margin_fraction) * (1.0 + 1e-9)  # slack: sums in another order
-        graph = _graph_of(nodes, within_ellipse(nodes.points_m, start, goal, bound), checker, max_pair_length_m)
+    graph = visibility_graph(world, spacing, int(max_points_per_edge), gap_reach_m, max_pair_length_m)
     candidates = candidate_node_paths(
         graph, start, goal, checker, max_candidates=max_candidates, margin_fraction=margin_fraction
     )
