@@ -12,10 +12,10 @@ after editing broad_phase.py (its notes).
 
 from __future__ import annotations
 
-import heapq
+import time
 
 import numpy as np
-from numba import njit
+from numba import njit, objmode
 
 from arrt_mav.broad_phase import seg_free
 
@@ -111,40 +111,76 @@ def _bucket(points, cell_m):
 
 
 @njit(cache=True, inline="always")
-def _offer(u, v, gu, pts, sides, node_edge, n, max_length_sq, closed, h, heap, s_idx):
-    """Lazy A*: push pair u -> v untested (the screens only); it is tested when popped."""
-    if closed[v] or v == s_idx:
-        return
-    node_pair = u < n and v < n
-    if node_pair and node_edge[u] == node_edge[v]:
-        return
-    d0 = pts[v, 0] - pts[u, 0]
-    d1 = pts[v, 1] - pts[u, 1]
-    d2 = pts[v, 2] - pts[u, 2]
-    length_sq = d0 * d0 + d1 * d1 + d2 * d2
-    if node_pair and length_sq > max_length_sq:
-        return
-    if u < n and not _useful(sides, u, d0, d1, d2, 1.0):
-        return
-    if v < n and not _useful(sides, v, d0, d1, d2, -1.0):
-        return
-    tentative = gu + max(np.sqrt(length_sq), 1e-12)
-    heapq.heappush(heap, (tentative + h[v], tentative, v, u))
+def _heap_push(keys, ids, size, key, idx):
+    """Sift (key, idx) up a binary min-heap of `size` entries held in keys/ids."""
+    i = size
+    while i > 0:
+        parent = (i - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[i] = keys[parent]
+        ids[i] = ids[parent]
+        i = parent
+    keys[i] = key
+    ids[i] = idx
+
+
+@njit(cache=True, inline="always")
+def _heap_drop_root(keys, ids, size):
+    """Remove the root of a heap of `size` entries (the caller has read it)."""
+    last_key = keys[size - 1]
+    last_id = ids[size - 1]
+    n = size - 1
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= n:
+            break
+        if child + 1 < n and keys[child + 1] < keys[child]:
+            child += 1
+        if keys[child] >= last_key:
+            break
+        keys[i] = keys[child]
+        ids[i] = ids[child]
+        i = child
+    if n > 0:
+        keys[i] = last_key
+        ids[i] = last_id
 
 
 @njit(cache=True)
-def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g):
-    """Bend nodes (indices into points) of a shortest graph path start -> goal, in order, or
-    [-1] when the graph does not connect them.
+def _grown(array, used, capacity):
+    out = np.empty(capacity, dtype=array.dtype)
+    out[:used] = array[:used]
+    return out
+
+
+@njit(cache=True)
+def _now_s():
+    with objmode(t="float64"):
+        t = time.perf_counter()
+    return t
+
+
+CLOCK_EVERY_POPS = 4096  # how often the search reads the clock (objmode costs a few microseconds)
+
+
+@njit(cache=True)
+def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, weight, deadline_s):
+    """Bend nodes (indices into points) of a shortest graph path start -> goal, in order;
+    [-1] when the graph does not connect them, [-2] when `deadline_s` (perf_counter seconds,
+    inf: none) passed first.
 
     The graph is `visible_pairs`' over the nodes plus start and goal (joined to every visible,
     tangency-screened node at any length). Lazy A* with the straight-line distance to the goal
-    (a consistent heuristic): pairs are queued untested and tested only when popped; pops come
-    in order of cost + heuristic, so the first free pair that reaches a node is its shortest,
-    and only pairs whose cost + heuristic is below the optimum and that come first to their
-    node are ever tested (measured 2-3x fewer tests than testing on expansion). With a finite
-    pair length a node meets only the nodes in the 27 grid cubes (side: that length) around its
-    own. The queue holds every screened pair leaving an expanded node."""
+    times `weight` as heuristic: weight 1 is consistent, so the path is a shortest one; weight
+    w > 1 (weighted A*) ends at most w times longer and expands far fewer nodes where many
+    paths are nearly as short (a dense city). Pairs are queued untested and tested only when
+    popped; pops come in order of cost + heuristic, so the first free pair that reaches a node
+    is its shortest, and only pairs that come first to their node are ever tested (measured
+    2-3x fewer tests than testing on expansion). With a finite pair length a node meets only
+    the nodes in the 27 grid cubes (side: that length) around its own. The queue is a binary
+    heap over arrays of every screened pair leaving an expanded node."""
     n = points.shape[0]
     s_idx = n
     g_idx = n + 1
@@ -156,14 +192,30 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g):
     closed = np.zeros(n + 2, dtype=np.bool_)
     h = np.empty(n + 2)
     for v in range(n + 2):
-        h[v] = np.sqrt((pts[v, 0] - goal[0]) ** 2 + (pts[v, 1] - goal[1]) ** 2 + (pts[v, 2] - goal[2]) ** 2)
+        h[v] = weight * np.sqrt((pts[v, 0] - goal[0]) ** 2 + (pts[v, 1] - goal[1]) ** 2 + (pts[v, 2] - goal[2]) ** 2)
     bounded = max_length_sq < np.inf and n > 0
     cell_m = np.sqrt(max_length_sq) if bounded else 1.0
     origin, shape, cell_start, cell_nodes = _bucket(points, cell_m if bounded else 1e300)
-    heap = [(h[s_idx], 0.0, s_idx, -1)]
-    found = False
-    while len(heap) > 0:
-        f, gu, u, p = heapq.heappop(heap)
+    capacity = 1 << 12
+    keys = np.empty(capacity)  # the heap: f = g + h, and the entry it orders
+    ids = np.empty(capacity, dtype=np.int64)
+    entry_g = np.empty(capacity)  # entries, by push order: cost at v, v, the node it came from
+    entry_v = np.empty(capacity, dtype=np.int64)
+    entry_u = np.empty(capacity, dtype=np.int64)
+    keys[0], ids[0], entry_g[0], entry_v[0], entry_u[0] = h[s_idx], 0, 0.0, s_idx, -1
+    size = 1
+    pushed = 1
+    pops = 0
+    timed = deadline_s < np.inf
+    candidates = np.empty(n + 1, dtype=np.int64)
+    while size > 0:
+        pops += 1
+        if timed and pops % CLOCK_EVERY_POPS == 0 and _now_s() >= deadline_s:
+            return np.full(1, -2, dtype=np.int64)
+        e = ids[0]
+        _heap_drop_root(keys, ids, size)
+        size -= 1
+        u, p, gu = entry_v[e], entry_u[e], entry_g[e]
         if closed[u]:
             continue
         if p >= 0 and check and not seg_free(pts[p], pts[u], g):
@@ -171,11 +223,12 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g):
         closed[u] = True
         parent[u] = p
         if u == g_idx:
-            found = True
             break
+        count = 0
         if not bounded or u == s_idx:
             for v in range(n):
-                _offer(u, v, gu, pts, sides, node_edge, n, max_length_sq, closed, h, heap, s_idx)
+                candidates[count] = v
+                count += 1
         else:
             cx = min(shape[0] - 1, int(np.floor((pts[u, 0] - origin[0]) / cell_m)))
             cy = min(shape[1] - 1, int(np.floor((pts[u, 1] - origin[1]) / cell_m)))
@@ -184,10 +237,42 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g):
                 for y in range(max(0, cy - 1), min(shape[1], cy + 2)):
                     for z in range(max(0, cz - 1), min(shape[2], cz + 2)):
                         c = (x * shape[1] + y) * shape[2] + z
-                        for e in range(cell_start[c], cell_start[c + 1]):
-                            _offer(u, cell_nodes[e], gu, pts, sides, node_edge, n, max_length_sq, closed, h, heap, s_idx)
-        _offer(u, g_idx, gu, pts, sides, node_edge, n, max_length_sq, closed, h, heap, s_idx)
-    if not found:
+                        for k in range(cell_start[c], cell_start[c + 1]):
+                            candidates[count] = cell_nodes[k]
+                            count += 1
+        candidates[count] = g_idx
+        count += 1
+        for k in range(count):
+            v = candidates[k]
+            if closed[v] or v == s_idx:
+                continue
+            node_pair = u < n and v < n
+            if node_pair and node_edge[u] == node_edge[v]:
+                continue
+            d0 = pts[v, 0] - pts[u, 0]
+            d1 = pts[v, 1] - pts[u, 1]
+            d2 = pts[v, 2] - pts[u, 2]
+            length_sq = d0 * d0 + d1 * d1 + d2 * d2
+            if node_pair and length_sq > max_length_sq:
+                continue
+            if u < n and not _useful(sides, u, d0, d1, d2, 1.0):
+                continue
+            if v < n and not _useful(sides, v, d0, d1, d2, -1.0):
+                continue
+            if pushed == entry_g.shape[0]:
+                grown = 2 * pushed
+                entry_g = _grown(entry_g, pushed, grown)
+                entry_v = _grown(entry_v, pushed, grown)
+                entry_u = _grown(entry_u, pushed, grown)
+            if size == keys.shape[0]:
+                keys = _grown(keys, size, 2 * size)
+                ids = _grown(ids, size, 2 * size)
+            tentative = gu + max(np.sqrt(length_sq), 1e-12)
+            entry_g[pushed], entry_v[pushed], entry_u[pushed] = tentative, v, u
+            _heap_push(keys, ids, size, tentative + h[v], pushed)
+            size += 1
+            pushed += 1
+    if not closed[g_idx]:
         return np.full(1, -1, dtype=np.int64)
     count = 0
     v = parent[g_idx]

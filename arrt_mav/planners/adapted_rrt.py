@@ -23,11 +23,14 @@ variables are the dim step lengths (Table 2; DESIGN.md §4 decisions 1-8):
   ranked, and the best path so far is kept (Algorithm 3, line 17).
 
 With `settings.refine` (the default mode) the complete global stage (global_stage.py: the exact
-shortest path by lazy obstacle inclusion) adds its candidate: when it is certified it is the
-optimum and the only one refined, otherwise it joins the best few distinct Adapted-RRT paths, all
-are post-optimised (refine.py) and the shortest kept; `stats["winner_source"]` says which won and
-the convergence curve ends with the reported cost. Without it (`--paper`) the result is the
-method alone. Options `global_stage` (bool), `global_time_s`, `global_max_boxes` bound the stage.
+shortest path by lazy obstacle inclusion, or on dense maps a whole-world coarse search) adds its
+candidate. A certified one is the optimum and the only one refined. A coarse one is refined
+first, beside only the method's best (`REFINE_BESIDE_COARSE`: the coarse path won every city
+run, and each refine of a long path costs 0.05-0.3 s). Otherwise the best few distinct
+Adapted-RRT paths are post-optimised (refine.py). The shortest is kept, `stats["winner_source"]`
+says which won, and the convergence curve ends with the reported cost. Without it (`--paper`)
+the result is the method alone. Options `global_stage` (bool), `global_time_s`,
+`global_max_boxes` bound the stage.
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ STEP_MIN_R = 0.05
 STEP_MAX_R = 2.0
 BETA_DEG = 15.0
 REFINE_CANDIDATES = 4
+REFINE_BESIDE_COARSE = 1  # the method's candidates refined beside a coarse global path (refine is the cost on big maps)
 DEFAULT_A_SCHEDULE = {"gwo": "linear", "igwo": "quadratic", "exgwo": "linear"}
 ANGLE_READINGS = ("drawn", "optimised")
 # Measured in --paper mode on the paper's 12 cases (docs/benchmarks.md): optimised angles are better
@@ -233,9 +237,9 @@ def finish_with_global_stage(
         }
         if found.certified:  # the optimum (global_stage.py): refining the others cannot beat it
             candidates, sources = [found.path_m], ["global"]
-        elif found.path_m is not None:
-            candidates = [*candidates, found.path_m]
-            sources.append("global")
+        elif found.path_m is not None:  # a whole-world coarse path: the method's best few join it
+            candidates = [found.path_m, *candidates[:REFINE_BESIDE_COARSE]]
+            sources = ["global", *sources[:REFINE_BESIDE_COARSE]]
     method_cost_m = stats.get("paper_cost_m")
     result = finish_plan(problem, settings, candidates, tuple(convergence), deadline, stats, checker)
     if method_cost_m is not None:

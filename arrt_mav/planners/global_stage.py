@@ -25,12 +25,21 @@ are boxes; in practice a few, because only the boxes around the answer are ever 
 
 The result carries `certified`: True when the path is the shortest among the included boxes and
 free in the whole world (the relaxation argument above) on the visibility planner's default
-graph. Above `COARSE_ABOVE_BOXES` included boxes (unless a spacing is given) the graph keeps
-corners, points every `COARSE_SPACING_DEFAULTS` default spacings and the gap nodes of touching
-boxes, joined up to `COARSE_PAIR_SPACINGS` default spacings apart, and the bends of its one
-shortest path are slid: its path is then a candidate, not certified. When the time
-budget, the box limit or the round limit runs out first there is no path from this stage and the
-caller relies on its other candidates.
+graph.
+
+Dense maps: once more than `COARSE_ABOVE_BOXES` boxes are included (unless a spacing is given),
+inclusion stops and one search runs on the whole world instead. Measured on the 10,000-building
+city, the relaxed path there gains only ~90 boxes a round, each round slower than the last (22
+rounds, 1,945 boxes, 230 s to converge), because the shortest way past the included boxes always
+runs into their neighbours. The whole-world search instead tests every pair it pops against every
+box, so its path is free as found; what keeps it fast is a coarse graph (`coarse_nodes`: corners,
+points every `COARSE_SPACING_DEFAULTS` default spacings, gap nodes only where boxes touch; built
+once per world), pairs only up to a length within which a node meets about `COARSE_NEIGHBOURS`
+others (`coarse_pair_length_m`: 142 m on the 1,000-building city, 45 m on the 10,000), and weighted
+A* (`COARSE_WEIGHT`): its path is at most that factor longer than the coarse graph's shortest, and
+it expands a fraction of the nodes where many routes are nearly as short. Its path is a
+candidate for refine, not certified. When the time budget, the box limit or the round limit runs
+out first there is no path from this stage and the caller relies on its other candidates.
 """
 
 from __future__ import annotations
@@ -40,14 +49,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arrt_mav.collision import cached_per_world
 from arrt_mav.planners.checker import world_checker
-from arrt_mav.planners.visibility import default_edge_spacing_m, graph_path_m, shortest_path_m
+from arrt_mav.planners.visibility import GraphNodes, default_edge_spacing_m, graph_nodes, graph_path_m, shortest_path_m
 from arrt_mav.world import World
 
 DEFAULT_MAX_ROUNDS = 64
 COARSE_ABOVE_BOXES = 32
 COARSE_SPACING_DEFAULTS = 1.7  # the coarse graph's edge spacing, in default spacings (measured: 25 m on the 1 km cities)
-COARSE_PAIR_SPACINGS = 10.0
+COARSE_PAIR_SPACINGS = 10.0  # the longest coarse pair, in default spacings
+COARSE_NEIGHBOURS = 500  # a coarse pair's length: a node meets about this many nodes within it
+COARSE_WEIGHT = 1.02  # weighted A* on the coarse graph (measured on the cities, docs/benchmarks.md)
 
 
 @dataclass(frozen=True)
@@ -68,6 +80,33 @@ def _boxes_hit(world: World, path_m: np.ndarray) -> np.ndarray:
     return np.flatnonzero(checker.hits(path_m[:-1], path_m[1:]).any(axis=0))
 
 
+@cached_per_world
+def coarse_nodes(world: World) -> GraphNodes:
+    """The whole world's coarse graph nodes (module notes), built once per world."""
+    return graph_nodes(world, COARSE_SPACING_DEFAULTS * default_edge_spacing_m(world), gap_reach_m=0.0)
+
+
+def coarse_pair_length_m(world: World, node_count: int) -> float:
+    """The radius of a ball holding about COARSE_NEIGHBOURS of the world's nodes, were they
+    spread evenly over the map, capped at COARSE_PAIR_SPACINGS default spacings: dense maps
+    join only near nodes (a long pair there is nearly always blocked), open ones far ones."""
+    volume_m3 = float(np.prod(np.maximum(np.subtract(world.bounds_max_m, world.bounds_min_m), 1e-9)))
+    radius_m = (3.0 * COARSE_NEIGHBOURS * volume_m3 / (4.0 * np.pi * max(node_count, 1))) ** (1.0 / 3.0)
+    return min(radius_m, COARSE_PAIR_SPACINGS * default_edge_spacing_m(world))
+
+
+def _coarse_world_path(world: World, start: np.ndarray, goal: np.ndarray, deadline_s: float | None) -> np.ndarray | None:
+    """Weighted lazy A* over the whole world's coarse graph, every pair tested against every box
+    (module notes); None when the graph does not connect start and goal or the deadline passed
+    first. Its bends are not slid here: refine does that and more (measured: sliding first saves
+    refine no time)."""
+    nodes = coarse_nodes(world)
+    return graph_path_m(
+        world, start, goal, nodes=nodes, max_pair_length_m=coarse_pair_length_m(world, len(nodes.points_m)),
+        weight=COARSE_WEIGHT, deadline_s=deadline_s,
+    )
+
+
 def global_shortest_path(
     world: World,
     start_m: np.ndarray,
@@ -81,44 +120,32 @@ def global_shortest_path(
     """The shortest free path by lazy obstacle inclusion (module notes). Start and goal must be free.
 
     It gives up (path None, connected True) after `max_rounds` rounds, once more than
-    `max_boxes` boxes are included, or once `time_limit_s` has passed (checked between rounds)."""
+    `max_boxes` boxes are included, or once `time_limit_s` has passed (checked between rounds
+    and inside the whole-world search)."""
     t0 = time.perf_counter()
     start = np.asarray(start_m, dtype=float)
     goal = np.asarray(goal_m, dtype=float)
     included = set(_boxes_hit(world, np.stack([start, goal])).tolist())
     rounds = 0
-    coarse = False  # a coarse graph's path is a good candidate but not certified: its graph may miss the best bends
     while True:
         rounds += 1
+        if edge_spacing_m is None and len(included) > COARSE_ABOVE_BOXES:  # dense: one whole-world search
+            deadline_s = None if time_limit_s is None else t0 + time_limit_s
+            path = _coarse_world_path(world, start, goal, deadline_s)
+            return GlobalResult(path, False, True, rounds, len(world.boxes), time.perf_counter() - t0)
         sub = World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in sorted(included)), world.clearance_m)
-        spacing, reach, pair_m = edge_spacing_m, None, None
-        if spacing is None and len(included) > COARSE_ABOVE_BOXES:
-            # corners, gap nodes only where boxes touch an edge, node pairs only up to
-            # COARSE_PAIR_SPACINGS default spacings apart; the bends then slide along their edges
-            spacing, reach, coarse = COARSE_SPACING_DEFAULTS * default_edge_spacing_m(world), 0.0, True
-            pair_m = COARSE_PAIR_SPACINGS * default_edge_spacing_m(world)
-        kw = dict(edge_spacing_m=spacing, gap_reach_m=reach, max_pair_length_m=pair_m)
         # The raw graph path first; only once it is free in the whole world are its bends slid
-        # along their edges, and that path is checked again. Coarse rounds search by lazy A*
-        # (no graph of all pairs is built: the sub-worlds of a big map are new every round);
-        # exact rounds use the sub-world's full graph, cached (small maps: the same sub-worlds
-        # recur across vehicles and plans, and a long corridor's many edge nodes make A*'s
-        # queue of untested pairs large).
-        if coarse:
-            path = graph_path_m(sub, start, goal, **kw)
-        else:
-            path = shortest_path_m(sub, start, goal, optimise=False, **kw)
+        # along their edges (several candidate edge sequences), and that path is checked again.
+        # The sub-world's full graph is cached: the same boxes recur across vehicles and plans.
+        path = shortest_path_m(sub, start, goal, optimise=False, edge_spacing_m=edge_spacing_m)
         if path is not None and len(_boxes_hit(world, path)) == 0:
-            if coarse:  # the coarse graph ranks edge sequences too roughly for several candidates to pay
-                path = graph_path_m(sub, start, goal, optimise=True, **kw)
-            else:  # the sub-world's full graph is cached: the same boxes recur across vehicles and plans
-                path = shortest_path_m(sub, start, goal, **kw)
+            path = shortest_path_m(sub, start, goal, edge_spacing_m=edge_spacing_m)
         elapsed = time.perf_counter() - t0
-        if path is None:  # a sparse (coarse) graph proves nothing; only the exact graph's "apart" counts
-            return GlobalResult(None, False, coarse, rounds, len(included), elapsed)
+        if path is None:  # start and goal are apart among a subset of the boxes: so in the world
+            return GlobalResult(None, False, False, rounds, len(included), elapsed)
         new = set(_boxes_hit(world, path).tolist()) - included
         if not new:
-            return GlobalResult(path, not coarse, True, rounds, len(included), elapsed)
+            return GlobalResult(path, True, True, rounds, len(included), elapsed)
         included |= new
         too_many = max_boxes is not None and len(included) > max_boxes
         if too_many or rounds >= max_rounds or (time_limit_s is not None and elapsed >= time_limit_s):

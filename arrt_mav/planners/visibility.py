@@ -276,11 +276,17 @@ def graph_path_m(
     gap_reach_m: float | None = None,
     max_pair_length_m: float | None = None,
     optimise: bool = False,
+    weight: float = 1.0,
+    deadline_s: float | None = None,
+    nodes: GraphNodes | None = None,
 ) -> np.ndarray | None:
     """The shortest path of the visibility graph start -> goal, by lazy A* whose pairs are
     tested only when they come first to their node (`_visibility_kernels.astar_path`), or None. optimise=True:
     its bends then slid along their edges (this one edge sequence; `shortest_path_m` refines
-    several).
+    several). weight > 1: weighted A*, a path at most that many times the graph's shortest,
+    found much faster on dense maps. deadline_s (a `time.perf_counter()` instant): None once
+    it has passed. nodes: `graph_nodes(world, ...)` built before (the other node arguments are
+    then unused).
 
     The graph is the one `shortest_path_m` searches (same nodes, pairs, tangency screen, exact
     slab test), so the length is the same as its Dijkstra's (the path may differ among equal-length
@@ -289,12 +295,14 @@ def graph_path_m(
     start, goal, checker, trivial = _endpoints(world, start_m, goal_m)
     if trivial is not None:
         return trivial if len(trivial) else None
-    spacing = default_edge_spacing_m(world) if edge_spacing_m is None else float(edge_spacing_m)
-    nodes = graph_nodes(world, spacing, int(max_points_per_edge), gap_reach_m)
+    if nodes is None:
+        spacing = default_edge_spacing_m(world) if edge_spacing_m is None else float(edge_spacing_m)
+        nodes = graph_nodes(world, spacing, int(max_points_per_edge), gap_reach_m)
     limit = np.inf if max_pair_length_m is None else float(max_pair_length_m) ** 2
     order = astar_path_kernel(
         np.ascontiguousarray(nodes.points_m), np.ascontiguousarray(nodes.node_sides, dtype=float),
         np.ascontiguousarray(nodes.node_edge, dtype=np.int64), start, goal, limit, len(checker.lo_m) > 0, checker.grid,
+        float(weight), np.inf if deadline_s is None else float(deadline_s),
     )
     if len(order) == 1 and order[0] < 0:
         return None
