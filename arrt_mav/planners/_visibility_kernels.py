@@ -112,7 +112,7 @@ def _bucket(points, cell_m):
 
 @njit(cache=True, inline="always")
 def _heap_push(keys, ids, size, key, idx):
-    """Sift (key, idx) up a binary min-heap of `size` entries held in keys/ids."""
+    """Sift (key, idx) up a binary min-heap of `size` entries held in keys/ids (room for one more)."""
     i = size
     while i > 0:
         parent = (i - 1) >> 1
@@ -180,7 +180,7 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, w
     is its shortest, and only pairs that come first to their node are ever tested (measured
     2-3x fewer tests than testing on expansion). With a finite pair length a node meets only
     the nodes in the 27 grid cubes (side: that length) around its own. The queue is a binary
-    heap over arrays of every screened pair leaving an expanded node."""
+    heap over arrays of every screened pair leaving an expanded node, 16 bytes a pair."""
     n = points.shape[0]
     s_idx = n
     g_idx = n + 1
@@ -196,15 +196,12 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, w
     bounded = max_length_sq < np.inf and n > 0
     cell_m = np.sqrt(max_length_sq) if bounded else 1.0
     origin, shape, cell_start, cell_nodes = _bucket(points, cell_m if bounded else 1e300)
-    capacity = 1 << 12
-    keys = np.empty(capacity)  # the heap: f = g + h, and the entry it orders
-    ids = np.empty(capacity, dtype=np.int64)
-    entry_g = np.empty(capacity)  # entries, by push order: cost at v, v, the node it came from
-    entry_v = np.empty(capacity, dtype=np.int64)
-    entry_u = np.empty(capacity, dtype=np.int64)
-    keys[0], ids[0], entry_g[0], entry_v[0], entry_u[0] = h[s_idx], 0, 0.0, s_idx, -1
+    # The heap: f = g + h of a pair u -> v and the pair packed as v << 32 | (u + 1) (16 bytes an
+    # entry; g is f - h[v], exact to rounding, so nothing else is stored per pair).
+    keys = np.empty(1 << 12)
+    pairs = np.empty(1 << 12, dtype=np.int64)
+    keys[0], pairs[0] = h[s_idx], np.int64(s_idx) << 32
     size = 1
-    pushed = 1
     pops = 0
     timed = deadline_s < np.inf
     candidates = np.empty(n + 1, dtype=np.int64)
@@ -212,10 +209,12 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, w
         pops += 1
         if timed and pops % CLOCK_EVERY_POPS == 0 and _now_s() >= deadline_s:
             return np.full(1, -2, dtype=np.int64)
-        e = ids[0]
-        _heap_drop_root(keys, ids, size)
+        packed = pairs[0]
+        u = packed >> 32
+        p = (packed & 0xFFFFFFFF) - 1
+        gu = keys[0] - h[u]
+        _heap_drop_root(keys, pairs, size)
         size -= 1
-        u, p, gu = entry_v[e], entry_u[e], entry_g[e]
         if closed[u]:
             continue
         if p >= 0 and check and not seg_free(pts[p], pts[u], g):
@@ -259,19 +258,12 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, w
                 continue
             if v < n and not _useful(sides, v, d0, d1, d2, -1.0):
                 continue
-            if pushed == entry_g.shape[0]:
-                grown = 2 * pushed
-                entry_g = _grown(entry_g, pushed, grown)
-                entry_v = _grown(entry_v, pushed, grown)
-                entry_u = _grown(entry_u, pushed, grown)
             if size == keys.shape[0]:
                 keys = _grown(keys, size, 2 * size)
-                ids = _grown(ids, size, 2 * size)
+                pairs = _grown(pairs, size, 2 * size)
             tentative = gu + max(np.sqrt(length_sq), 1e-12)
-            entry_g[pushed], entry_v[pushed], entry_u[pushed] = tentative, v, u
-            _heap_push(keys, ids, size, tentative + h[v], pushed)
+            _heap_push(keys, pairs, size, tentative + h[v], (np.int64(v) << 32) | (u + 1))
             size += 1
-            pushed += 1
     if not closed[g_idx]:
         return np.full(1, -1, dtype=np.int64)
     count = 0
