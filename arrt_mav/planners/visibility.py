@@ -43,7 +43,9 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from arrt_mav.broad_phase import build_grid
 from arrt_mav.collision import GridChecker, points_in_boxes
+from arrt_mav.planners._gap_kernels import gap_nodes as gap_nodes_kernel
 from arrt_mav.planners._visibility_kernels import astar_path as astar_path_kernel
 from arrt_mav.planners._visibility_kernels import visible_pairs as visible_pairs_kernel
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
@@ -107,45 +109,31 @@ def _gap_nodes(edges: EdgeSet, lo_m: np.ndarray, hi_m: np.ndarray, reach_m: floa
     planes of the boxes around it. Wherever a box comes within `reach_m` of an edge (across the
     edge's two other axes) and its extent along the edge ends inside the edge, a node is placed
     `2 * NODE_OFFSET_M` beyond that face plane on the edge. So every opening narrower than the
-    edge spacing still has nodes at its corners, however narrow it is."""
+    edge spacing still has nodes at its corners, however narrow it is. Each edge looks only at
+    the boxes in the cells of a uniform grid around it (`_gap_kernels`), not at every box."""
     if edges.count == 0 or len(lo_m) == 0:
         return np.zeros(0, dtype=int), np.zeros(0), np.zeros((0, 3), dtype=int)
-    axis = np.argmax(np.abs(edges.vector_m), axis=1)
-    length = edges.vector_m[np.arange(edges.count), axis]
-    ids, ts = [], []
-    step = max(1, 2_000_000 // max(len(lo_m), 1))
-    for e0 in range(0, edges.count, step):
-        e = np.arange(e0, min(edges.count, e0 + step))
-        start = edges.start_m[e]
-        near = np.ones((len(e), len(lo_m)), dtype=bool)
-        for k in range(3):
-            across = axis[e] != k
-            c = start[:, k][:, None]
-            near &= ~across[:, None] | ((c >= lo_m[None, :, k] - reach_m) & (c <= hi_m[None, :, k] + reach_m))
-        a0 = start[np.arange(len(e)), axis[e]][:, None]
-        for plane in (lo_m - 2 * NODE_OFFSET_M, hi_m + 2 * NODE_OFFSET_M):
-            coord = plane[:, axis[e]].T  # (edges, boxes): the plane's coordinate along each edge
-            t = (coord - a0) / length[e][:, None]
-            hit = near & (t > 0.0) & (t < 1.0)
-            rows, cols = np.nonzero(hit)
-            ids.append(e[rows])
-            ts.append(t[rows, cols])
-    edge_ids = np.concatenate(ids)
-    t_all = np.concatenate(ts)
-    if len(edge_ids):  # one node per distinct place on an edge
+    grid = build_grid(lo_m, hi_m, np.min(lo_m, axis=0), np.max(hi_m, axis=0))
+    edge_ids, t_all = gap_nodes_kernel(
+        np.ascontiguousarray(edges.start_m, dtype=float), np.ascontiguousarray(edges.vector_m, dtype=float),
+        np.argmax(np.abs(edges.vector_m), axis=1).astype(np.int64), grid.lo, grid.hi, float(reach_m),
+        2 * NODE_OFFSET_M, grid.origin, grid.inv_cell, grid.shape, grid.cell_start, grid.cell_boxes,
+    )
+    if len(edge_ids):  # one node per distinct place on an edge (the first of each, in kernel order)
         keys = np.unique(np.stack([edge_ids, np.round(t_all * 1e12)], axis=1), axis=0, return_index=True)[1]
         edge_ids, t_all = edge_ids[keys], t_all[keys]
     return edge_ids, t_all, edges.edge_sides[edge_ids]
 
 
 def _corner_nodes(edges: EdgeSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Corners as nodes: (an incident edge, its t (0 or 1), sides)."""
-    edge_ids, ts = [], []
-    for c in range(len(edges.corners_m)):
-        e, end = edges.corner_edges[c][0] if edges.corner_edges[c] else (-1, 0)
-        edge_ids.append(e)
-        ts.append(float(end))
-    return np.array(edge_ids, dtype=int), np.array(ts), edges.corner_sides
+    """Corners as nodes: (an incident edge, its t (0 or 1), sides); edge -1 for a corner no edge
+    meets. The incident edge is the first in (edge, end) order, as `EdgeSet.corner_edges` lists them."""
+    edge_ids = np.full(len(edges.corners_m), -1, dtype=int)
+    ts = np.zeros(len(edges.corners_m))
+    corners, first = np.unique(np.asarray(edges.edge_corners, dtype=int).reshape(-1), return_index=True)
+    edge_ids[corners] = first // 2
+    ts[corners] = first % 2
+    return edge_ids, ts, edges.corner_sides
 
 
 def _useful_direction(sides: np.ndarray, direction: np.ndarray) -> np.ndarray:
