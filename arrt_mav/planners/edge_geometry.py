@@ -27,8 +27,10 @@ the bounds can bend around it ("virtual" edges; they carry no outward normal).
 The optimisation works on a fixed *edge sequence*: bend i sits at `start_m[e_i] + t_i
 vector_m[e_i]`, t_i in [0, 1]. Path length is convex in (t_1..t_k) (a sum of norms of affine
 maps), so coordinate descent with the exact 1-D minimiser and a projected Newton step both
-reach the optimum of the sequence; every accepted move is re-checked with the exact numpy
-slab test, so a free path stays free and never gets longer.
+reach the optimum of the sequence; every accepted move is re-checked with the exact closed
+slab test (through the broad phase of the planning boxes, `GridChecker.grid`), so a free path
+stays free and never gets longer. The per-bend loops run compiled (`_edge_kernels.py`, the
+same arithmetic as the numpy code they replaced); the functions here orchestrate them.
 """
 
 from __future__ import annotations
@@ -40,7 +42,8 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
-from arrt_mav.collision import NumpyChecker
+from arrt_mav.collision import GridChecker
+from arrt_mav.planners import _edge_kernels as kernels
 from arrt_mav.world import World
 
 NODE_OFFSET_M = 1e-6
@@ -333,22 +336,17 @@ def exact_checker(world: World):
 
 
 def best_t_on_lines(start_m: np.ndarray, vector_m: np.ndarray, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
-    """argmin over t in [0, 1] of |p(t) - a| + |p(t) - b|, p(t) = start + t vector; vectorised (N,).
+    """argmin over t in [0, 1] of |p(t) - a| + |p(t) - b|, p(t) = start + t vector; rows (N, 3) -> (N,).
 
     Unfold b about the line into the half-plane opposite a: the optimum is where the straight
     segment a-b' meets the line, t* = ta + (tb - ta) ra / (ra + rb) (ta, tb: projections,
     ra, rb: distances to the line). The function is convex in t, so clipping is exact.
     """
-    length2 = np.einsum("ij,ij->i", vector_m, vector_m)
-    safe = np.where(length2 > 0.0, length2, 1.0)
-    ta = np.einsum("ij,ij->i", a_m - start_m, vector_m) / safe
-    tb = np.einsum("ij,ij->i", b_m - start_m, vector_m) / safe
-    ra = np.linalg.norm(a_m - (start_m + ta[:, None] * vector_m), axis=1)
-    rb = np.linalg.norm(b_m - (start_m + tb[:, None] * vector_m), axis=1)
-    total = ra + rb
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(total > 0.0, ta + (tb - ta) * ra / np.where(total > 0.0, total, 1.0), 0.5 * (ta + tb))
-    return np.clip(np.where(length2 > 0.0, t, 0.0), 0.0, 1.0)
+    return kernels.best_t_on_lines(_rows(start_m), _rows(vector_m), _rows(a_m), _rows(b_m))
+
+
+def _rows(x: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=float).reshape(-1, 3)
 
 
 def leg_lengths_m(path_m: np.ndarray) -> np.ndarray:
@@ -378,13 +376,21 @@ class EdgeBends:
         return float(leg_lengths_m(self.path_m).sum())
 
 
-def _legs_free(checker: NumpyChecker, a_m: np.ndarray, p_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+def _legs_free(checker: GridChecker, a_m: np.ndarray, p_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
     n = len(p_m)
     free = checker.segments_free(np.concatenate([a_m, p_m]), np.concatenate([p_m, b_m]))
     return free[:n] & free[n:]
 
 
-def coordinate_sweep(bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker, halvings: int = 5) -> float:
+def _kernel_ready(bends: EdgeBends) -> EdgeBends:
+    """`bends` with contiguous float64 / int64 arrays, which the kernels change in place."""
+    bends.path_m = np.ascontiguousarray(bends.path_m, dtype=float)
+    bends.edge = np.ascontiguousarray(bends.edge, dtype=np.int64)
+    bends.t = np.ascontiguousarray(bends.t, dtype=float)
+    return bends
+
+
+def coordinate_sweep(bends: EdgeBends, edges: EdgeSet, checker: GridChecker, halvings: int = 5) -> float:
     """One red-black sweep of exact 1-D moves of the edge-bound bends; returns the gain in m.
 
     Vertices of one parity move together: their neighbours are of the other parity and stay
@@ -393,35 +399,9 @@ def coordinate_sweep(bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker, ha
     every intermediate t no worse); if no try is free the bend stays.
     """
     before = bends.length_m
-    for parity in (1, 0):
-        idx = np.flatnonzero((bends.edge >= 0) & (np.arange(len(bends.edge)) % 2 == parity))
-        if len(idx) == 0:
-            continue
-        e = bends.edge[idx]
-        a = bends.path_m[idx - 1]
-        b = bends.path_m[idx + 1]
-        t_old = bends.t[idx]
-        t_new = best_t_on_lines(edges.start_m[e], edges.vector_m[e], a, b)
-        pending = np.ones(len(idx), dtype=bool)
-        for _ in range(halvings + 1):
-            sel = np.flatnonzero(pending)
-            if len(sel) == 0:
-                break
-            p = edges.points_m(e[sel], t_new[sel])
-            ok = _legs_free(checker, a[sel], p, b[sel])
-            old_cost = np.linalg.norm(bends.path_m[idx[sel]] - a[sel], axis=1) + np.linalg.norm(b[sel] - bends.path_m[idx[sel]], axis=1)
-            new_cost = np.linalg.norm(p - a[sel], axis=1) + np.linalg.norm(b[sel] - p, axis=1)
-            ok &= new_cost <= old_cost
-            done = sel[ok]
-            bends.t[idx[done]] = t_new[done]
-            bends.path_m[idx[done]] = p[ok]
-            pending[done] = False
-            t_new[sel] = 0.5 * (t_new[sel] + t_old[sel])
+    _kernel_ready(bends)
+    kernels.coordinate_sweep(bends.path_m, bends.edge, bends.t, edges.start_m, edges.vector_m, checker.grid, halvings)
     return before - bends.length_m
-
-
-def _rowdot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    return np.einsum("ij,ij->i", x, y)
 
 
 def _newton_direction(bends: EdgeBends, edges: EdgeSet, movable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -430,23 +410,8 @@ def _newton_direction(bends: EdgeBends, edges: EdgeSet, movable: np.ndarray) -> 
     Leg u = q_j+1 - q_j contributes |u|; with q = start + t d, its gradient is +-(u/|u|).d and
     its Hessian d_a^T (I - u u^T / |u|^2) d_b / |u|: tridiagonal in the bends' t. Bounds by
     an active set: a t at 0 (1) whose gradient pushes it further out is held."""
-    legs = np.diff(bends.path_m, axis=0)
-    norms = np.maximum(np.sqrt(_rowdot(legs, legs)), 1e-12)
-    unit = legs / norms[:, None]
-    d = edges.vector_m[bends.edge[movable]]
-    ud_before = _rowdot(unit[movable - 1], d)  # leg into the bend
-    ud_after = _rowdot(unit[movable], d)  # leg out of it
-    dd = _rowdot(d, d)
-    grad = ud_before - ud_after
-    hess = np.diag((dd - ud_before**2) / norms[movable - 1] + (dd - ud_after**2) / norms[movable])
-    pair = np.flatnonzero(movable[1:] == movable[:-1] + 1)  # consecutive bends share a leg
-    if len(pair):
-        i, j = pair, pair + 1
-        off = -(_rowdot(d[i], d[j]) - ud_after[i] * ud_before[j]) / norms[movable[i]]
-        hess[i, j] = off
-        hess[j, i] = off
-    t = bends.t[movable]
-    free = ~(((t <= 0.0) & (grad > 0.0)) | ((t >= 1.0) & (grad < 0.0)))
+    _kernel_ready(bends)
+    grad, hess, free = kernels.newton_terms(bends.path_m, bends.edge, bends.t, movable, edges.vector_m)
     step = np.zeros(len(movable))
     if free.any():
         h = hess[np.ix_(free, free)]
@@ -459,7 +424,7 @@ def _newton_direction(bends: EdgeBends, edges: EdgeSet, movable: np.ndarray) -> 
 
 
 def newton_polish(
-    bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker, iterations: int = 30, tol_m: float = 1e-9
+    bends: EdgeBends, edges: EdgeSet, checker: GridChecker, iterations: int = 30, tol_m: float = 1e-9
 ) -> tuple[float, bool]:
     """Joint projected-Newton steps on all edge-bound bends, each accepted only if free and
     shorter (backtracking otherwise). Returns (gain in m, converged): converged when the
@@ -473,23 +438,9 @@ def newton_polish(
         grad, step = _newton_direction(bends, edges, movable)
         if -0.5 * float(grad @ step) < tol_m:
             return before - bends.length_m, True
-        accepted = False
-        alpha = 1.0
-        collisions = 0
-        for _ in range(20):
-            t_try = np.clip(bends.t[movable] + alpha * step, 0.0, 1.0)
-            trial = bends.path_m.copy()
-            trial[movable] = edges.points_m(bends.edge[movable], t_try)
-            if float(leg_lengths_m(trial).sum()) < current - 1e-13:
-                if checker.path_free(trial):
-                    bends.t[movable] = t_try
-                    bends.path_m = trial
-                    accepted = True
-                    break
-                collisions += 1
-                if collisions >= _NEWTON_COLLISION_TRIES:  # blocked: left to the coordinate sweeps
-                    break
-            alpha *= 0.5
+        accepted = kernels.newton_line_search(
+            bends.path_m, bends.edge, bends.t, movable, step, edges.start_m, edges.vector_m, checker.grid, current
+        )
         if not accepted or _bends_coincide(bends):
             return before - bends.length_m, False
         if current - bends.length_m < tol_m:
@@ -504,58 +455,38 @@ def _bends_coincide(bends: EdgeBends, tol_m: float = 1e-7) -> bool:
 
 
 def move_to_best_edges(
-    bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker, idx: np.ndarray, options: list[np.ndarray]
+    bends: EdgeBends, edges: EdgeSet, checker: GridChecker, idx: np.ndarray, options: list[np.ndarray]
 ) -> bool:
     """Move each vertex idx[k] (no two adjacent) to the best point of the best edge among
     options[k], neighbours fixed, where that is strictly shorter and both new legs are free;
-    the vertex becomes bound to that edge. One batched collision check. True if any moved."""
-    owner = np.repeat(np.arange(len(idx)), [len(m) for m in options])
-    if len(owner) == 0:
+    the vertex becomes bound to that edge (the first option of equal cost). True if any moved."""
+    if len(idx) == 0:
         return False
-    option = np.concatenate(options).astype(int)
-    keep = option != bends.edge[idx[owner]]
-    owner, option = owner[keep], option[keep]
-    if len(option) == 0:
-        return False
-    a = bends.path_m[idx[owner] - 1]
-    b = bends.path_m[idx[owner] + 1]
-    t = best_t_on_lines(edges.start_m[option], edges.vector_m[option], a, b)
-    p = edges.points_m(option, t)
-    cost = np.linalg.norm(p - a, axis=1) + np.linalg.norm(b - p, axis=1)
-    here = bends.path_m[idx[owner]]
-    old = np.linalg.norm(here - a, axis=1) + np.linalg.norm(b - here, axis=1)
-    better = np.flatnonzero(cost < old - 1e-12)
-    if len(better) == 0:
-        return False
-    better = better[_legs_free(checker, a[better], p[better], b[better])]
-    if len(better) == 0:
-        return False
-    better = better[np.lexsort((cost[better], owner[better]))]
-    first = np.concatenate([[True], owner[better][1:] != owner[better][:-1]])
-    for k in better[first]:
-        i = idx[owner[k]]
-        bends.edge[i], bends.t[i], bends.path_m[i] = option[k], t[k], p[k]
-    return True
+    counts = np.array([len(m) for m in options], dtype=np.int64)
+    option_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    option_edges = np.concatenate(options).astype(np.int64) if counts.sum() else np.zeros(0, dtype=np.int64)
+    _kernel_ready(bends)
+    return bool(kernels.move_to_best_edges(
+        bends.path_m, bends.edge, bends.t, np.asarray(idx, dtype=np.int64), option_start, option_edges,
+        edges.start_m, edges.vector_m, checker.grid,
+    ))
 
 
-def switch_box_edges(bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker) -> bool:
+def switch_box_edges(bends: EdgeBends, edges: EdgeSet, checker: GridChecker) -> bool:
     """Let each edge-bound bend jump to another edge of its own box (e.g. across a corner, or
     to the neighbouring edge of a face it grazes) where that is strictly shorter and free.
 
     Coordinate descent on one edge sequence cannot leave it; this move connects sequences
-    that differ by the edge used on one box. Red-black, like the coordinate sweep. Returns
-    True if any bend switched."""
-    switched = False
-    positions = np.arange(len(bends.edge))
-    for parity in (1, 0):
-        idx = np.flatnonzero((bends.edge >= 0) & (positions % 2 == parity))
-        if len(idx):
-            options = [edges.of_box(edges.box_index[e]) for e in bends.edge[idx]]
-            switched = move_to_best_edges(bends, edges, checker, idx, options) or switched
-    return switched
+    that differ by the edge used on one box. Red-black, like the coordinate sweep
+    (`move_to_best_edges` per parity). Returns True if any bend switched."""
+    _kernel_ready(bends)
+    return bool(kernels.switch_box_edges(
+        bends.path_m, bends.edge, bends.t, edges.start_m, edges.vector_m, edges.box_index, edges.box_edge_start,
+        checker.grid,
+    ))
 
 
-def visible_later(path_m: np.ndarray, checker: NumpyChecker) -> np.ndarray:
+def visible_later(path_m: np.ndarray, checker: GridChecker) -> np.ndarray:
     """(K, K) bool: [i, j] for i < j is True when the straight segment i-j is free."""
     k = len(path_m)
     iu, ju = np.triu_indices(k, k=1)
@@ -575,12 +506,14 @@ def greedy_shortcut_indices(visible: np.ndarray) -> np.ndarray:
     return np.array(kept)
 
 
-def drop_removable(bends: EdgeBends, checker: NumpyChecker) -> bool:
-    """Greedy shortcut of the vertices (one batched visibility check); coincident vertices
-    go too. Never longer (triangle inequality). Returns True if any vertex was removed."""
+def drop_removable(bends: EdgeBends, checker: GridChecker) -> bool:
+    """Greedy shortcut of the vertices (`greedy_shortcut_indices` of `visible_later`, testing
+    only the segments it needs); coincident vertices go too. Never longer (triangle
+    inequality). Returns True if any vertex was removed."""
     if len(bends.path_m) <= 2:
         return False
-    kept = greedy_shortcut_indices(visible_later(bends.path_m, checker))
+    _kernel_ready(bends)
+    kept = kernels.greedy_shortcut_indices(bends.path_m, checker.grid)
     if len(kept) == len(bends.path_m):
         return False
     bends.path_m, bends.edge, bends.t = bends.path_m[kept], bends.edge[kept], bends.t[kept]
@@ -595,7 +528,7 @@ def _insert_at(bends: EdgeBends, i: int, point_m: np.ndarray, edge: int, t: floa
 
 
 def _best_insertion(
-    near_m: np.ndarray, far_m: np.ndarray, box: int, edges: EdgeSet, checker: NumpyChecker, keep_to_m: np.ndarray
+    near_m: np.ndarray, far_m: np.ndarray, box: int, edges: EdgeSet, checker: GridChecker, keep_to_m: np.ndarray
 ) -> tuple[int, float, np.ndarray, float] | None:
     """The best point q on an edge of `box` between `near` and `far` (exact 1-D optimum per
     edge) with both near-q and q-keep_to free: (edge, t, q, |near-q| + |q-far|), or None."""
@@ -615,7 +548,7 @@ def _best_insertion(
 
 
 def _bridge(
-    bends: EdgeBends, i: int, target_edge: int, target_t: float, edges: EdgeSet, checker: NumpyChecker
+    bends: EdgeBends, i: int, target_edge: int, target_t: float, edges: EdgeSet, checker: GridChecker
 ) -> EdgeBends | None:
     """A copy with vertex i moved to (target_edge, target_t) and, where a leg to it would be
     blocked, a new bend on the blocking box that makes it free; None if that fails."""
@@ -638,7 +571,7 @@ def _bridge(
 
 
 def insertion_trials(
-    bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker, limit: int = 3, free_options: dict[int, np.ndarray] | None = None
+    bends: EdgeBends, edges: EdgeSet, checker: GridChecker, limit: int = 3, free_options: dict[int, np.ndarray] | None = None
 ) -> list[EdgeBends]:
     """Trial paths that add a bend where a bend's move is blocked, shortest first.
 
@@ -680,7 +613,7 @@ def _free_targets(bends: EdgeBends, i: int, options: np.ndarray, edges: EdgeSet,
     return [(int(options[k]), float(t[k])) for k in np.flatnonzero(cost < old - max(min_gain_m, 1e-12))]
 
 
-def _edge_bound_trials(bends: EdgeBends, i: int, edges: EdgeSet, checker: NumpyChecker, min_gain_m: float) -> list[EdgeBends]:
+def _edge_bound_trials(bends: EdgeBends, i: int, edges: EdgeSet, checker: GridChecker, min_gain_m: float) -> list[EdgeBends]:
     e = int(bends.edge[i])
     a, b = bends.path_m[i - 1], bends.path_m[i + 1]
     t_best = float(best_t_on_lines(edges.start_m[e][None], edges.vector_m[e][None], a[None], b[None])[0])
@@ -705,7 +638,7 @@ def _edge_bound_trials(bends: EdgeBends, i: int, edges: EdgeSet, checker: NumpyC
 
 
 def _optimise_sequence(
-    bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker, tol_m: float, max_rounds: int, shortcut_first: bool = True
+    bends: EdgeBends, edges: EdgeSet, checker: GridChecker, tol_m: float, max_rounds: int, shortcut_first: bool = True
 ) -> None:
     """In place: Newton polish, coordinate sweeps, edge switches and shortcuts until stable.
 
@@ -726,7 +659,7 @@ def _optimise_sequence(
 def optimise_on_edges(
     bends: EdgeBends,
     edges: EdgeSet,
-    checker: NumpyChecker,
+    checker: GridChecker,
     *,
     tol_m: float = 1e-6,
     max_rounds: int = 50,
