@@ -135,6 +135,15 @@ def path_length_m(path) -> float:
 
 
 @njit(cache=True)
+def any_leg_shorter(path, tol_m) -> bool:
+    """np.any(leg_lengths_m(path) < tol_m)."""
+    for i in range(path.shape[0] - 1):
+        if _distance(path[i + 1], path[i]) < tol_m:
+            return True
+    return False
+
+
+@njit(cache=True)
 def _path_free(path, g) -> bool:
     for i in range(path.shape[0] - 1):
         if not seg_free(path[i], path[i + 1], g):
@@ -296,8 +305,9 @@ def switch_box_edges(path, edge, t, start_m, vector_m, box_index, box_edge_start
 
 @njit(cache=True)
 def newton_terms(path, edge, t, movable, vector_m):
-    """Gradient (m,), Hessian (m, m) of the path length w.r.t. the t of `movable`, and which of
-    them are free of the bounds' active set (edge_geometry._newton_direction)."""
+    """Gradient (m,) of the path length w.r.t. the t of `movable`, which of them are free of the
+    bounds' active set, and the Hessian of the free ones (f, f), its diagonal raised by 1e-9 of
+    its largest entry (at least 1e-18) (edge_geometry._newton_direction)."""
     k = path.shape[0]
     m = movable.shape[0]
     legs = np.empty((k - 1, 3))
@@ -331,7 +341,18 @@ def newton_terms(path, edge, t, movable, vector_m):
     for j in range(m):
         tj = t[movable[j]]
         free[j] = not ((tj <= 0.0 and grad[j] > 0.0) or (tj >= 1.0 and grad[j] < 0.0))
-    return grad, hess, free
+    rows = np.flatnonzero(free)
+    f = rows.shape[0]
+    h = np.empty((f, f))
+    largest = 0.0
+    for r in range(f):
+        for c in range(f):
+            h[r, c] = hess[rows[r], rows[c]]
+        largest = max(largest, abs(h[r, r]))
+    ridge = 1e-9 * max(largest, 1e-9)
+    for r in range(f):
+        h[r, r] += ridge
+    return grad, free, h
 
 
 @njit(cache=True)

@@ -373,7 +373,8 @@ class EdgeBends:
 
     @property
     def length_m(self) -> float:
-        return float(leg_lengths_m(self.path_m).sum())
+        """float(leg_lengths_m(path_m).sum()), compiled (the same rounding)."""
+        return float(kernels.path_length_m(np.ascontiguousarray(self.path_m, dtype=float)))
 
 
 def _legs_free(checker: GridChecker, a_m: np.ndarray, p_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
@@ -411,11 +412,9 @@ def _newton_direction(bends: EdgeBends, edges: EdgeSet, movable: np.ndarray) -> 
     its Hessian d_a^T (I - u u^T / |u|^2) d_b / |u|: tridiagonal in the bends' t. Bounds by
     an active set: a t at 0 (1) whose gradient pushes it further out is held."""
     _kernel_ready(bends)
-    grad, hess, free = kernels.newton_terms(bends.path_m, bends.edge, bends.t, movable, edges.vector_m)
+    grad, free, h = kernels.newton_terms(bends.path_m, bends.edge, bends.t, movable, edges.vector_m)
     step = np.zeros(len(movable))
-    if free.any():
-        h = hess[np.ix_(free, free)]
-        h[np.diag_indices_from(h)] += 1e-9 * max(float(np.abs(np.diag(h)).max()), 1e-9)
+    if len(h):  # the free bends' Hessian, its diagonal raised by 1e-9 of its largest entry
         try:
             step[free] = -np.linalg.solve(h, grad[free])
         except np.linalg.LinAlgError:
@@ -451,7 +450,7 @@ def newton_polish(
 def _bends_coincide(bends: EdgeBends, tol_m: float = 1e-7) -> bool:
     """Two consecutive vertices (nearly) coincide: the length is not smooth there and Newton
     zig-zags; the shortcut merges them and an edge switch continues from the corner."""
-    return bool(np.any(leg_lengths_m(bends.path_m) < tol_m))
+    return bool(kernels.any_leg_shorter(_kernel_ready(bends).path_m, tol_m))
 
 
 def move_to_best_edges(
