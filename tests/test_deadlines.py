@@ -54,3 +54,31 @@ def test_a_problem_without_a_path_found_in_time_is_no_path() -> None:
     problem = Problem(world, np.array([0.0, 0.0, 0.0]), np.array([100.0, 100.0, 0.0]))
     result = registry.get("rrt-star").solve(problem, PlannerSettings(time_limit_s=TINY_S), np.random.default_rng(0))
     assert result.status == "no_path" and np.isinf(result.cost_m) and len(result.path_m) == 0
+
+
+def _city_100_problem() -> Problem:
+    from arrt_mav.maps.hard import hard_case
+    from arrt_mav.world import World
+
+    case = hard_case("hard-city-100")
+    v = case.vehicles[0]
+    world = World(case.bounds_min_m, case.bounds_max_m, case.boxes, case.clearance_m)
+    return Problem(world, np.array(v.start_m, float), np.array(v.goal_m, float))
+
+
+def test_the_visibility_planner_stops_at_its_deadline() -> None:
+    # a fine graph: the lazy search pops far more pairs than it takes to look at the clock
+    settings = PlannerSettings(time_limit_s=TINY_S, options={"edge_spacing_m": 5.0})
+    result = registry.get("visibility").solve(_city_100_problem(), settings, np.random.default_rng(0))
+    assert result.status == "no_path" and result.stats["reason"] == "time limit reached"
+
+
+def test_the_visibility_planner_within_its_deadline_finds_the_graphs_shortest_path() -> None:
+    problem = _city_100_problem()
+    planner = registry.get("visibility")
+    unbounded = planner.solve(problem, PlannerSettings(), np.random.default_rng(0))
+    bounded = planner.solve(problem, PlannerSettings(time_limit_s=600.0), np.random.default_rng(0))
+    assert unbounded.status == bounded.status == "ok"
+    assert path_collision_free(problem.world, bounded.path_m)
+    # one slid edge sequence against several: never shorter, and the same graph path underneath
+    assert unbounded.cost_m - 1e-9 <= bounded.cost_m <= unbounded.cost_m * 1.01

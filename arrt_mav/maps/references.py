@@ -8,10 +8,12 @@ and `budget` (what found it), and `certified_optimum_m` when the global stage's 
 obstacle inclusion finished (`global_stage.py`: the shortest path among a subset of the boxes
 that is free among all of them is the optimum, to the visibility planner's accuracy), else
 null. `cost_m` is never above a certified optimum by more than refine's rounding. The methods
-tried: the global stage without limits other than `GLOBAL_TIME_S` (on the full graph up to
-`GLOBAL_MAX_BOXES` boxes, above that on its coarse graph, then refine), and OMPL InformedRRT* for
-`OMPL_TIME_S` then our refine (when OMPL is installed); a benchmark run that finds a shorter
-valid path may be recorded with `record_better`.
+tried, each within `GLOBAL_TIME_S`: the global stage on the full graph (up to `GLOBAL_MAX_BOXES`
+boxes); above that, exact lazy A* over the whole world's visibility graph at the default spacing
+with pairs up to `COARSE_PAIR_SPACINGS` spacings (a finer, longer-paired graph and no weight:
+stronger than the default mode's coarse search), then refine; and OMPL InformedRRT* for
+`OMPL_TIME_S` then our refine (when OMPL is installed). `--write` keeps a recorded reference
+that is shorter than the recomputed one (a reference is the best any method found).
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def compute_reference(map_name: str, vehicle_id: str, cache_root: Path) -> Refer
     from arrt_mav.maps.hard import ensure_mission_files
     from arrt_mav.planners import registry
     from arrt_mav.planners.base import PlannerSettings, Problem, path_length_m
-    from arrt_mav.planners.global_stage import global_shortest_path
+    from arrt_mav.planners.global_stage import COARSE_PAIR_SPACINGS, global_shortest_path, whole_world_path
     from arrt_mav.planners.visibility import default_edge_spacing_m
     from arrt_mav.planners.refine import refine_path
     from arrt_mav.world import load_mission
@@ -80,14 +82,18 @@ def compute_reference(map_name: str, vehicle_id: str, cache_root: Path) -> Refer
             cost = path_length_m(g.path_m)
             found.append((cost, "global stage (lazy visibility graph)", f"{time.perf_counter() - t0:.1f} s, {g.rounds} rounds"))
             certified = cost if g.certified else None
-    else:  # the coarse graph (global_stage.COARSE_*): a candidate, never certified
+    else:  # the whole world's graph at the default spacing, exact A*, long pairs: a candidate, never certified
         t0 = time.perf_counter()
-        g = global_shortest_path(mission.world, start, goal, time_limit_s=GLOBAL_TIME_S, max_rounds=10_000)
-        if g.path_m is not None:
-            refined = refine_path(g.path_m, mission.world)
+        spacing = default_edge_spacing_m(mission.world)
+        path = whole_world_path(
+            mission.world, start, goal, spacing_m=spacing, max_pair_length_m=COARSE_PAIR_SPACINGS * spacing,
+            weight=1.0, deadline_s=t0 + GLOBAL_TIME_S,
+        )
+        if path is not None:
+            refined = refine_path(path, mission.world)
             if path_collision_free(mission.world, refined):
-                budget = f"{time.perf_counter() - t0:.1f} s, {g.rounds} rounds, {g.boxes_included} boxes"
-                found.append((path_length_m(refined), "global stage, coarse graph (lazy A*) + refine", budget))
+                budget = f"{time.perf_counter() - t0:.1f} s, spacing {spacing:.1f} m, pairs to {COARSE_PAIR_SPACINGS * spacing:.0f} m"
+                found.append((path_length_m(refined), "whole-world visibility graph (lazy A*) + refine", budget))
     if "ompl-informed-rrtstar" in registry.available():
         result = registry.get("ompl-informed-rrtstar").solve(
             Problem(mission.world, start, goal), PlannerSettings(refine=False, time_limit_s=OMPL_TIME_S), np.random.default_rng(0)
@@ -119,8 +125,13 @@ def main(argv: list[str] | None = None) -> int:
     refs = {k: Reference(**v) for k, v in _table().items()}
     for name in [c for c in args.cases.split(",") if c]:
         for vehicle in hard_case(name).vehicles:
+            key = f"{name}/{vehicle.id}"
             ref = compute_reference(name, vehicle.id, args.cache)
-            refs[f"{name}/{vehicle.id}"] = ref
+            recorded = refs.get(key)
+            if recorded is not None and recorded.cost_m < ref.cost_m - 1e-9:  # references only get better
+                print(f"{key}: recomputed {ref.cost_m:.3f} m by {ref.method}; the recorded {recorded.cost_m:.3f} m stays")
+                ref = Reference(recorded.cost_m, recorded.method, recorded.budget, ref.certified_optimum_m or recorded.certified_optimum_m)
+            refs[key] = ref
             print(f"{name}/{vehicle.id}: {ref.cost_m:.3f} m by {ref.method} ({ref.budget}); certified {ref.certified_optimum_m}", flush=True)
             if args.write:
                 write_table(refs, DEFAULT_SEED)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from numba import njit, objmode
+from numba import njit
 
 from arrt_mav.broad_phase import seg_free
 
@@ -155,60 +155,49 @@ def _grown(array, used, capacity):
     return out
 
 
-@njit(cache=True)
-def _now_s():
-    with objmode(t="float64"):
-        t = time.perf_counter()
-    return t
-
-
-CLOCK_EVERY_POPS = 4096  # how often the search reads the clock (objmode costs a few microseconds)
+POPS_PER_SLICE = 20_000  # the search runs in slices of this many pops; the clock is read between them
 
 
 @njit(cache=True)
-def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, weight, deadline_s):
-    """Bend nodes (indices into points) of a shortest graph path start -> goal, in order;
-    [-1] when the graph does not connect them, [-2] when `deadline_s` (perf_counter seconds,
-    inf: none) passed first.
-
-    The graph is `visible_pairs`' over the nodes plus start and goal (joined to every visible,
-    tangency-screened node at any length). Lazy A* with the straight-line distance to the goal
-    times `weight` as heuristic: weight 1 is consistent, so the path is a shortest one; weight
-    w > 1 (weighted A*) ends at most w times longer and expands far fewer nodes where many
-    paths are nearly as short (a dense city). Pairs are queued untested and tested only when
-    popped; pops come in order of cost + heuristic, so the first free pair that reaches a node
-    is its shortest, and only pairs that come first to their node are ever tested (measured
-    2-3x fewer tests than testing on expansion). With a finite pair length a node meets only
-    the nodes in the 27 grid cubes (side: that length) around its own. The queue is a binary
-    heap over arrays of every screened pair leaving an expanded node, 16 bytes a pair."""
+def _astar_setup(points, start, goal, max_length_sq, weight):
+    """The search's state: node positions with start (n) and goal (n + 1), heuristic, parents,
+    closed flags, the node buckets, and a heap holding the start."""
     n = points.shape[0]
-    s_idx = n
-    g_idx = n + 1
     pts = np.empty((n + 2, 3))
     pts[:n] = points
-    pts[s_idx] = start
-    pts[g_idx] = goal
-    parent = np.full(n + 2, -1, dtype=np.int64)
-    closed = np.zeros(n + 2, dtype=np.bool_)
+    pts[n] = start
+    pts[n + 1] = goal
     h = np.empty(n + 2)
     for v in range(n + 2):
         h[v] = weight * np.sqrt((pts[v, 0] - goal[0]) ** 2 + (pts[v, 1] - goal[1]) ** 2 + (pts[v, 2] - goal[2]) ** 2)
     bounded = max_length_sq < np.inf and n > 0
-    cell_m = np.sqrt(max_length_sq) if bounded else 1.0
-    origin, shape, cell_start, cell_nodes = _bucket(points, cell_m if bounded else 1e300)
+    origin, shape, cell_start, cell_nodes = _bucket(points, np.sqrt(max_length_sq) if bounded else 1e300)
     # The heap: f = g + h of a pair u -> v and the pair packed as v << 32 | (u + 1) (16 bytes an
     # entry; g is f - h[v], exact to rounding, so nothing else is stored per pair).
     keys = np.empty(1 << 12)
     pairs = np.empty(1 << 12, dtype=np.int64)
-    keys[0], pairs[0] = h[s_idx], np.int64(s_idx) << 32
-    size = 1
-    pops = 0
-    timed = deadline_s < np.inf
+    keys[0], pairs[0] = h[n], np.int64(n) << 32
+    parent = np.full(n + 2, -1, dtype=np.int64)
+    closed = np.zeros(n + 2, dtype=np.bool_)
+    return pts, h, parent, closed, origin, shape, cell_start, cell_nodes, keys, pairs
+
+
+@njit(cache=True)
+def _astar_run(pts, h, parent, closed, origin, shape, cell_start, cell_nodes, keys, pairs, size,
+               sides, node_edge, max_length_sq, check, g, max_pops):
+    """Pop up to max_pops pairs. Returns (status, keys, pairs, size): status 0 = the goal is
+    closed, 1 = the queue ran empty (no path), 2 = the pops ran out (call again with the state)."""
+    n = pts.shape[0] - 2
+    s_idx = n
+    g_idx = n + 1
+    bounded = max_length_sq < np.inf and n > 0
+    cell_m = np.sqrt(max_length_sq) if bounded else 1.0
     candidates = np.empty(n + 1, dtype=np.int64)
+    pops = 0
     while size > 0:
+        if pops == max_pops:
+            return 2, keys, pairs, size
         pops += 1
-        if timed and pops % CLOCK_EVERY_POPS == 0 and _now_s() >= deadline_s:
-            return np.full(1, -2, dtype=np.int64)
         packed = pairs[0]
         u = packed >> 32
         p = (packed & 0xFFFFFFFF) - 1
@@ -222,7 +211,7 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, w
         closed[u] = True
         parent[u] = p
         if u == g_idx:
-            break
+            return 0, keys, pairs, size
         count = 0
         if not bounded or u == s_idx:
             for v in range(n):
@@ -264,16 +253,54 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, w
             tentative = gu + max(np.sqrt(length_sq), 1e-12)
             _heap_push(keys, pairs, size, tentative + h[v], (np.int64(v) << 32) | (u + 1))
             size += 1
-    if not closed[g_idx]:
-        return np.full(1, -1, dtype=np.int64)
+    return 1, keys, pairs, size
+
+
+@njit(cache=True)
+def _bend_chain(parent, n):
+    """The nodes from start (n) to goal (n + 1), both excluded, by the parent links."""
     count = 0
-    v = parent[g_idx]
-    while v != s_idx:
+    v = parent[n + 1]
+    while v != n:
         count += 1
         v = parent[v]
     out = np.empty(count, dtype=np.int64)
-    v = parent[g_idx]
+    v = parent[n + 1]
     for k in range(count - 1, -1, -1):
         out[k] = v
         v = parent[v]
     return out
+
+
+def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, weight=1.0, deadline_s=None):
+    """Bend nodes (indices into points) of a shortest graph path start -> goal, in order;
+    [-1] when the graph does not connect them, [-2] when `deadline_s` (a perf_counter instant;
+    None: none) passed first (the clock is read every POPS_PER_SLICE pops).
+
+    The graph is `visible_pairs`' over the nodes plus start and goal (joined to every visible,
+    tangency-screened node at any length). Lazy A* with the straight-line distance to the goal
+    times `weight` as heuristic: weight 1 is consistent, so the path is a shortest one; weight
+    w > 1 (weighted A*) ends at most w times longer and expands far fewer nodes where many
+    paths are nearly as short (a dense city). Pairs are queued untested and tested only when
+    popped; pops come in order of cost + heuristic, so the first free pair that reaches a node
+    is its shortest, and only pairs that come first to their node are ever tested (measured
+    2-3x fewer tests than testing on expansion). With a finite pair length a node meets only
+    the nodes in the 27 grid cubes (side: that length) around its own. The queue is a binary
+    heap over arrays of every screened pair leaving an expanded node, 16 bytes a pair. The
+    search runs in compiled slices so that the deadline is read in Python (numba's objmode
+    and its disk cache do not mix safely)."""
+    n = points.shape[0]
+    state = _astar_setup(points, start, goal, max_length_sq, float(weight))
+    pts, h, parent, closed, origin, shape, cell_start, cell_nodes, keys, pairs = state
+    size = 1
+    while True:
+        status, keys, pairs, size = _astar_run(
+            pts, h, parent, closed, origin, shape, cell_start, cell_nodes, keys, pairs, size,
+            sides, node_edge, max_length_sq, check, g, POPS_PER_SLICE,
+        )
+        if status == 0:
+            return _bend_chain(parent, n)
+        if status == 1:
+            return np.full(1, -1, dtype=np.int64)
+        if deadline_s is not None and time.perf_counter() >= deadline_s:
+            return np.full(1, -2, dtype=np.int64)

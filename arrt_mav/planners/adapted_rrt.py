@@ -229,7 +229,8 @@ def finish_with_global_stage(
         if settings.time_limit_s is not None:
             budget = min(budget, max(0.0, settings.time_limit_s - deadline.elapsed_s()))
         found = global_shortest_path(
-            problem.world, problem.start_m, problem.goal_m, time_limit_s=budget, max_boxes=options.global_max_boxes
+            problem.world, problem.start_m, problem.goal_m, time_limit_s=budget, max_boxes=options.global_max_boxes,
+            checker=checker,
         )
         stats["global_stage"] = {
             "found": found.path_m is not None, "certified": found.certified, "connected": found.connected,

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arrt_mav.collision import cached_per_world
-from arrt_mav.planners.checker import world_checker
+from arrt_mav.planners.checker import WorldChecker, world_checker
 from arrt_mav.planners.visibility import GraphNodes, default_edge_spacing_m, graph_nodes, graph_path_m, shortest_path_m
 from arrt_mav.world import World
 
@@ -72,18 +72,20 @@ class GlobalResult:
     time_s: float
 
 
-def _boxes_hit(world: World, path_m: np.ndarray) -> np.ndarray:
+def _boxes_hit(checker: WorldChecker, path_m: np.ndarray) -> np.ndarray:
     """Indices of the world's boxes (clearance and planning gaps included) that the path's legs hit."""
-    checker = world_checker(world).per_world_box  # indices of world.boxes (the planning boxes may merge)
+    checker = checker.per_world_box  # indices of world.boxes (the planning boxes may merge)
     if len(checker.lo_m) == 0 or len(path_m) < 2:
         return np.zeros(0, dtype=int)
     return np.flatnonzero(checker.hits(path_m[:-1], path_m[1:]).any(axis=0))
 
 
 @cached_per_world
-def coarse_nodes(world: World) -> GraphNodes:
-    """The whole world's coarse graph nodes (module notes), built once per world."""
-    return graph_nodes(world, COARSE_SPACING_DEFAULTS * default_edge_spacing_m(world), gap_reach_m=0.0)
+def coarse_nodes(world: World, spacing_m: float | None = None) -> GraphNodes:
+    """The whole world's coarse graph nodes (module notes), built once per world and spacing
+    (None: COARSE_SPACING_DEFAULTS default spacings)."""
+    spacing = COARSE_SPACING_DEFAULTS * default_edge_spacing_m(world) if spacing_m is None else spacing_m
+    return graph_nodes(world, spacing, gap_reach_m=0.0)
 
 
 def coarse_pair_length_m(world: World, node_count: int) -> float:
@@ -95,15 +97,26 @@ def coarse_pair_length_m(world: World, node_count: int) -> float:
     return min(radius_m, COARSE_PAIR_SPACINGS * default_edge_spacing_m(world))
 
 
-def _coarse_world_path(world: World, start: np.ndarray, goal: np.ndarray, deadline_s: float | None) -> np.ndarray | None:
+def whole_world_path(
+    world: World,
+    start_m: np.ndarray,
+    goal_m: np.ndarray,
+    *,
+    spacing_m: float | None = None,
+    max_pair_length_m: float | None = None,
+    weight: float = COARSE_WEIGHT,
+    deadline_s: float | None = None,
+    checker: WorldChecker | None = None,
+) -> np.ndarray | None:
     """Weighted lazy A* over the whole world's coarse graph, every pair tested against every box
-    (module notes); None when the graph does not connect start and goal or the deadline passed
-    first. Its bends are not slid here: refine does that and more (measured: sliding first saves
-    refine no time)."""
-    nodes = coarse_nodes(world)
+    (module notes); None when the graph does not connect start and goal or `deadline_s` (a
+    perf_counter instant) passed first. Defaults: the dense-map branch's graph and weight;
+    the reference computation asks for a finer, longer-paired graph at weight 1. The bends are
+    not slid here: refine does that and more (measured: sliding first saves refine no time)."""
+    nodes = coarse_nodes(world, spacing_m)
+    pair_m = coarse_pair_length_m(world, len(nodes.points_m)) if max_pair_length_m is None else max_pair_length_m
     return graph_path_m(
-        world, start, goal, nodes=nodes, max_pair_length_m=coarse_pair_length_m(world, len(nodes.points_m)),
-        weight=COARSE_WEIGHT, deadline_s=deadline_s,
+        world, start_m, goal_m, nodes=nodes, max_pair_length_m=pair_m, weight=weight, deadline_s=deadline_s, world_checker=checker
     )
 
 
@@ -116,34 +129,37 @@ def global_shortest_path(
     max_rounds: int = DEFAULT_MAX_ROUNDS,
     max_boxes: int | None = None,
     edge_spacing_m: float | None = None,
+    checker: WorldChecker | None = None,
 ) -> GlobalResult:
     """The shortest free path by lazy obstacle inclusion (module notes). Start and goal must be free.
 
     It gives up (path None, connected True) after `max_rounds` rounds, once more than
     `max_boxes` boxes are included, or once `time_limit_s` has passed (checked between rounds
-    and inside the whole-world search)."""
+    and inside the whole-world search). checker: the problem's (`Problem.checker`), else the
+    world's; the sub-worlds of the inclusion rounds have their own."""
     t0 = time.perf_counter()
+    checker = world_checker(world) if checker is None else checker
     start = np.asarray(start_m, dtype=float)
     goal = np.asarray(goal_m, dtype=float)
-    included = set(_boxes_hit(world, np.stack([start, goal])).tolist())
+    included = set(_boxes_hit(checker, np.stack([start, goal])).tolist())
     rounds = 0
     while True:
         rounds += 1
         if edge_spacing_m is None and len(included) > COARSE_ABOVE_BOXES:  # dense: one whole-world search
             deadline_s = None if time_limit_s is None else t0 + time_limit_s
-            path = _coarse_world_path(world, start, goal, deadline_s)
+            path = whole_world_path(world, start, goal, deadline_s=deadline_s, checker=checker)
             return GlobalResult(path, False, True, rounds, len(world.boxes), time.perf_counter() - t0)
         sub = World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in sorted(included)), world.clearance_m)
         # The raw graph path first; only once it is free in the whole world are its bends slid
         # along their edges (several candidate edge sequences), and that path is checked again.
         # The sub-world's full graph is cached: the same boxes recur across vehicles and plans.
         path = shortest_path_m(sub, start, goal, optimise=False, edge_spacing_m=edge_spacing_m)
-        if path is not None and len(_boxes_hit(world, path)) == 0:
+        if path is not None and len(_boxes_hit(checker, path)) == 0:
             path = shortest_path_m(sub, start, goal, edge_spacing_m=edge_spacing_m)
         elapsed = time.perf_counter() - t0
         if path is None:  # start and goal are apart among a subset of the boxes: so in the world
             return GlobalResult(None, False, False, rounds, len(included), elapsed)
-        new = set(_boxes_hit(world, path).tolist()) - included
+        new = set(_boxes_hit(checker, path).tolist()) - included
         if not new:
             return GlobalResult(path, True, True, rounds, len(included), elapsed)
         included |= new

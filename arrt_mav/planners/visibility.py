@@ -49,6 +49,8 @@ from arrt_mav.planners._gap_kernels import gap_nodes as gap_nodes_kernel
 from arrt_mav.planners._visibility_kernels import astar_path as astar_path_kernel
 from arrt_mav.planners._visibility_kernels import visible_pairs as visible_pairs_kernel
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
+from arrt_mav.planners.checker import WorldChecker
+from arrt_mav.planners.finish import problem_checker
 from arrt_mav.planners.edge_geometry import (
     NODE_OFFSET_M,
     EdgeBends,
@@ -241,12 +243,15 @@ def visibility_graph(
     return VisibilityGraph(nodes.edges, points, node_edge, nodes.node_t, sides, pi, pj, lengths, matrix)
 
 
-def _endpoints(world: World, start_m: np.ndarray, goal_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, GridChecker, np.ndarray | None]:
-    """Start, goal (contiguous floats), the world's checker, and the answer when no graph is needed:
-    an empty path when an end is not free, the straight line when it is free; None otherwise."""
+def _endpoints(
+    world: World, start_m: np.ndarray, goal_m: np.ndarray, world_checker: WorldChecker | None = None
+) -> tuple[np.ndarray, np.ndarray, GridChecker, np.ndarray | None]:
+    """Start, goal (contiguous floats), the planning checker (the given world checker's, else the
+    world's), and the answer when no graph is needed: an empty path when an end is not free, the
+    straight line when it is free; None otherwise."""
     start = np.ascontiguousarray(start_m, dtype=float)
     goal = np.ascontiguousarray(goal_m, dtype=float)
-    checker = slab_checker(world)
+    checker = slab_checker(world) if world_checker is None else world_checker.planning
     if not (checker.point_free(start) and checker.point_free(goal)):
         return start, goal, checker, np.zeros((0, 3))
     if checker.segment_free(start, goal):
@@ -267,6 +272,7 @@ def graph_path_m(
     weight: float = 1.0,
     deadline_s: float | None = None,
     nodes: GraphNodes | None = None,
+    world_checker: WorldChecker | None = None,
 ) -> np.ndarray | None:
     """The shortest path of the visibility graph start -> goal, by lazy A* whose pairs are
     tested only when they come first to their node (`_visibility_kernels.astar_path`), or None. optimise=True:
@@ -274,13 +280,13 @@ def graph_path_m(
     several). weight > 1: weighted A*, a path at most that many times the graph's shortest,
     found much faster on dense maps. deadline_s (a `time.perf_counter()` instant): None once
     it has passed. nodes: `graph_nodes(world, ...)` built before (the other node arguments are
-    then unused).
+    then unused). world_checker: the problem's (`Problem.checker`), else the world's.
 
     The graph is the one `shortest_path_m` searches (same nodes, pairs, tangency screen, exact
     slab test), so the length is the same as its Dijkstra's (the path may differ among equal-length
     ties), but only a few pairs leaving the nodes with g + |node - goal| below the optimum are
     ever tested, not all N^2 pairs. Start and goal must be free."""
-    start, goal, checker, trivial = _endpoints(world, start_m, goal_m)
+    start, goal, checker, trivial = _endpoints(world, start_m, goal_m, world_checker)
     if trivial is not None:
         return trivial if len(trivial) else None
     if nodes is None:
@@ -290,7 +296,7 @@ def graph_path_m(
     order = astar_path_kernel(
         np.ascontiguousarray(nodes.points_m), np.ascontiguousarray(nodes.node_sides, dtype=float),
         np.ascontiguousarray(nodes.node_edge, dtype=np.int64), start, goal, limit, len(checker.lo_m) > 0, checker.grid,
-        float(weight), np.inf if deadline_s is None else float(deadline_s),
+        weight, deadline_s,
     )
     if len(order) == 1 and order[0] < 0:
         return None
@@ -454,10 +460,13 @@ def _endpoint_problem(world: World, point_m: np.ndarray, label: str) -> str | No
 class VisibilityPlanner:
     """Deterministic exact planner; meant for small maps and for reference optima.
 
-    The rng, `time_limit_s` and the population/iteration settings are unused (there is nothing
-    random or iterative to bound); `options` may set `edge_spacing_m`, `max_points_per_edge`,
-    `max_candidates` and `margin_fraction` (see `shortest_path_m`). Building a world's graph
-    dominates the first query on it; later queries on the same world reuse it."""
+    The rng and the population/iteration settings are unused (there is nothing random or
+    iterative); `options` may set `edge_spacing_m`, `max_points_per_edge`, `max_candidates` and
+    `margin_fraction` (see `shortest_path_m`). Building a world's graph dominates the first
+    query on it; later queries on the same world reuse it. With `time_limit_s` it searches the
+    same graph by lazy A* instead (`graph_path_m`: the same shortest graph path, its one edge
+    sequence slid), which stops at the deadline with `no_path` (reason "time limit reached"):
+    building the whole graph cannot be cut short."""
 
     name = "visibility"
 
@@ -468,18 +477,21 @@ class VisibilityPlanner:
             if reason:
                 return no_path(time.perf_counter() - t0, reason=reason)
         opts = settings.options
-        path = shortest_path_m(
-            problem.world,
-            problem.start_m,
-            problem.goal_m,
-            edge_spacing_m=opts.get("edge_spacing_m"),
-            max_points_per_edge=int(opts.get("max_points_per_edge", DEFAULT_MAX_POINTS_PER_EDGE)),
-            max_candidates=int(opts.get("max_candidates", DEFAULT_MAX_CANDIDATES)),
-            margin_fraction=float(opts.get("margin_fraction", DEFAULT_MARGIN_FRACTION)),
-        )
+        graph = dict(edge_spacing_m=opts.get("edge_spacing_m"),
+                     max_points_per_edge=int(opts.get("max_points_per_edge", DEFAULT_MAX_POINTS_PER_EDGE)))
+        if settings.time_limit_s is None:
+            path = shortest_path_m(
+                problem.world, problem.start_m, problem.goal_m, **graph,
+                max_candidates=int(opts.get("max_candidates", DEFAULT_MAX_CANDIDATES)),
+                margin_fraction=float(opts.get("margin_fraction", DEFAULT_MARGIN_FRACTION)),
+            )
+        else:
+            path = graph_path_m(problem.world, problem.start_m, problem.goal_m, **graph, optimise=True,
+                                deadline_s=t0 + settings.time_limit_s, world_checker=problem_checker(problem))
         elapsed = time.perf_counter() - t0
         if path is None:
-            return no_path(elapsed, reason="start and goal are not connected")
+            timed_out = settings.time_limit_s is not None and elapsed >= settings.time_limit_s
+            return no_path(elapsed, reason="time limit reached" if timed_out else "start and goal are not connected")
         cost = path_length_m(path)
         return PlanResult("ok", path, cost, (cost,), elapsed, {"bends": len(path) - 2})
 
