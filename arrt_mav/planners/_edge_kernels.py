@@ -300,6 +300,24 @@ def switch_box_edges(path, edge, t, start_m, vector_m, box_index, box_edge_start
     return switched
 
 
+@njit(cache=True)
+def bend_gains_m(path, edge, start_m, vector_m):
+    """(K,): what each edge-bound bend would gain at its optimum on its edge, neighbours fixed
+    and collisions ignored; -inf for the free vertices. Row-norm arithmetic, so within ~1e-15
+    of the length of the gain computed with 1-D norms (a screen, not a decision)."""
+    k = path.shape[0]
+    out = np.full(k, -np.inf)
+    p = np.empty(3)
+    for i in range(1, k - 1):
+        e = edge[i]
+        if e < 0:
+            continue
+        a, b = path[i - 1], path[i + 1]
+        _edge_point(start_m, vector_m, e, _best_t(start_m[e], vector_m[e], a, b), p)
+        out[i] = _via_m(a, path[i], b) - _via_m(a, p, b)
+    return out
+
+
 # ------------------------------------------------------------------------ Newton
 
 

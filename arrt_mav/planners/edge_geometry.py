@@ -53,6 +53,7 @@ _DEGENERATE_M = 1e-12
 _NEWTON_COLLISION_TRIES = 3
 _FREE_TARGET_TRIES = 4
 _INSERTION_MIN_GAIN = 1e-4  # a bend insertion is tried only where it may gain this fraction of the length
+_SCREEN_SLACK = 1e-10  # bend_gains_m's rounding is below 1e-14 of the length: a wide margin
 
 
 @dataclass(frozen=True, eq=False)
@@ -583,9 +584,14 @@ def insertion_trials(
     ends shorter."""
     if len(checker.lo_m) == 0:
         return []
-    min_gain_m = _INSERTION_MIN_GAIN * bends.length_m
+    length_m = bends.length_m
+    min_gain_m = _INSERTION_MIN_GAIN * length_m
+    # A compiled screen first: a bend whose gain is clearly below the threshold (by far more than
+    # the rounding of the screen's arithmetic) has no trial; the others are decided exactly.
+    gains = kernels.bend_gains_m(_kernel_ready(bends).path_m, bends.edge, edges.start_m, edges.vector_m)
+    screen_m = max(min_gain_m, 1e-9) - _SCREEN_SLACK * max(length_m, 1.0)
     trials: list[EdgeBends] = []
-    for i in np.flatnonzero(bends.edge >= 0):
+    for i in np.flatnonzero(gains > screen_m):
         trials += _edge_bound_trials(bends, int(i), edges, checker, min_gain_m)
     for i, options in (free_options or {}).items():
         for target in _free_targets(bends, i, options, edges, min_gain_m)[:_FREE_TARGET_TRIES]:
