@@ -415,11 +415,12 @@ def test_drop_removable_matches_the_full_visibility_shortcut():
             noisy = EdgeBends(np.vstack([noisy.path_m[:1], extra, noisy.path_m]), np.concatenate([[-1], np.full(len(extra), -1), noisy.edge]),
                               np.concatenate([[0.0], np.zeros(len(extra)), noisy.t]))
         for state in (bends, noisy):
-            new, old = state.copy(), state.copy()
-            result = eg.drop_removable(new, checker)
-            assert result == ref_drop_removable(old, checker)
-            _assert_same(new, old)
-            dropped += result
+            for edges in (None, world_checker(world).edges):  # without / with the bends' boxes screen
+                new, old = state.copy(), state.copy()
+                result = eg.drop_removable(new, checker, edges)
+                assert result == ref_drop_removable(old, checker)
+                _assert_same(new, old)
+                dropped += result
     assert dropped > 0
 
 
@@ -431,7 +432,8 @@ def numpy_moves(monkeypatch):
         for name, fn in (
             ("best_t_on_lines", ref_best_t_on_lines), ("coordinate_sweep", ref_coordinate_sweep),
             ("newton_polish", ref_newton_polish), ("move_to_best_edges", ref_move_to_best_edges),
-            ("switch_box_edges", ref_switch_box_edges), ("drop_removable", ref_drop_removable),
+            ("switch_box_edges", ref_switch_box_edges),
+            ("drop_removable", lambda bends, checker, edges=None: ref_drop_removable(bends, checker)),
         ):
             monkeypatch.setattr(eg, name, fn)
             if hasattr(refine, name):

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from arrt_mav.broad_phase import seg_free
+from arrt_mav.broad_phase import seg_free, seg_hits_box
 
 _PAIRWISE_BLOCK = 128  # numpy's PW_BLOCKSIZE
 _COST_EPS_M = 1e-12  # an edge move must gain more than this (edge_geometry.move_to_best_edges)
@@ -405,10 +405,15 @@ def newton_line_search(path, edge, t, movable, step, start_m, vector_m, g, curre
 
 
 @njit(cache=True)
-def greedy_shortcut_indices(path, g):
+def greedy_shortcut_indices(path, bend_box, g):
     """Vertices kept by jumping from each kept vertex to the farthest later one it sees (the
     next one if it sees none): edge_geometry.greedy_shortcut_indices of visible_later, testing
-    from the far end only until the first free segment."""
+    from the far end only until the first free segment.
+
+    bend_box[m]: the planning box whose edge vertex m bends on, or -1. A chord i-j is first
+    tested against the boxes of the bends between i and j (the path usually wraps them, so one
+    of them blocks a chord that would drop a needed bend): a hit there is a hit of the broad
+    phase's own narrow phase, so the answer is the same, without walking the grid."""
     k = path.shape[0]
     kept = np.empty(k, dtype=np.int64)
     kept[0] = 0
@@ -416,9 +421,19 @@ def greedy_shortcut_indices(path, g):
     i = 0
     while i != k - 1:
         j = k - 1
-        while j > i + 1 and not seg_free(path[i], path[j], g):
+        while j > i + 1 and not _chord_free(path, bend_box, i, j, g):
             j -= 1
         kept[count] = j
         count += 1
         i = j
     return kept[:count]
+
+
+@njit(cache=True)
+def _chord_free(path, bend_box, i, j, g) -> bool:
+    a, b = path[i], path[j]
+    for m in range(i + 1, j):
+        box = bend_box[m]
+        if box >= 0 and seg_hits_box(a, b, g.lo[box], g.hi[box]):
+            return False
+    return seg_free(a, b, g)

@@ -506,14 +506,19 @@ def greedy_shortcut_indices(visible: np.ndarray) -> np.ndarray:
     return np.array(kept)
 
 
-def drop_removable(bends: EdgeBends, checker: GridChecker) -> bool:
+def drop_removable(bends: EdgeBends, checker: GridChecker, edges: EdgeSet | None = None) -> bool:
     """Greedy shortcut of the vertices (`greedy_shortcut_indices` of `visible_later`, testing
-    only the segments it needs); coincident vertices go too. Never longer (triangle
-    inequality). Returns True if any vertex was removed."""
+    only the segments it needs; `edges`, those the bends are bound to, let a segment be found
+    blocked by the box of a bend it would drop before the grid is walked). Coincident vertices
+    go too. Never longer (triangle inequality). Returns True if any vertex was removed."""
     if len(bends.path_m) <= 2:
         return False
     _kernel_ready(bends)
-    kept = kernels.greedy_shortcut_indices(bends.path_m, checker.grid)
+    bend_box = np.full(len(bends.edge), -1, dtype=np.int64)
+    if edges is not None:
+        bound = bends.edge >= 0
+        bend_box[bound] = edges.box_index[bends.edge[bound]]
+    kept = kernels.greedy_shortcut_indices(bends.path_m, bend_box, checker.grid)
     if len(kept) == len(bends.path_m):
         return False
     bends.path_m, bends.edge, bends.t = bends.path_m[kept], bends.edge[kept], bends.t[kept]
@@ -650,13 +655,13 @@ def _optimise_sequence(
     A trial with a freshly inserted bend must not start with a shortcut: that bend is not
     needed yet (the current legs are free), it becomes needed once its neighbours move."""
     if shortcut_first:
-        drop_removable(bends, checker)
+        drop_removable(bends, checker, edges)
     for _ in range(max_rounds):
         gain, converged = newton_polish(bends, edges, checker)
         if not converged:
             gain += coordinate_sweep(bends, edges, checker)
         changed = switch_box_edges(bends, edges, checker)
-        changed = drop_removable(bends, checker) or changed
+        changed = drop_removable(bends, checker, edges) or changed
         if not changed and (converged or gain < tol_m):
             break
 
