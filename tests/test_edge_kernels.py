@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from arrt_mav import broad_phase
 from arrt_mav.maps.hard import hard_cases
 from arrt_mav.planners import edge_geometry as eg
 from arrt_mav.planners import refine
@@ -222,6 +223,28 @@ def ref_drop_removable(bends, checker):
     return True
 
 
+def ref_edge_distances_m(point_m, edges, ids):
+    rel = point_m[None, :] - edges.start_m[ids]
+    vec = edges.vector_m[ids]
+    length2 = np.einsum("ij,ij->i", vec, vec)
+    s = np.clip(np.einsum("ij,ij->i", rel, vec) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    return np.linalg.norm(rel - s[:, None] * vec, axis=1)
+
+
+def ref_nearest_edges(point_m, edges, checker, k):
+    grid = checker.grid
+    radius = 1.0 / float(grid.inv_cell.max())
+    scratch = np.empty(len(grid.lo), dtype=np.int64)
+    while True:
+        count = broad_phase.boxes_near_point(point_m, grid, radius + 2 * eg.NODE_OFFSET_M, scratch)
+        ids = edges.of_boxes(np.sort(scratch[:count]))
+        dist = ref_edge_distances_m(point_m, edges, ids)
+        order = np.argsort(dist, kind="stable")[:k]
+        if (len(order) == k and dist[order[-1]] <= radius) or count == len(grid.lo):
+            return ids[order]
+        radius *= 2.0
+
+
 # ------------------------------------------------------------------------ inputs
 
 
@@ -422,6 +445,21 @@ def test_drop_removable_matches_the_full_visibility_shortcut():
                 _assert_same(new, old)
                 dropped += result
     assert dropped > 0
+
+
+def test_nearest_edges_and_distances_match_numpy():
+    rng = np.random.default_rng(13)
+    for name, world, _ in WORLDS:
+        wc = world_checker(world)
+        edges = wc.edges
+        lo, hi = np.asarray(world.bounds_min_m, float), np.asarray(world.bounds_max_m, float)
+        points = rng.uniform(lo, hi, size=(20, 3))
+        corners = edges.start_m[rng.integers(0, edges.count, 5)] if edges.count else np.zeros((0, 3))
+        for point in np.vstack([points, corners]):  # corners: equal distances, ties
+            ids = np.arange(edges.count)
+            np.testing.assert_allclose(refine._edge_distances_m(point, edges, ids), ref_edge_distances_m(point, edges, ids), rtol=0, atol=TOL)
+            if edges.count:
+                np.testing.assert_array_equal(refine._nearest_edges(point, edges, wc.planning, 4), ref_nearest_edges(point, edges, wc.planning, 4))
 
 
 @pytest.fixture

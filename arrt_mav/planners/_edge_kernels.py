@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from arrt_mav.broad_phase import seg_free, seg_hits_box
+from arrt_mav.broad_phase import boxes_near_point, seg_free, seg_hits_box
 
 _PAIRWISE_BLOCK = 128  # numpy's PW_BLOCKSIZE
 _COST_EPS_M = 1e-12  # an edge move must gain more than this (edge_geometry.move_to_best_edges)
@@ -437,3 +437,50 @@ def _chord_free(path, bend_box, i, j, g) -> bool:
         if box >= 0 and seg_hits_box(a, b, g.lo[box], g.hi[box]):
             return False
     return seg_free(a, b, g)
+
+
+# ------------------------------------------------------------------ nearest edges
+
+
+@njit(cache=True)
+def edge_distances_m(point, start_m, vector_m, ids):
+    """Euclidean distance from `point` to each edge segment `ids` (refine._edge_distances_m)."""
+    out = np.empty(ids.shape[0])
+    rel = np.empty(3)
+    for n in range(ids.shape[0]):
+        e = ids[n]
+        for c in range(3):
+            rel[c] = point[c] - start_m[e, c]
+        v = vector_m[e]
+        length2 = _dot(v, v)
+        s = _dot(rel, v) / (length2 if length2 > 0 else 1.0)
+        s = min(max(s, 0.0), 1.0)
+        out[n] = _norm(rel[0] - s * v[0], rel[1] - s * v[1], rel[2] - s * v[2])
+    return out
+
+
+@njit(cache=True)
+def nearest_edges(point, g, box_edge_start, start_m, vector_m, k, slack_m):
+    """The k edges nearest to `point` (refine._nearest_edges): the edges of the boxes within a
+    growing radius (+ slack_m) until the k-th nearest of them lies within the radius. Ties go
+    to the lower box, then the lower edge id."""
+    m = g.lo.shape[0]
+    radius = 1.0 / g.inv_cell.max()
+    scratch = np.empty(m, dtype=np.int64)
+    while True:
+        count = boxes_near_point(point, g, radius + slack_m, scratch)
+        boxes = np.sort(scratch[:count])
+        total = 0
+        for box in boxes:
+            total += box_edge_start[box + 1] - box_edge_start[box]
+        ids = np.empty(total, dtype=np.int64)
+        n = 0
+        for box in boxes:
+            for e in range(box_edge_start[box], box_edge_start[box + 1]):
+                ids[n] = e
+                n += 1
+        dist = edge_distances_m(point, start_m, vector_m, ids)
+        order = np.argsort(dist, kind="mergesort")[:k]
+        if (order.shape[0] == k and dist[order[-1]] <= radius) or count == m:
+            return ids[order]
+        radius *= 2.0

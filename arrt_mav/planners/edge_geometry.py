@@ -486,39 +486,26 @@ def switch_box_edges(bends: EdgeBends, edges: EdgeSet, checker: GridChecker) -> 
     ))
 
 
-def visible_later(path_m: np.ndarray, checker: GridChecker) -> np.ndarray:
-    """(K, K) bool: [i, j] for i < j is True when the straight segment i-j is free."""
-    k = len(path_m)
-    iu, ju = np.triu_indices(k, k=1)
-    visible = np.zeros((k, k), dtype=bool)
-    visible[iu, ju] = checker.segments_free(path_m[iu], path_m[ju])
-    return visible
-
-
-def greedy_shortcut_indices(visible: np.ndarray) -> np.ndarray:
-    """Vertices kept by jumping from each kept vertex to the farthest later one it sees."""
-    k = len(visible)
-    kept = [0]
-    while kept[-1] != k - 1:
-        i = kept[-1]
-        seen = np.flatnonzero(visible[i, i + 1 :])
-        kept.append(i + 1 + int(seen[-1]) if len(seen) else i + 1)
-    return np.array(kept)
+def shortcut_indices(path_m: np.ndarray, checker: GridChecker, bend_box: np.ndarray | None = None) -> np.ndarray:
+    """Vertices kept by the greedy shortcut: from each kept vertex jump to the farthest later
+    vertex it sees (the next one if it sees none). Only the segments it needs are tested, from
+    the far end down; bend_box[m] (the box whose edge vertex m bends on, or -1) lets a segment
+    be found blocked by the box of a bend it would drop before the grid is walked."""
+    path = np.ascontiguousarray(path_m, dtype=float)
+    boxes = np.full(len(path), -1, dtype=np.int64) if bend_box is None else np.asarray(bend_box, dtype=np.int64)
+    return kernels.greedy_shortcut_indices(path, boxes, checker.grid)
 
 
 def drop_removable(bends: EdgeBends, checker: GridChecker, edges: EdgeSet | None = None) -> bool:
-    """Greedy shortcut of the vertices (`greedy_shortcut_indices` of `visible_later`, testing
-    only the segments it needs; `edges`, those the bends are bound to, let a segment be found
-    blocked by the box of a bend it would drop before the grid is walked). Coincident vertices
-    go too. Never longer (triangle inequality). Returns True if any vertex was removed."""
+    """Greedy shortcut of the vertices (`shortcut_indices`; `edges`, those the bends are bound
+    to, supply the bends' boxes). Coincident vertices go too. Never longer (triangle
+    inequality). Returns True if any vertex was removed."""
     if len(bends.path_m) <= 2:
         return False
-    _kernel_ready(bends)
-    bend_box = np.full(len(bends.edge), -1, dtype=np.int64)
+    bend_box = None
     if edges is not None:
-        bound = bends.edge >= 0
-        bend_box[bound] = edges.box_index[bends.edge[bound]]
-    kept = kernels.greedy_shortcut_indices(bends.path_m, bend_box, checker.grid)
+        bend_box = np.where(bends.edge >= 0, edges.box_index[np.maximum(bends.edge, 0)], -1)
+    kept = shortcut_indices(bends.path_m, checker, bend_box)
     if len(kept) == len(bends.path_m):
         return False
     bends.path_m, bends.edge, bends.t = bends.path_m[kept], bends.edge[kept], bends.t[kept]

@@ -32,19 +32,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from arrt_mav import broad_phase
-from arrt_mav.collision import GridChecker, NumpyChecker
+from arrt_mav.collision import GridChecker
+from arrt_mav.planners import _edge_kernels as kernels
 from arrt_mav.planners.edge_geometry import (
     NODE_OFFSET_M,
     EdgeBends,
     EdgeSet,
     drop_removable,
-    greedy_shortcut_indices,
     leg_lengths_m,
     move_to_best_edges,
     slab_checker,
     optimise_on_edges,
-    visible_later,
+    shortcut_indices,
 )
 from arrt_mav.planners.checker import WorldChecker, world_checker as get_world_checker
 from arrt_mav.world import World
@@ -62,7 +61,7 @@ def shortcut_path(path_m: np.ndarray, world: World, checker: GridChecker | None 
     path = np.asarray(path_m, dtype=float)
     if len(path) <= 2:
         return path.copy()
-    return path[greedy_shortcut_indices(visible_later(path, slab_checker(world) if checker is None else checker))]
+    return path[shortcut_indices(path, slab_checker(world) if checker is None else checker)]
 
 
 def _drop_duplicates(path_m: np.ndarray) -> np.ndarray:
@@ -105,7 +104,7 @@ def _subdivide(bends: EdgeBends, pieces_per_path: int) -> EdgeBends:
     return EdgeBends(path, np.concatenate(edge).astype(int), np.concatenate(t))
 
 
-def _pull_free_vertices(bends: EdgeBends, checker: NumpyChecker, iterations: int) -> None:
+def _pull_free_vertices(bends: EdgeBends, checker: GridChecker, iterations: int) -> None:
     """Red-black string pulling of the free vertices towards their neighbours' chord.
 
     The target is the point of the chord nearest the vertex; the first free step of
@@ -144,29 +143,17 @@ def _pull_free_vertices(bends: EdgeBends, checker: NumpyChecker, iterations: int
 
 
 def _edge_distances_m(point_m: np.ndarray, edges: EdgeSet, ids: np.ndarray) -> np.ndarray:
-    """Euclidean distance from one point to each edge segment `ids`."""
-    rel = point_m[None, :] - edges.start_m[ids]
-    vec = edges.vector_m[ids]
-    length2 = np.einsum("ij,ij->i", vec, vec)
-    s = np.clip(np.einsum("ij,ij->i", rel, vec) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
-    return np.linalg.norm(rel - s[:, None] * vec, axis=1)
+    """Euclidean distance from one point to each edge segment `ids` (compiled)."""
+    return kernels.edge_distances_m(np.ascontiguousarray(point_m, dtype=float), edges.start_m, edges.vector_m,
+                                    np.asarray(ids, dtype=np.int64))
 
 
 def _nearest_edges(point_m: np.ndarray, edges: EdgeSet, checker: GridChecker, k: int) -> np.ndarray:
     """The k edges nearest to a point, exactly, through the broad phase: the edges of the boxes
     within a growing radius (edges sit NODE_OFFSET_M outside their box, hence the slack) until
-    the k-th nearest of them lies within the radius, so no other edge can be nearer."""
-    grid = checker.grid
-    radius = 1.0 / float(grid.inv_cell.max())
-    scratch = np.empty(len(grid.lo), dtype=np.int64)
-    while True:
-        count = broad_phase.boxes_near_point(point_m, grid, radius + 2 * NODE_OFFSET_M, scratch)
-        ids = edges.of_boxes(np.sort(scratch[:count]))
-        dist = _edge_distances_m(point_m, edges, ids)
-        order = np.argsort(dist, kind="stable")[:k]
-        if (len(order) == k and dist[order[-1]] <= radius) or count == len(grid.lo):
-            return ids[order]
-        radius *= 2.0
+    the k-th nearest of them lies within the radius, so no other edge can be nearer (compiled)."""
+    return kernels.nearest_edges(np.ascontiguousarray(point_m, dtype=float), checker.grid, edges.box_edge_start,
+                                 edges.start_m, edges.vector_m, k, 2 * NODE_OFFSET_M)
 
 
 def _edge_options(bends: EdgeBends, edges: EdgeSet, checker: GridChecker, idx: np.ndarray) -> list[np.ndarray]:
@@ -188,7 +175,7 @@ def _edge_options(bends: EdgeBends, edges: EdgeSet, checker: GridChecker, idx: n
     return options
 
 
-def _free_vertex_options(bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker) -> dict[int, np.ndarray]:
+def _free_vertex_options(bends: EdgeBends, edges: EdgeSet, checker: GridChecker) -> dict[int, np.ndarray]:
     """Candidate edges of every free interior vertex (for bend insertion trials)."""
     idx = np.flatnonzero(bends.edge < 0)[1:-1]
     if len(idx) == 0 or edges.count == 0:
@@ -196,7 +183,7 @@ def _free_vertex_options(bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker
     return dict(zip(idx.tolist(), _edge_options(bends, edges, checker, idx)))
 
 
-def _snap_free_vertices(bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker) -> bool:
+def _snap_free_vertices(bends: EdgeBends, edges: EdgeSet, checker: GridChecker) -> bool:
     """Bind free vertices to the best point of a candidate edge where shorter and free."""
     if edges.count == 0:
         return False
@@ -209,7 +196,7 @@ def _snap_free_vertices(bends: EdgeBends, edges: EdgeSet, checker: NumpyChecker)
     return snapped
 
 
-def _path_ok(path_m: np.ndarray, world: World, checker: NumpyChecker) -> bool:
+def _path_ok(path_m: np.ndarray, world: World, checker: GridChecker) -> bool:
     """Inside the bounds (with `World.in_bounds`' tolerance) and free."""
     lo = np.asarray(world.bounds_min_m) - 1e-9
     hi = np.asarray(world.bounds_max_m) + 1e-9
