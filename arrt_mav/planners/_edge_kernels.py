@@ -411,9 +411,10 @@ def greedy_shortcut_indices(path, bend_box, g):
     from the far end only until the first free segment.
 
     bend_box[m]: the planning box whose edge vertex m bends on, or -1. A chord i-j is first
-    tested against the boxes of the bends between i and j (the path usually wraps them, so one
-    of them blocks a chord that would drop a needed bend): a hit there is a hit of the broad
-    phase's own narrow phase, so the answer is the same, without walking the grid."""
+    tested against the box that blocked the previous chord from i, then the boxes of the bends
+    between i and j (the path wraps them, so one of them blocks a chord that would drop a
+    needed bend): a hit there is a hit of the broad phase's own narrow phase, so the answer is
+    the same, without walking the grid."""
     k = path.shape[0]
     kept = np.empty(k, dtype=np.int64)
     kept[0] = 0
@@ -421,7 +422,11 @@ def greedy_shortcut_indices(path, bend_box, g):
     i = 0
     while i != k - 1:
         j = k - 1
-        while j > i + 1 and not _chord_free(path, bend_box, i, j, g):
+        blocker = -1
+        while j > i + 1:
+            blocker = _chord_blocker(path, bend_box, i, j, blocker, g)
+            if blocker == _FREE:
+                break
             j -= 1
         kept[count] = j
         count += 1
@@ -429,14 +434,22 @@ def greedy_shortcut_indices(path, bend_box, g):
     return kept[:count]
 
 
+_FREE = -2  # _chord_blocker: the chord is free
+_BLOCKED = -1  # blocked by a box found by walking the grid
+
+
 @njit(cache=True)
-def _chord_free(path, bend_box, i, j, g) -> bool:
+def _chord_blocker(path, bend_box, i, j, last, g) -> int:
+    """A box that blocks chord i-j (`last` tried first, then the bends' boxes between), else
+    _BLOCKED if the grid finds one, else _FREE."""
     a, b = path[i], path[j]
+    if last >= 0 and seg_hits_box(a, b, g.lo[last], g.hi[last]):
+        return last
     for m in range(i + 1, j):
         box = bend_box[m]
-        if box >= 0 and seg_hits_box(a, b, g.lo[box], g.hi[box]):
-            return False
-    return seg_free(a, b, g)
+        if box >= 0 and box != last and seg_hits_box(a, b, g.lo[box], g.hi[box]):
+            return box
+    return _FREE if seg_free(a, b, g) else _BLOCKED
 
 
 # ------------------------------------------------------------------ nearest edges
@@ -484,3 +497,4 @@ def nearest_edges(point, g, box_edge_start, start_m, vector_m, k, slack_m):
         if (order.shape[0] == k and dist[order[-1]] <= radius) or count == m:
             return ids[order]
         radius *= 2.0
+
