@@ -6,13 +6,17 @@ keeps that code as the reference), in the same floating-point order, so the path
 accept / reject decision stay the same:
 
 - a row dot product is ((x0 y0 + x2 y2) + x1 y1), the order of numpy's einsum("ij,ij->i") on
-  contiguous rows; a row norm is sqrt((x0^2 + x1^2) + x2^2), that of np.linalg.norm(axis=1);
+  contiguous rows; a row norm is sqrt((x0^2 + x1^2) + x2^2), that of np.linalg.norm(axis=1)
+  (numpy 2's x86-64 builds; another build may differ in the last bit, within the tests' 1e-9);
 - a path length is numpy's pairwise sum of its leg norms (`_numpy_sum`);
 - every leg test is the broad phase's exact closed slab test (`broad_phase.seg_free` on the
-  planning boxes' grid g), so a move is accepted only if its legs are free, as before.
+  planning boxes' grid g), so a move is accepted only if its legs are free, as before;
+- the screens (`bend_gains_m`, the bends' boxes in `greedy_shortcut_indices`) only skip work
+  whose outcome they prove; the Newton step's linear solve stays in numpy (its LAPACK).
 
-`broad_phase.seg_free` is inlined here (see broad_phase.py's notes): numba's on-disk cache
-checks only this file, so after editing broad_phase.py delete this module's
+The broad phase's kernels (`seg_free`, inlined as broad_phase.py's notes ask, `seg_hits_box`,
+`boxes_near_point`) are compiled into this module's cache, and numba's on-disk cache checks
+only this file: after editing broad_phase.py delete this module's
 `__pycache__/_edge_kernels.*.nbi, *.nbc` too (a fresh checkout has none).
 
 Paths are (K, 3) float arrays, `edge` (K,) int (-1: a free vertex), `t` (K,) float; edge e is
@@ -407,8 +411,8 @@ def newton_line_search(path, edge, t, movable, step, start_m, vector_m, g, curre
 @njit(cache=True)
 def greedy_shortcut_indices(path, bend_box, g):
     """Vertices kept by jumping from each kept vertex to the farthest later one it sees (the
-    next one if it sees none): edge_geometry.greedy_shortcut_indices of visible_later, testing
-    from the far end only until the first free segment.
+    next one if it sees none): the greedy over the full visibility matrix, with the segments
+    from each kept vertex tested from the far end only until the first free one.
 
     bend_box[m]: the planning box whose edge vertex m bends on, or -1. A chord i-j is first
     tested against the box that blocked the previous chord from i, then the boxes of the bends

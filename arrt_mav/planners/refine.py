@@ -4,9 +4,10 @@
 spirit). Its contract:
 
 - it never makes a path longer, and never turns a free path into a colliding one: every step
-  is a local move that is accepted only if the exact numpy slab test (`collision.py`, the
-  world's clearance) passes on the changed legs and the length does not grow, and the result
-  is verified once more as a whole (inside the bounds, free, no longer) before it is returned;
+  is a local move that is accepted only if the exact closed slab test (`collision.py`'s
+  arithmetic, through the broad phase, on the planning boxes: the world's clearance plus the
+  1e-6 m margin) passes on the changed legs and the length does not grow, and the result is
+  verified once more as a whole (inside the bounds, free, no longer) before it is returned;
 - the endpoints are kept bit-for-bit;
 - an input that is not free (or leaves the bounds) is returned unchanged: there is nothing to
   preserve, and shortening it could hide the collision from the caller.
@@ -25,7 +26,9 @@ Steps, repeated for a few rounds while they gain:
 
 A path in the right homotopy class ends at the local optimum of its edge sequence (to ~1e-6 m
 of length), which is the exact optimum of that class when the sequence is the right one.
-Cost: a few ms on the paper maps (everything is batched into few vectorised slab tests).
+Cost: about a millisecond on the paper maps, tens of ms for a long path across the city of
+1,000 buildings (`benchmarks/bench_refine.py`): the per-bend loops run compiled
+(`_edge_kernels.py`), the rest is batched into few calls.
 """
 
 from __future__ import annotations
