@@ -30,7 +30,7 @@ planner: null             # null: the map file's planner.algorithm (adapted-rrt-
 population: null          # null: the map file's planner settings
 iterations: null
 stations: null
-planner_time_limit_s: null
+planner_time_limit_s: null # the planner's deadline per leg; null: 0.8 x plan_timeout_s (it returns its best path then)
 seed: 0
 plan_timeout_s: 60        # a leg taking longer fails the request (INTERNAL_ERROR)
 planning_margin_m: 0.1    # extra clearance while planning (lat/lon rounding cannot graze a box)

@@ -209,3 +209,15 @@ def test_daemon_counts_mission_writes_by_other_systems(mission):
     d._on_vehicle_message(mavlink.MAVLink_mission_ack_message(1, COMPONENT_ID, 0, 0), (1, 1), 0.0)
     d._on_vehicle_message(mavlink.MAVLink_mission_ack_message(255, 190, 0, 1), (1, 1), 0.0)  # a geofence
     assert d.mission_writes == 1 and d._take_mission_acks() == [0]
+
+
+def test_the_planner_gets_the_daemons_budget_as_its_deadline(mission):
+    from arrt_mav.mavlink.daemon_config import PLANNER_BUDGET_FRACTION, DaemonConfigError
+
+    default = JobPipeline(config(plan_timeout_s=30.0), "visibility")
+    assert default.settings(mission).time_limit_s == pytest.approx(PLANNER_BUDGET_FRACTION * 30.0)
+    assert default.settings(mission).time_limit_s < 30.0  # it stops before its worker would be stopped
+    given = JobPipeline(config(plan_timeout_s=30.0, planner_time_limit_s=5.0), "visibility")
+    assert given.settings(mission).time_limit_s == 5.0
+    with pytest.raises(DaemonConfigError, match="planner_time_limit_s: must be below plan_timeout_s"):
+        config(plan_timeout_s=30.0, planner_time_limit_s=30.0)

@@ -21,6 +21,10 @@ import yaml
 MAX_POPULATION = 10_000
 MAX_ITERATIONS = 100_000
 MAX_STATIONS = 1_000
+# The planner's own deadline when none is configured, as a share of plan_timeout_s: it returns its
+# best path at the deadline, and the rest is for the refine under way, the final check and the
+# reply, so the worker is stopped only when something hangs.
+PLANNER_BUDGET_FRACTION = 0.8
 
 
 class DaemonConfigError(ValueError):
@@ -52,7 +56,7 @@ class DaemonConfig:
     population: int | None = None  # None: the map file's
     iterations: int | None = None
     stations: int | None = None
-    planner_time_limit_s: float | None = None
+    planner_time_limit_s: float | None = None  # None: PLANNER_BUDGET_FRACTION of plan_timeout_s (planner_budget_s)
     seed: int = 0  # mixed with each request's content: the same request gets the same route
     plan_timeout_s: float = 60.0  # a leg that takes longer fails with INTERNAL_ERROR
     worker: str = "process"  # process | thread
@@ -88,6 +92,14 @@ class DaemonConfig:
     log_format: str = "json"  # json | text
     log_level: str = "info"
 
+
+    @property
+    def planner_budget_s(self) -> float:
+        """The time_limit_s the planner gets per leg: planner_time_limit_s, else
+        PLANNER_BUDGET_FRACTION of plan_timeout_s (always below plan_timeout_s)."""
+        if self.planner_time_limit_s is not None:
+            return float(self.planner_time_limit_s)
+        return PLANNER_BUDGET_FRACTION * float(self.plan_timeout_s)
     def __post_init__(self) -> None:
         from arrt_mav.mavlink.links import LinkUrlError, parse_link_url
 
@@ -140,6 +152,9 @@ class DaemonConfig:
         if self.planner_time_limit_s is not None and not (_is_number(self.planner_time_limit_s)
                                                           and self.planner_time_limit_s > 0):
             raise DaemonConfigError(f"planner_time_limit_s: must be a positive number or null, got {self.planner_time_limit_s!r}")
+        if self.planner_time_limit_s is not None and self.planner_time_limit_s >= self.plan_timeout_s:
+            raise DaemonConfigError(f"planner_time_limit_s: must be below plan_timeout_s ({self.plan_timeout_s:g}), "
+                                    f"got {self.planner_time_limit_s:g} (the planner must stop before its worker is stopped)")
         if not (_is_int(self.seed) and 0 <= self.seed < 2**63):
             raise DaemonConfigError(f"seed: must be a whole number >= 0, got {self.seed!r}")
         if self.planner is not None and not isinstance(self.planner, str):

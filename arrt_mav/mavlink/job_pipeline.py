@@ -247,7 +247,7 @@ class JobPipeline:
         p = mission.planner
         c = self.config
         return PlannerSettings(population=c.population or p.population, iterations=c.iterations or p.iterations,
-                               stations=c.stations or p.stations, time_limit_s=c.planner_time_limit_s)
+                               stations=c.stations or p.stations, time_limit_s=c.planner_budget_s)
 
     def leg_seed(self, mission: Mission, world: World, a: np.ndarray, b: np.ndarray, leg: int) -> int:
         """The planner's seed for a leg, from what the leg is (map, ends to the centimetre, planner,
