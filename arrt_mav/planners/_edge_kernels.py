@@ -139,6 +139,13 @@ def path_length_m(path) -> float:
 
 
 @njit(cache=True)
+def _leg_free(a, b, g) -> bool:
+    """broad_phase.seg_free, inlined once here: the kernels call this one copy (compiling the
+    grid walk into every caller would multiply the first run's compile time)."""
+    return seg_free(a, b, g)
+
+
+@njit(cache=True)
 def any_leg_shorter(path, tol_m) -> bool:
     """np.any(leg_lengths_m(path) < tol_m)."""
     for i in range(path.shape[0] - 1):
@@ -150,7 +157,7 @@ def any_leg_shorter(path, tol_m) -> bool:
 @njit(cache=True)
 def _path_free(path, g) -> bool:
     for i in range(path.shape[0] - 1):
-        if not seg_free(path[i], path[i + 1], g):
+        if not _leg_free(path[i], path[i + 1], g):
             return False
     return True
 
@@ -216,11 +223,22 @@ def coordinate_sweep(path, edge, t, start_m, vector_m, g, halvings):
             old_cost = _via_m(a, path[i], b)
             for _ in range(halvings + 1):
                 _edge_point(start_m, vector_m, e, t_new, p)
-                if _via_m(a, p, b) <= old_cost and seg_free(a, p, g) and seg_free(p, b, g):
+                if _via_m(a, p, b) <= old_cost and _leg_free(a, p, g) and _leg_free(p, b, g):
                     t[i] = t_new
                     path[i, 0], path[i, 1], path[i, 2] = p[0], p[1], p[2]
                     break
                 t_new = 0.5 * (t_new + t_old)
+
+
+@njit(cache=True)
+def _first_min(values, allowed) -> int:
+    """The index of the smallest allowed value (the first on ties), -1 if none is allowed: one
+    step of a stable sort, cheaper than sorting when the first pick usually wins."""
+    best = -1
+    for n in range(values.shape[0]):
+        if allowed[n] and (best < 0 or values[n] < values[best]):
+            best = n
+    return best
 
 
 @njit(cache=True)
@@ -250,13 +268,13 @@ def move_to_best_edges(path, edge, t, idx, option_start, option_edges, start_m, 
             _edge_point(start_m, vector_m, e, ts[m - first], p)
             costs[m - first] = _via_m(a, p, b)
             better[m - first] = costs[m - first] < old - _COST_EPS_M
-        candidates = np.flatnonzero(better)
-        if candidates.shape[0] == 0:
-            continue
-        order = candidates[np.argsort(costs[candidates], kind="mergesort")]  # stable: first option on ties
-        for c in order:
+        while True:  # the cheapest untried better option (the first on equal cost) until one is free
+            c = _first_min(costs, better)
+            if c < 0:
+                break
+            better[c] = False
             _edge_point(start_m, vector_m, option_edges[first + c], ts[c], p)
-            if seg_free(a, p, g) and seg_free(p, b, g):
+            if _leg_free(a, p, g) and _leg_free(p, b, g):
                 chosen[j] = option_edges[first + c]
                 chosen_t[j] = ts[c]
                 chosen_p[j] = p
@@ -453,7 +471,7 @@ def _chord_blocker(path, bend_box, i, j, last, g) -> int:
         box = bend_box[m]
         if box >= 0 and box != last and seg_hits_box(a, b, g.lo[box], g.hi[box]):
             return box
-    return _FREE if seg_free(a, b, g) else _BLOCKED
+    return _FREE if _leg_free(a, b, g) else _BLOCKED
 
 
 # ------------------------------------------------------------------ nearest edges
@@ -478,27 +496,34 @@ def edge_distances_m(point, start_m, vector_m, ids):
 
 @njit(cache=True)
 def nearest_edges(point, g, box_edge_start, start_m, vector_m, k, slack_m):
-    """The k edges nearest to `point` (refine._nearest_edges): the edges of the boxes within a
-    growing radius (+ slack_m) until the k-th nearest of them lies within the radius. Ties go
-    to the lower box, then the lower edge id."""
+    """The k edges nearest to `point` (refine._nearest_edges), nearest first, the lower edge id
+    on ties: the edges of the boxes within a growing radius (+ slack_m) until the k-th nearest
+    of them lies within the radius. (Edge ids ascend with their box, so this is the stable
+    argsort of the distances over the boxes' edges in ascending box order.)"""
     m = g.lo.shape[0]
     radius = 1.0 / g.inv_cell.max()
     scratch = np.empty(m, dtype=np.int64)
     while True:
         count = boxes_near_point(point, g, radius + slack_m, scratch)
-        boxes = np.sort(scratch[:count])
         total = 0
-        for box in boxes:
-            total += box_edge_start[box + 1] - box_edge_start[box]
+        for c in range(count):
+            total += box_edge_start[scratch[c] + 1] - box_edge_start[scratch[c]]
         ids = np.empty(total, dtype=np.int64)
         n = 0
-        for box in boxes:
-            for e in range(box_edge_start[box], box_edge_start[box + 1]):
+        for c in range(count):
+            for e in range(box_edge_start[scratch[c]], box_edge_start[scratch[c] + 1]):
                 ids[n] = e
                 n += 1
         dist = edge_distances_m(point, start_m, vector_m, ids)
-        order = np.argsort(dist, kind="mergesort")[:k]
-        if (order.shape[0] == k and dist[order[-1]] <= radius) or count == m:
-            return ids[order]
+        left = np.ones(total, dtype=np.bool_)
+        picked = np.empty(min(k, total), dtype=np.int64)
+        for r in range(picked.shape[0]):
+            best = -1
+            for q in range(total):
+                if left[q] and (best < 0 or dist[q] < dist[best] or (dist[q] == dist[best] and ids[q] < ids[best])):
+                    best = q
+            left[best] = False
+            picked[r] = best
+        if (picked.shape[0] == k and dist[picked[-1]] <= radius) or count == m:
+            return ids[picked]
         radius *= 2.0
-
