@@ -9,19 +9,25 @@ level are free), 8-110 m tall. "Sliced" is the same geometry with every building
 stacked boxes that share their face planes: the time should grow with the geometry, not the
 number of boxes. Vehicles fly between seeded street corners on opposite sides of the city.
 
-Everything runs in one process, after one untimed warm-up solve. Per case and mode it prints
-the median and worst plan time per vehicle (wall clock, and the process's CPU time, which a
-machine shared with other jobs inflates less), the world-level build (collision checker) time,
-the peak traced memory of one solve (tracemalloc: numpy and Python allocations, measured in a
-separate untimed solve) and the process's peak RSS so far. Results go to out/bench-scale.csv
-(and .md).
+Each case (city, slicing, mode) runs in a fresh process of its own (`--one-process`: all in
+this one, as before), after one untimed warm-up solve on a small city; its vehicles are planned
+one after another in that process. Per case it prints the median and worst plan time per
+vehicle (wall clock, and the process's CPU time, which a machine shared with other jobs
+inflates less), the first vehicle's (which pays the world's one-off builds), the world-level
+collision checker build time, the peak traced memory of one solve (tracemalloc: numpy and
+Python allocations, measured in a separate untimed solve) and the process's peak RSS: with a
+process per case, what planning that city costs (the interpreter with numpy, scipy, numba and
+the compiled planner included); with one process, the peak so far. Results go to
+out/bench-scale.csv (and .md).
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import csv
 import json
+import multiprocessing
 import os
 import platform
 import resource
@@ -141,6 +147,21 @@ HEADER = ("| Buildings | Boxes | Mode | Valid | Median s/vehicle | Median CPU s/
           "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
 
 
+def _warm_up() -> None:
+    warm = Problem(city_world(16, 99), (0.0, 0.0, 5.0), (1000.0, 1000.0, 5.0))
+    registry.get(ALGORITHM).solve(warm, PlannerSettings(population=4, iterations=2), np.random.default_rng(0))
+
+
+def _case_in_this_process(case: tuple) -> dict:
+    _warm_up()
+    return run_case(*case)
+
+
+def _case_in_fresh_process(case: tuple) -> dict:
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(_case_in_this_process, case).result()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--buildings", default="1000,10000", help="comma-separated city sizes")
@@ -150,12 +171,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-slices", action="store_true", help="skip the sliced (10x more boxes) cities")
     parser.add_argument("--no-memory", action="store_true", help="skip the tracemalloc solve")
     parser.add_argument("--options", default="{}", help="planner options as JSON, e.g. '{\"global_stage\": false}'")
+    parser.add_argument("--one-process", action="store_true", help="run every case in this process (peak RSS accumulates)")
     parser.add_argument("--out", default=str(REPO / "out" / "bench-scale"), help="output path without extension")
     args = parser.parse_args(argv)
     sizes = [int(x) for x in args.buildings.split(",")]
     modes = args.modes.split(",")
-    warm = Problem(city_world(16, 99), (0.0, 0.0, 5.0), (1000.0, 1000.0, 5.0))
-    registry.get(ALGORITHM).solve(warm, PlannerSettings(population=4, iterations=2), np.random.default_rng(0))
+    if args.one_process:
+        _warm_up()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"# {ALGORITHM} 25x40, options {args.options}, Python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} CPUs, "
           f"1-min load average {load:.1f} at start")
@@ -164,7 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     for n in sizes:
         for slices in (1,) if args.no_slices else (1, SLICES):
             for mode in modes:
-                r = run_case(n, slices, args.vehicles, mode == "paper", args.seed, not args.no_memory, json.loads(args.options))
+                case = (n, slices, args.vehicles, mode == "paper", args.seed, not args.no_memory, json.loads(args.options))
+                r = run_case(*case) if args.one_process else _case_in_fresh_process(case)
                 rows.append(r)
                 print(_row(r), flush=True)
     out = Path(args.out)
