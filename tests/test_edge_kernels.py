@@ -223,6 +223,24 @@ def ref_drop_removable(bends, checker):
     return True
 
 
+def ref_insertion_trials(bends, edges, checker, limit=3, free_options=None):
+    """edge_geometry.insertion_trials before its compiled gain screen: every bound bend tried."""
+    if len(checker.lo_m) == 0:
+        return []
+    min_gain_m = eg._INSERTION_MIN_GAIN * ref_length_m(bends)
+    trials = []
+    for i in np.flatnonzero(bends.edge >= 0):
+        trials += eg._edge_bound_trials(bends, int(i), edges, checker, min_gain_m)
+    for i, options in (free_options or {}).items():
+        for target in eg._free_targets(bends, i, options, edges, min_gain_m)[: eg._FREE_TARGET_TRIES]:
+            trial = eg._bridge(bends, i, *target, edges, checker)
+            if trial is not None:
+                trials.append(trial)
+                break
+    trials.sort(key=ref_length_m)
+    return trials[:limit]
+
+
 def ref_edge_distances_m(point_m, edges, ids):
     rel = point_m[None, :] - edges.start_m[ids]
     vec = edges.vector_m[ids]
@@ -460,6 +478,20 @@ def test_nearest_edges_and_distances_match_numpy():
             np.testing.assert_allclose(refine._edge_distances_m(point, edges, ids), ref_edge_distances_m(point, edges, ids), rtol=0, atol=TOL)
             if edges.count:
                 np.testing.assert_array_equal(refine._nearest_edges(point, edges, wc.planning, 4), ref_nearest_edges(point, edges, wc.planning, 4))
+
+
+def test_insertion_trials_screen_skips_only_bends_without_trials():
+    tried = 0
+    for world, bends in _states():
+        wc = world_checker(world)
+        options = refine._free_vertex_options(bends, wc.edges, wc.planning)
+        new = eg.insertion_trials(bends.copy(), wc.edges, wc.planning, free_options=options)
+        old = ref_insertion_trials(bends.copy(), wc.edges, wc.planning, free_options=options)
+        assert len(new) == len(old)
+        for a, b in zip(new, old):
+            _assert_same(a, b)
+        tried += len(old)
+    assert tried > 0
 
 
 @pytest.fixture
