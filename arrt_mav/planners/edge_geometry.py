@@ -671,7 +671,9 @@ def optimise_on_edges(
     bends); exact coordinate sweeps when Newton gains little (they make progress where a joint
     step is blocked by an obstacle); edge switches; shortcut. When that is stable, bend
     insertions are tried (`insertion_trials`), each kept only if it ends shorter;
-    `free_options(bends)` gives candidate edges for free vertices, so they can be bridged too."""
+    `free_options(bends)` gives candidate edges for free vertices, so they can be bridged too.
+    `checker`: the planning boxes' `GridChecker` (`slab_checker(world)`); the compiled moves
+    walk its `grid`."""
     out = bends.copy()
     _optimise_sequence(out, edges, checker, tol_m, max_rounds)
     for _ in range(max_insertions):
