@@ -19,10 +19,10 @@ clamped to the border cells. Maps with at most `BRUTE_FORCE_MAX_BOXES` boxes get
 `counter` arrays mark boxes already tested by the current query (a box spans several cells):
 the kernels are not re-entrant, which numba's GIL-holding calls guarantee within a process.
 
-The query kernels are inlined into their callers (`_obstacle_kernels`, `tree_kernels`): a
-call would pass the grid's eleven arrays by value. numba's on-disk cache checks only the
-caller's own file, so after editing this module delete the `__pycache__/*.nbi, *.nbc` of those
-two modules (a fresh checkout has none).
+The query kernels are inlined into their callers (`_obstacle_kernels`, `tree_kernels`,
+`planners/_visibility_kernels`, `planners/_edge_kernels`): a call would pass the grid's eleven
+arrays by value. numba's on-disk cache checks only the caller's own file, so after editing this
+module delete the `__pycache__/*.nbi, *.nbc` of those modules (a fresh checkout has none).
 """
 
 from __future__ import annotations
