@@ -151,9 +151,16 @@ def global_shortest_path(
             return GlobalResult(path, False, True, rounds, len(world.boxes), time.perf_counter() - t0)
         sub = World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in sorted(included)), world.clearance_m)
         # The raw graph path first; only once it is free in the whole world are its bends slid
-        # along their edges (several candidate edge sequences), and that path is checked again.
-        # The sub-world's full graph is cached: the same boxes recur across vehicles and plans.
-        path = shortest_path_m(sub, start, goal, optimise=False, edge_spacing_m=edge_spacing_m)
+        # along their edges (several candidate edge sequences, on the sub-world's full graph),
+        # and that path is checked again. The raw path of a small world comes from its full
+        # graph too, cached (the same boxes recur across vehicles and plans, and a long
+        # corridor's many edge nodes make lazy A*'s queue large: 0.8 s against 2.7 s); in a
+        # bigger world, where inclusion may well go on to the whole-world search, from lazy A*
+        # over the same graph (same length; 1.5-7x faster on the warehouse, pillars, cities).
+        if len(world.boxes) > COARSE_ABOVE_BOXES:
+            path = graph_path_m(sub, start, goal, edge_spacing_m=edge_spacing_m)
+        else:
+            path = shortest_path_m(sub, start, goal, optimise=False, edge_spacing_m=edge_spacing_m)
         if path is not None and len(_boxes_hit(checker, path)) == 0:
             path = shortest_path_m(sub, start, goal, edge_spacing_m=edge_spacing_m)
         elapsed = time.perf_counter() - t0
