@@ -56,6 +56,7 @@ from arrt_mav.world import World
 
 DEFAULT_MAX_ROUNDS = 64
 COARSE_ABOVE_BOXES = 32
+LAZY_ROUNDS_ABOVE_BOXES = 400  # maps with more boxes search the exact rounds by lazy A* (loop notes)
 COARSE_SPACING_DEFAULTS = 1.7  # the coarse graph's edge spacing, in default spacings (measured: 25 m on the 1 km cities)
 COARSE_PAIR_SPACINGS = 10.0  # the longest coarse pair, in default spacings
 COARSE_NEIGHBOURS = 500  # a coarse pair's length: a node meets about this many nodes within it
@@ -152,12 +153,13 @@ def global_shortest_path(
         sub = World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in sorted(included)), world.clearance_m)
         # The raw graph path first; only once it is free in the whole world are its bends slid
         # along their edges (several candidate edge sequences, on the sub-world's full graph),
-        # and that path is checked again. The raw path of a small world comes from its full
-        # graph too, cached (the same boxes recur across vehicles and plans, and a long
-        # corridor's many edge nodes make lazy A*'s queue large: 0.8 s against 2.7 s); in a
-        # bigger world, where inclusion may well go on to the whole-world search, from lazy A*
-        # over the same graph (same length; 1.5-7x faster on the warehouse, pillars, cities).
-        if len(world.boxes) > COARSE_ABOVE_BOXES:
+        # and that path is checked again. On maps of up to LAZY_ROUNDS_ABOVE_BOXES boxes the raw
+        # path comes from the full graph too, cached (the same sub-worlds recur across vehicles
+        # and plans, and a long corridor's many edge nodes make lazy A*'s queue large: 0.8 s
+        # against 2.7 s); on bigger maps, where inclusion usually goes on to the whole-world
+        # search, from lazy A* over the same graph (same length; 1,000-building city: 0.03
+        # instead of 0.07 s a vehicle, nothing cached).
+        if len(world.boxes) > LAZY_ROUNDS_ABOVE_BOXES:
             path = graph_path_m(sub, start, goal, edge_spacing_m=edge_spacing_m)
         else:
             path = shortest_path_m(sub, start, goal, optimise=False, edge_spacing_m=edge_spacing_m)
