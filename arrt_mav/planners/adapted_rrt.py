@@ -29,8 +29,8 @@ first, beside only the method's best (`REFINE_BESIDE_COARSE`: the coarse path wo
 run, and each refine of a long path costs 0.05-0.3 s). Otherwise the best few distinct
 Adapted-RRT paths are post-optimised (refine.py). The shortest is kept, `stats["winner_source"]`
 says which won, and the convergence curve ends with the reported cost. Without it (`--paper`)
-the result is the method alone. Options `global_stage` (bool), `global_time_s`,
-`global_max_boxes` bound the stage.
+the result is the method alone. Options `global_stage` (bool) and `global_time_s` bound the
+stage.
 """
 
 from __future__ import annotations
@@ -62,7 +62,6 @@ ANGLE_READINGS = ("drawn", "optimised")
 DEFAULT_ANGLES = {"gwo": "optimised", "igwo": "drawn", "exgwo": "optimised"}
 DEFAULT_MEAN_OF = "new"
 GLOBAL_STAGE_TIME_S = 2.0  # the global stage's own budget (within settings.time_limit_s)
-GLOBAL_STAGE_MAX_BOXES = 400  # it gives up beyond this many included boxes (a round costs ~ nodes^2 x boxes)
 
 
 @dataclass(frozen=True)
@@ -77,7 +76,6 @@ class AdaptedRrtOptions:
     mean_of: str = DEFAULT_MEAN_OF  # I-GWO / Ex-GWO Eqs. 15, 18: mean of the "new" or "current" positions
     global_stage: bool = True  # default mode only: add the complete global stage's candidate
     global_time_s: float = GLOBAL_STAGE_TIME_S
-    global_max_boxes: int = GLOBAL_STAGE_MAX_BOXES
 
     @classmethod
     def from_settings(cls, variant: str, settings: PlannerSettings) -> "AdaptedRrtOptions":
@@ -229,8 +227,7 @@ def finish_with_global_stage(
         if settings.time_limit_s is not None:
             budget = min(budget, max(0.0, settings.time_limit_s - deadline.elapsed_s()))
         found = global_shortest_path(
-            problem.world, problem.start_m, problem.goal_m, time_limit_s=budget, max_boxes=options.global_max_boxes,
-            checker=checker,
+            problem.world, problem.start_m, problem.goal_m, time_limit_s=budget, checker=checker,
         )
         stats["global_stage"] = {
             "found": found.path_m is not None, "certified": found.certified, "connected": found.connected,

@@ -7,14 +7,13 @@ inclusion:
 
 1. start with the boxes the straight line start -> goal hits;
 2. find the shortest path of the visibility graph among the included boxes only (nodes on
-   the box edges, at every narrow gap too): on the coarse graph (below) by lazy A*
-   (`visibility.graph_path_m`, which tests a pair through the broad phase only when it comes
-   first to its node, so no graph of all pairs is built), on the exact graph by Dijkstra over
-   the sub-world's cached full graph (`visibility.shortest_path_m`);
+   the box edges, at every narrow gap too): by Dijkstra over the sub-world's cached full graph
+   (`visibility.shortest_path_m`), or on maps of more than `LAZY_ROUNDS_ABOVE_BOXES` boxes by
+   lazy A* over the same graph (`visibility.graph_path_m`, which tests a pair through the broad
+   phase only when it comes first to its node, so no graph of all pairs is built);
 3. check it against every box of the world (the broad phase's segment test); if it hits boxes
-   not yet included, add them and repeat; otherwise slide its bends along their edges (on the
-   exact graph: `visibility.shortest_path_m`, several candidate edge sequences) and check that
-   path again.
+   not yet included, add them and repeat; otherwise slide its bends along their edges
+   (`visibility.shortest_path_m`, several candidate edge sequences) and check that path again.
 
 Why it is sound: the included boxes are a subset of the world's, so the free space only grows
 when boxes are left out: the relaxed shortest path is never longer than the true one, and once it
@@ -35,11 +34,11 @@ runs into their neighbours. The whole-world search instead tests every pair it p
 box, so its path is free as found; what keeps it fast is a coarse graph (`coarse_nodes`: corners,
 points every `COARSE_SPACING_DEFAULTS` default spacings, gap nodes only where boxes touch; built
 once per world), pairs only up to a length within which a node meets about `COARSE_NEIGHBOURS`
-others (`coarse_pair_length_m`: 142 m on the 1,000-building city, 45 m on the 10,000), and weighted
+others (`coarse_pair_length_m`: 96 m on the 1,000-building city, 45 m on the 10,000), and weighted
 A* (`COARSE_WEIGHT`): its path is at most that factor longer than the coarse graph's shortest, and
 it expands a fraction of the nodes where many routes are nearly as short. Its path is a
-candidate for refine, not certified. When the time budget, the box limit or the round limit runs
-out first there is no path from this stage and the caller relies on its other candidates.
+candidate for refine, not certified. When the time budget or the round limit runs out first,
+there is no path from this stage and the caller relies on its other candidates.
 """
 
 from __future__ import annotations
@@ -128,15 +127,13 @@ def global_shortest_path(
     *,
     time_limit_s: float | None = None,
     max_rounds: int = DEFAULT_MAX_ROUNDS,
-    max_boxes: int | None = None,
     edge_spacing_m: float | None = None,
     checker: WorldChecker | None = None,
 ) -> GlobalResult:
     """The shortest free path by lazy obstacle inclusion (module notes). Start and goal must be free.
 
-    It gives up (path None, connected True) after `max_rounds` rounds, once more than
-    `max_boxes` boxes are included, or once `time_limit_s` has passed (checked between rounds
-    and inside the whole-world search). checker: the problem's (`Problem.checker`), else the
+    It gives up (path None, connected True) after `max_rounds` rounds or once `time_limit_s`
+    has passed (checked between rounds and inside the whole-world search). checker: the problem's (`Problem.checker`), else the
     world's; the sub-worlds of the inclusion rounds have their own."""
     t0 = time.perf_counter()
     checker = world_checker(world) if checker is None else checker
@@ -172,6 +169,5 @@ def global_shortest_path(
         if not new:
             return GlobalResult(path, True, True, rounds, len(included), elapsed)
         included |= new
-        too_many = max_boxes is not None and len(included) > max_boxes
-        if too_many or rounds >= max_rounds or (time_limit_s is not None and elapsed >= time_limit_s):
+        if rounds >= max_rounds or (time_limit_s is not None and elapsed >= time_limit_s):
             return GlobalResult(None, False, True, rounds, len(included), elapsed)
