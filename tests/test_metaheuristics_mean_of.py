@@ -43,9 +43,12 @@ def test_optimisers_default_to_the_printed_reading_and_accept_both():
     sphere = lambda x: np.sum((x - 1.0) ** 2, axis=1)  # noqa: E731
     lo, hi = np.full(4, -5.0), np.full(4, 5.0)
     for cls in (IGWOOptimizer, ExGWOOptimizer):
+        best = {}
         for reading in ("new", "current"):
             result = cls(mean_of=reading).minimize(sphere, lo, hi, 10, 30, np.random.default_rng(0))
             assert result.best_f < sphere(np.zeros((1, 4)))[0]
+            best[reading] = result.best_f
+        assert best["new"] != best["current"]  # the reading reaches the pack: same seed, other search
     with pytest.raises(ValueError, match="mean_of"):
         IGWOOptimizer(mean_of="old")
     with pytest.raises(ValueError, match="mean_of"):

@@ -35,9 +35,9 @@ from typing import ClassVar
 import numpy as np
 
 from ._arrays import check_led
-from .gwo import GreyWolfOptimizer, LeaderPack, encircle
-from .igwo import cascade_mean, cascade_mean_of_current, check_mean_of
-from .schedules import ScheduledSearch, resolve_schedule
+from .gwo import LeaderPack, encircle
+from .igwo import CascadeGreyWolfOptimizer, cascade_mean, cascade_mean_of_current, check_mean_of
+from .schedules import ScheduledSearch
 
 __all__ = ["ExGWOOptimizer", "exgwo_update"]
 
@@ -76,23 +76,10 @@ class _RankedLeaderPack(LeaderPack):
         return exgwo_update(self.ranked(), self.leaders, self.a(t), self.run.rng, self.mean_of)
 
 
-class _RankedLeaderPackOfCurrent(_RankedLeaderPack):
-    mean_of = "current"
-
-
 @dataclass(frozen=True)
-class ExGWOOptimizer(GreyWolfOptimizer):
+class ExGWOOptimizer(CascadeGreyWolfOptimizer):
     """Box-bounded Ex-GWO (Eqs. 16-18), linear ``a`` (Eq. 8) by default; ``mean_of`` picks
     the reading of Eq. 18 ("new" or "current" positions)."""
 
-    mean_of: str = "current"  # the printed reading: measured better (docs/benchmarks.md)
     name: ClassVar[str] = "exgwo"
     pack: ClassVar[type[ScheduledSearch]] = _RankedLeaderPack
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        check_mean_of(self.mean_of)
-
-    def start(self, run, positions, fitness):
-        pack = _RankedLeaderPackOfCurrent if self.mean_of == "current" else _RankedLeaderPack
-        return pack(run, positions, fitness, resolve_schedule(self.a_schedule))

@@ -38,7 +38,7 @@ import numpy as np
 
 from ._arrays import check_guided
 from .gwo import GreyWolfOptimizer, encircle
-from .schedules import ASchedule, ScheduledSearch, resolve_schedule
+from .schedules import ASchedule, ScheduledSearch
 
 __all__ = ["MEAN_OF", "IGWOOptimizer", "cascade_mean", "cascade_mean_of_current", "igwo_update"]
 
@@ -105,24 +105,28 @@ class _AlphaPack(ScheduledSearch):
         return igwo_update(self.ranked(), best, self.a(t), self.run.rng, self.mean_of)
 
 
-class _AlphaPackOfCurrent(_AlphaPack):
-    mean_of = "current"
-
-
 @dataclass(frozen=True)
-class IGWOOptimizer(GreyWolfOptimizer):
-    """Box-bounded I-GWO (Eqs. 12-15), quadratic ``a`` (Eq. 12) by default; ``mean_of`` picks
-    the reading of Eq. 15 ("new" or "current" positions)."""
+class CascadeGreyWolfOptimizer(GreyWolfOptimizer):
+    """A grey-wolf variant whose later wolves take a cascaded mean (I-GWO Eq. 15, Ex-GWO Eq. 18);
+    ``mean_of`` picks its reading ("new" or "current" positions), handed to the pack."""
 
-    a_schedule: str | ASchedule = "quadratic"
     mean_of: str = "current"  # the printed reading: measured better (docs/benchmarks.md)
-    name: ClassVar[str] = "igwo"
-    pack: ClassVar[type[ScheduledSearch]] = _AlphaPack
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_mean_of(self.mean_of)
 
     def start(self, run, positions, fitness):
-        pack = _AlphaPackOfCurrent if self.mean_of == "current" else _AlphaPack
-        return pack(run, positions, fitness, resolve_schedule(self.a_schedule))
+        search = super().start(run, positions, fitness)
+        search.mean_of = self.mean_of
+        return search
+
+
+@dataclass(frozen=True)
+class IGWOOptimizer(CascadeGreyWolfOptimizer):
+    """Box-bounded I-GWO (Eqs. 12-15), quadratic ``a`` (Eq. 12) by default; ``mean_of`` picks
+    the reading of Eq. 15 ("new" or "current" positions)."""
+
+    a_schedule: str | ASchedule = "quadratic"
+    name: ClassVar[str] = "igwo"
+    pack: ClassVar[type[ScheduledSearch]] = _AlphaPack
