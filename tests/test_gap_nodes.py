@@ -10,7 +10,7 @@ import pytest
 from arrt_mav import broad_phase
 from arrt_mav.maps.hard import hard_case, hard_cases
 from arrt_mav.planners import visibility
-from arrt_mav.planners.edge_geometry import NODE_OFFSET_M, EdgeSet, box_edges, planning_box_arrays
+from arrt_mav.planners.edge_geometry import NODE_OFFSET_M, EdgeSet, box_edges, planning_box_arrays, slab_checker
 from arrt_mav.world import Box, World
 
 
@@ -89,6 +89,8 @@ def _assert_gap_nodes_match(world: World, reaches) -> None:
     for reach in reaches:
         want = dense_gap_nodes(edges, lo, hi, reach)
         _assert_same(visibility._gap_nodes(edges, lo, hi, reach), want)
+        if len(lo):  # through the world checker's grid, as graph_nodes calls it
+            _assert_same(visibility._gap_nodes(edges, lo, hi, reach, slab_checker(world).grid), want)
         placed += len(want[0])
     assert placed > 0
     _assert_same(visibility._corner_nodes(edges), loop_corner_nodes(edges))
@@ -184,7 +186,7 @@ def test_graph_nodes_equal_with_dense_nodes(name, reach, monkeypatch):
     spacing = visibility.default_edge_spacing_m(world) * 1.7
     build = visibility.graph_nodes.__wrapped__  # not the lru cache
     got = build(world, spacing, 200, reach)
-    monkeypatch.setattr(visibility, "_gap_nodes", dense_gap_nodes)
+    monkeypatch.setattr(visibility, "_gap_nodes", lambda edges, lo, hi, reach, grid=None: dense_gap_nodes(edges, lo, hi, reach))
     monkeypatch.setattr(visibility, "_corner_nodes", loop_corner_nodes)
     want = build(world, spacing, 200, reach)
     assert got.edges is want.edges
@@ -198,7 +200,7 @@ def test_graph_nodes_equal_with_dense_nodes_on_random_touching_boxes(monkeypatch
     world = _lattice_world(7, 150, 0.2, 2e-13)
     build = visibility.graph_nodes.__wrapped__
     got = build(world, 1.3, 200, 1.3)
-    monkeypatch.setattr(visibility, "_gap_nodes", dense_gap_nodes)
+    monkeypatch.setattr(visibility, "_gap_nodes", lambda edges, lo, hi, reach, grid=None: dense_gap_nodes(edges, lo, hi, reach))
     monkeypatch.setattr(visibility, "_corner_nodes", loop_corner_nodes)
     want = build(world, 1.3, 200, 1.3)
     assert len(got.points_m) > 0

@@ -43,7 +43,7 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from arrt_mav.broad_phase import build_grid
+from arrt_mav.broad_phase import BoxGrid, build_grid
 from arrt_mav.collision import GridChecker, points_in_boxes
 from arrt_mav.planners._gap_kernels import gap_nodes as gap_nodes_kernel
 from arrt_mav.planners._visibility_kernels import astar_path as astar_path_kernel
@@ -104,7 +104,9 @@ def _edge_nodes(edges: EdgeSet, spacing_m: float, max_points: int) -> tuple[np.n
     return edge_ids, t, edges.edge_sides[edge_ids]
 
 
-def _gap_nodes(edges: EdgeSet, lo_m: np.ndarray, hi_m: np.ndarray, reach_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _gap_nodes(
+    edges: EdgeSet, lo_m: np.ndarray, hi_m: np.ndarray, reach_m: float, grid: BoxGrid | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nodes just past the face planes of the boxes near each edge: (edge ids, t, sides).
 
     An opening between boxes (a window, a slot, the gap between two walls) is bounded by face
@@ -112,10 +114,12 @@ def _gap_nodes(edges: EdgeSet, lo_m: np.ndarray, hi_m: np.ndarray, reach_m: floa
     edge's two other axes) and its extent along the edge ends inside the edge, a node is placed
     `2 * NODE_OFFSET_M` beyond that face plane on the edge. So every opening narrower than the
     edge spacing still has nodes at its corners, however narrow it is. Each edge looks only at
-    the boxes in the cells of a uniform grid around it (`_gap_kernels`), not at every box."""
+    the boxes in the cells of a uniform grid around it (`_gap_kernels`), not at every box: `grid`,
+    a `broad_phase.BoxGrid` over exactly these boxes (the world checker's), else one built here."""
     if edges.count == 0 or len(lo_m) == 0:
         return np.zeros(0, dtype=int), np.zeros(0), np.zeros((0, 3), dtype=int)
-    grid = build_grid(lo_m, hi_m, np.min(lo_m, axis=0), np.max(hi_m, axis=0))
+    if grid is None:
+        grid = build_grid(lo_m, hi_m, np.min(lo_m, axis=0), np.max(hi_m, axis=0))
     edge_ids, t_all = gap_nodes_kernel(
         np.ascontiguousarray(edges.start_m, dtype=float), np.ascontiguousarray(edges.vector_m, dtype=float),
         np.argmax(np.abs(edges.vector_m), axis=1).astype(np.int64), grid.lo, grid.hi, float(reach_m),
@@ -211,7 +215,8 @@ def graph_nodes(
     ce, ct, cs = _corner_nodes(edges)
     ee, et, es = _edge_nodes(edges, spacing_m, max_points_per_edge)
     reach = min(spacing_m, default_edge_spacing_m(world)) if gap_reach_m is None else gap_reach_m
-    ge, gt, gs = _gap_nodes(edges, lo_c, hi_c, reach)
+    grid = slab_checker(world).grid if len(lo_c) else None  # the broad phase over exactly lo_c, hi_c
+    ge, gt, gs = _gap_nodes(edges, lo_c, hi_c, reach, grid)
     ee, et, es = np.concatenate([ee, ge]), np.concatenate([et, gt]), np.concatenate([es, gs])
     node_edge = np.concatenate([ce, ee])
     node_t = np.concatenate([ct, et])
