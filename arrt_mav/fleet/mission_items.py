@@ -79,3 +79,25 @@ def scheduled_items(items: Sequence[MissionItem], route: TimedRoute, origin: Ori
     result = [replace(item, seq=i, current=int(i == first)) for i, item in enumerate(result)]
     validate_items(result)
     return result
+
+
+def route_items(route: TimedRoute, origin: Origin, speed_mps: float, ground_z_m: float = 0.0) -> list[MissionItem]:
+    """The items `plan --plan-out` writes for a timed flown route: takeoff when it starts with a
+    vertical climb from the ground, landing when it ends with a vertical descent to it, the legs
+    between, and the schedule's items (`scheduled_items`)."""
+    from arrt_mav.mission import EndAction, ItemOptions, stations_to_items
+    from arrt_mav.fleet.timing import distinct_points
+
+    points = distinct_points(route.points_m)
+    if len(points) < 2:
+        raise ValueError(f"{route.vehicle_id}: a route of one point has no mission")
+    on_ground = abs(points[0, 2] - ground_z_m) <= 0.05
+    vertical = lambda a, b: float(np.hypot(*(b - a)[:2])) <= 0.05  # noqa: E731
+    takeoff = on_ground and len(points) > 2 and vertical(points[0], points[1])
+    landing = abs(points[-1, 2] - ground_z_m) <= 0.05 and len(points) > 2 and vertical(points[-2], points[-1])
+    stations = points[:-1] if landing else points
+    if takeoff:
+        stations = np.vstack([stations[:1], stations[2:]]) if len(stations) > 2 else stations
+    options = ItemOptions(takeoff=takeoff, takeoff_alt_m=float(points[1, 2] - points[0, 2]) if takeoff else None,
+                          ground_z_m=ground_z_m, end_action=EndAction.LAND if landing else EndAction.NONE)
+    return scheduled_items(stations_to_items(stations, origin, options), route, origin, speed_mps)
