@@ -1,11 +1,12 @@
-"""Seeded fuzzing of the daemon's two links: at least 10,000 frames at the GCS link and 10,000
-from a hostile sender on the autopilot link (random message types with random fields, NaN and
-inf included, garbage, truncated frames, bad CRCs). The daemon must stay up, every ACCEPTED
-meanwhile must be a mission the vehicle holds, and a valid request afterwards is ACCEPTED."""
+"""Seeded fuzzing of the daemon's two links, one phase after the other: at least 10,000 frames at
+the GCS link, then 10,000 from another local sender at the UDP autopilot port claiming to be the
+vehicle (random message types with random fields, NaN and inf included, garbage, truncated
+frames, bad CRCs, AUTOPILOT_VERSION). The daemon must stay up, every ACCEPTED meanwhile must be a
+mission the vehicle holds, and after each phase a valid request is ACCEPTED with the vehicle
+holding what was planned."""
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import socket
@@ -13,14 +14,12 @@ import threading
 import time
 
 import numpy as np
-from daemon_rig import ROOT, log_events, map_goal, spawn_daemon, stop_daemon
+from daemon_rig import ROOT, differences, log_events, map_goal, spawn_daemon, stop_daemon
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
 from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
 from arrt_mav.mavlink.requests import Reason
-from arrt_mav.mavlink.uploader import compare_items, to_wire
-from arrt_mav.mission import MissionItem
 from arrt_mav.world import load_mission
 
 MAP = ROOT / "missions" / "paper-small.yaml"
@@ -30,7 +29,7 @@ TIMEOUT_S = 60.0
 
 _INTERESTING = ["COMMAND_INT", "COMMAND_LONG", "MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT", "MISSION_REQUEST",
                 "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_REQUEST_LIST", "HEARTBEAT", "GLOBAL_POSITION_INT",
-                "HOME_POSITION", "EXTENDED_SYS_STATE", "STATUSTEXT"]
+                "HOME_POSITION", "EXTENDED_SYS_STATE", "STATUSTEXT", "AUTOPILOT_VERSION", "PROTOCOL_VERSION"]
 _INT_RANGES = {"uint8_t": (0, 2**8), "int8_t": (-2**7, 2**7), "uint16_t": (0, 2**16), "int16_t": (-2**15, 2**15),
                "uint32_t": (0, 2**32), "int32_t": (-2**31, 2**31), "uint64_t": (0, 2**63), "int64_t": (-2**63, 2**63)}
 
@@ -119,11 +118,19 @@ def blast(port: int, fuzzer: Fuzzer, count: int, stop: threading.Event) -> None:
         sock.close()
 
 
-def differences(vehicle: MockVehicle, state_dir: Path) -> list[str]:
-    """Where the mission the vehicle holds differs from the one the daemon planned."""
-    doc = json.loads((state_dir / "last-mission.json").read_text())
-    planned = [MissionItem(*(math.nan if v is None else v for v in values)) for values in doc["items"]]
-    return compare_items([to_wire(i) for i in planned], vehicle.stored_items(0))
+def accept_after(gcs: GcsClient, vehicle: MockVehicle, state_dir, log_path, phase: str) -> None:
+    """After a fuzz phase a valid request ends ACCEPTED and the vehicle holds what was planned."""
+    time.sleep(1.5)  # the real vehicle's next home, landed state and position replace any fuzzed ones
+    deadline = time.monotonic() + TIMEOUT_S
+    while True:
+        r = gcs.request_plan(goal((15, 40, 20)), timeout_s=TIMEOUT_S)
+        if r.accepted or time.monotonic() > deadline:
+            break
+        assert r.reason in (Reason.NO_POSITION, Reason.NO_VEHICLE, Reason.START_INVALID, Reason.BUSY,
+                            Reason.UPLOAD_FAILED, Reason.UPLOAD_TIMEOUT, Reason.VERIFY_MISMATCH), (phase, r)
+        time.sleep(0.5)
+    assert r.accepted, (phase, r, log_path.read_text(errors="replace")[-3000:])
+    assert not differences(vehicle, state_dir), phase
 
 
 def test_fuzzed_links_never_crash_nor_accept_a_mission_not_held(tmp_path):
@@ -141,35 +148,22 @@ def test_fuzzed_links_never_crash_nor_accept_a_mission_not_held(tmp_path):
         gcs.wait_heartbeat(1, 191, TIMEOUT_S)
         gcs.wait_heartbeat(1, 1, TIMEOUT_S)
         gcs_fuzz = Fuzzer(2026, [255, 254, 1, 42, 0], reach_autopilot=False)
-        hostile = Fuzzer(7, [1], reach_autopilot=True)  # claims to be the vehicle, on the autopilot link
-        threads = [threading.Thread(target=blast, args=(gcs_port, gcs_fuzz, FRAMES_PER_LINK, stop)),
-                   threading.Thread(target=blast, args=(ap_port, hostile, FRAMES_PER_LINK, stop))]
-        for t in threads:
-            t.start()
-        accepted_meanwhile = 0
-        while any(t.is_alive() for t in threads):  # requests while the fuzz runs
-            try:
-                r = gcs.request_plan(goal((46, 10, 10)), timeout_s=10.0)
-            except GcsError:
-                continue  # a lost final under the flood is no failure; a false ACCEPTED is
-            if r.accepted:
-                accepted_meanwhile += 1
-                diffs = differences(vehicle, state_dir)
-                assert not diffs, f"ACCEPTED for a mission the vehicle does not hold: {diffs[:3]}"
-        for t in threads:
-            t.join()
-        assert daemon.poll() is None, log_path.read_text(errors="replace")[-3000:]
-        time.sleep(1.5)  # the real vehicle's next home, landed state and position replace the fuzzed ones
-        deadline = time.monotonic() + TIMEOUT_S
-        while True:
-            r = gcs.request_plan(goal((15, 40, 20)), timeout_s=TIMEOUT_S)
-            if r.accepted or time.monotonic() > deadline:
-                break
-            assert r.reason in (Reason.NO_POSITION, Reason.NO_VEHICLE, Reason.START_INVALID, Reason.BUSY,
-                                Reason.UPLOAD_FAILED, Reason.UPLOAD_TIMEOUT, Reason.VERIFY_MISMATCH), r
-            time.sleep(0.5)
-        assert r.accepted, (r, log_path.read_text(errors="replace")[-3000:])
-        assert not differences(vehicle, state_dir)
+        # Another local program on the UDP autopilot port, claiming to be the vehicle: dropped by address.
+        hostile = Fuzzer(7, [1], reach_autopilot=True)
+        for phase, port, fuzzer in (("gcs", gcs_port, gcs_fuzz), ("autopilot_foreign", ap_port, hostile)):
+            thread = threading.Thread(target=blast, args=(port, fuzzer, FRAMES_PER_LINK, stop))
+            thread.start()
+            while thread.is_alive():  # requests while the fuzz runs
+                try:
+                    r = gcs.request_plan(goal((46, 10, 10)), timeout_s=10.0)
+                except GcsError:
+                    continue  # a lost final under the flood is no failure; a false ACCEPTED is
+                if r.accepted:
+                    diffs = differences(vehicle, state_dir)
+                    assert not diffs, f"{phase}: ACCEPTED for a mission the vehicle does not hold: {diffs[:3]}"
+            thread.join()
+            assert daemon.poll() is None, log_path.read_text(errors="replace")[-3000:]
+            accept_after(gcs, vehicle, state_dir, log_path, phase)
     finally:
         stop.set()
         gcs.close()
@@ -182,6 +176,8 @@ def test_fuzzed_links_never_crash_nor_accept_a_mission_not_held(tmp_path):
     assert links["gcs"]["frames_in"] >= 0.8 * gcs_fuzz.valid, links
     assert links["gcs"]["bad_in"] > 1000 and links["autopilot"]["bad_in"] > 1000, links
     assert links["autopilot"]["frames_in"] >= 0.8 * hostile.valid, links
+    # ... and every frame of the foreign sender was dropped by address, none believed.
+    assert stopping[-1]["autopilot_frames_dropped"]["foreign_peer"] >= 0.8 * hostile.valid, stopping[-1]
     text = log_path.read_text(errors="replace")
     assert "Traceback" not in text and "message_error" not in text
     assert "\ufffd" not in text  # nothing undecodable reached the log (hostile STATUSTEXT)

@@ -10,12 +10,13 @@ import os
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from daemon_rig import ROOT, log_events, map_goal, spawn_daemon, stop_daemon
+from daemon_rig import ROOT, UdpHub, differences, log_events, map_goal, spawn_daemon, stop_daemon
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
@@ -111,8 +112,11 @@ class Spoofer:
             mavlink.MAVLink_extended_sys_state_message(0, mavlink.MAV_LANDED_STATE_IN_AIR),
             mavlink.MAVLink_home_position_message(int(lat * 1e7), int(lon * 1e7), 600000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0),
         ):
-            self.sock.sendto(msg.pack(self.mav), self.addr)
-            self.mav.seq = (self.mav.seq + 1) % 256
+            self.send(msg)
+
+    def send(self, msg) -> None:
+        self.sock.sendto(msg.pack(self.mav), self.addr)
+        self.mav.seq = (self.mav.seq + 1) % 256
 
     def close(self) -> None:
         self.sock.close()
@@ -136,6 +140,56 @@ def test_telemetry_spoofed_on_the_gcs_link_is_ignored(plain):
     stored = [from_wire(i) for i in d.vehicle.stored_items(0)]
     assert stored[0].command == mavlink.MAV_CMD_NAV_TAKEOFF  # planned from the ground, where the vehicle is
     np.testing.assert_allclose(planned_stations(d)[0], (0.0, 0.0, 0.0), atol=0.02)
+
+
+def autopilot_version_without_mission_int() -> object:
+    """What tells MAVSDK the autopilot speaks no MISSION_INT (so every MissionRaw transfer fails)."""
+    caps = mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    return mavlink.MAVLink_autopilot_version_message(caps, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18)
+
+
+def assert_holds_what_was_planned(d: Daemon, request_id: int) -> None:
+    """A request from the ground ends ACCEPTED; the vehicle holds the planned mission, from where it stands."""
+    gcs = d.gcs(system_id=254)
+    try:
+        r = gcs.request_plan(goal((50, 50, 50)), request_id=request_id, timeout_s=TIMEOUT_S)
+    finally:
+        gcs.close()
+    assert r.accepted, (r, d.log_path.read_text()[-3000:])
+    assert differences(d.vehicle, d.state_dir) == []
+    stored = [from_wire(i) for i in d.vehicle.stored_items(0)]
+    assert stored[0].command == mavlink.MAV_CMD_NAV_TAKEOFF  # planned from the ground, where the vehicle is
+    np.testing.assert_allclose(planned_stations(d)[0], (0.0, 0.0, 0.0), atol=0.02)
+
+
+def test_autopilot_version_from_another_local_sender_does_not_reach_mavsdk(plain):
+    # Another program on the companion sends to the UDP autopilot port, claiming to be (1, 1).
+    d, _ = plain
+    spoofer = Spoofer(d.ap_port)
+    try:
+        for _ in range(5):
+            spoofer.send(autopilot_version_without_mission_int())
+            time.sleep(0.05)
+    finally:
+        spoofer.close()
+    assert_holds_what_was_planned(d, 510)
+    assert d.vehicle.stored_items(0)
+
+
+def test_second_sender_on_the_autopilot_link_is_not_believed(plain):
+    # Its position (airborne at (20, 5, 30)) would start the route in the air without a takeoff.
+    d, _ = plain
+    spoofer = Spoofer(d.ap_port)
+    stop = threading.Event()
+    thread = threading.Thread(target=lambda: [(spoofer.burst(), time.sleep(0.02)) for _ in iter(stop.is_set, True)])
+    thread.start()
+    try:
+        time.sleep(0.5)
+        assert_holds_what_was_planned(d, 511)
+    finally:
+        stop.set()
+        thread.join()
+        spoofer.close()
 
 
 def test_gcs_with_the_vehicles_system_id_gets_a_reason(plain):
@@ -290,12 +344,14 @@ def test_mavsdk_as_the_gcs_is_served(plain):
 
 
 def test_without_a_gcs_link_requests_come_over_the_autopilot_link(tmp_path):
-    # As behind mavlink-router: one link; the GCS's frames arrive where the autopilot's do.
+    # As behind mavlink-router: one link; the GCS's frames arrive from the router's address, as the
+    # autopilot's do.
     ap_port = free_udp_port()
-    vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap_port}")).start()
+    hub = UdpHub(ap_port)
+    vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{hub.port}")).start()
     log_path = tmp_path / "daemon.log"
     proc = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--map", str(MAP)], log_path)
-    gcs = GcsClient(f"udpout://127.0.0.1:{ap_port}").start()
+    gcs = GcsClient(f"udpout://127.0.0.1:{hub.port}").start()
     try:
         gcs.wait_heartbeat(1, 191, TIMEOUT_S)
         r = gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
@@ -305,6 +361,37 @@ def test_without_a_gcs_link_requests_come_over_the_autopilot_link(tmp_path):
         gcs.close()
         assert stop_daemon(proc) == 0
         vehicle.stop()
+        hub.close()
+
+
+def test_a_wrong_autopilot_version_through_the_router_is_healed_without_a_restart(tmp_path):
+    # Behind a router every frame comes from the pinned address; one claiming (1, 1) speaks no
+    # MISSION_INT reaches MAVSDK. The next transfer fails with INT_MESSAGES_NOT_SUPPORTED, MAVSDK is
+    # built again, learns the autopilot afresh, and the request still ends ACCEPTED.
+    ap_port = free_udp_port()
+    hub = UdpHub(ap_port)
+    vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{hub.port}")).start()
+    log_path, state_dir = tmp_path / "daemon.log", tmp_path / "state"
+    proc = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--map", str(MAP)], log_path,
+                        env={**os.environ, "STATE_DIRECTORY": str(state_dir)})
+    gcs = GcsClient(f"udpout://127.0.0.1:{hub.port}").start()
+    spoofer = Spoofer(hub.port)
+    try:
+        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        assert gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S).accepted
+        for _ in range(5):
+            spoofer.send(autopilot_version_without_mission_int())
+            time.sleep(0.05)
+        r = gcs.request_plan(goal((50, 50, 50)), request_id=520, timeout_s=TIMEOUT_S)
+        assert r.accepted, (r, log_path.read_text()[-3000:])
+        assert differences(vehicle, state_dir) == []
+        assert [e["why"] for e in log_events(log_path, "mavsdk_rebuilt")] == ["INT_MESSAGES_NOT_SUPPORTED"]
+    finally:
+        spoofer.close()
+        gcs.close()
+        assert stop_daemon(proc) == 0
+        vehicle.stop()
+        hub.close()
 
 
 def test_unsigned_sender_on_a_signed_gcs_link_is_not_answered(tmp_path):

@@ -56,17 +56,16 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.mavlink.daemon_config import DaemonConfig, DaemonConfigError, load_daemon_config
-from arrt_mav.mavlink.daemon_log import SdNotify, event, log, route_mavsdk_logs, setup_logging
+from arrt_mav.mavlink.autopilot_pin import NOT_A_VEHICLE, AutopilotPin, PeerAddress
+from arrt_mav.mavlink.daemon_log import DropReport, SdNotify, event, log, route_mavsdk_logs, setup_logging
 from arrt_mav.mavlink.flight_mode import decode_heartbeat
 from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline, close_pool
 from arrt_mav.mavlink.links import (
     COMPONENT_ID,
     Frame,
     Link,
-    LinkSpec,
     Outgoing,
     UdpInLink,
-    companion_configuration,
     make_link,
 )
 from arrt_mav.mavlink.requests import (
@@ -80,7 +79,7 @@ from arrt_mav.mavlink.requests import (
     VehicleState,
 )
 from arrt_mav.mavlink.signing import Signer, load_key
-from arrt_mav.mavlink.uploader import MavsdkMissionTransport
+from arrt_mav.mavlink.mavsdk_session import MavsdkSession
 from arrt_mav.world import Mission, MissionError, load_mission
 
 _TICK_S = 0.1
@@ -92,14 +91,10 @@ _REQUEST_TYPES = frozenset({"COMMAND_INT", "COMMAND_LONG"})
 _FOR_MAVSDK = frozenset({"HEARTBEAT", "COMMAND_ACK", "COMMAND_LONG", "COMMAND_INT", "AUTOPILOT_VERSION",
                          "PROTOCOL_VERSION", "TIMESYNC", "PING"})
 
-# MAV_TYPEs of components that are no flight controller, whatever their HEARTBEAT's autopilot field
-# says (companion scripts often send MAV_AUTOPILOT_GENERIC): their base/custom mode is not the vehicle's.
-_NOT_A_VEHICLE = frozenset({
-    mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_ADSB,
-    mavlink.MAV_TYPE_CAMERA, mavlink.MAV_TYPE_CHARGING_STATION, mavlink.MAV_TYPE_FLARM, mavlink.MAV_TYPE_SERVO,
-    mavlink.MAV_TYPE_ODID, mavlink.MAV_TYPE_BATTERY, mavlink.MAV_TYPE_PARACHUTE, mavlink.MAV_TYPE_LOG,
-    mavlink.MAV_TYPE_OSD, mavlink.MAV_TYPE_IMU, mavlink.MAV_TYPE_GPS, mavlink.MAV_TYPE_WINCH,
-})
+# Frames that set up MAVSDK's view of the autopilot (its capabilities, its MAVLink version, that
+# it exists): taken only from the autopilot's own (system id, component), never from another
+# component of the vehicle, so a frame claiming no MISSION_INT support cannot turn MAVSDK off.
+_CONFIGURES_MAVSDK = frozenset({"HEARTBEAT", "AUTOPILOT_VERSION", "PROTOCOL_VERSION"})
 
 __all__ = ["COMPONENT_ID", "Daemon", "DaemonConfig", "DaemonConfigError", "SdNotify", "add_arguments", "close_pool",
            "config_from_args", "load_daemon_config", "main", "run_daemon"]
@@ -127,8 +122,8 @@ class Daemon:
             home_alt_tolerance_m=config.home_alt_tolerance_m, max_home_offset_m=config.max_home_offset_m,
             replace_in_flight=config.replace_in_flight))
         self.notify = SdNotify()
-        self._sdk: Any = None
-        self._transport: MavsdkMissionTransport | None = None
+        self.mavsdk = MavsdkSession(config.system_id, self.on_mavsdk_frame, self._take_mission_acks,
+                                    status=lambda text: self.notify.notify(f"STATUS={text}"))
         self._job_task: asyncio.Task | None = None
         self._job_id: int | None = None
         self._job_started_s = 0.0
@@ -151,14 +146,15 @@ class Daemon:
         # links
         self.autopilot_link: Link | None = None
         self.gcs_link: Link | None = None
-        self.mavsdk_link: UdpInLink | None = None
         self._outgoing = Outgoing(config.system_id)
         self.signer: Signer | None = None
         if config.signing_key_path:
             self.signer = Signer(load_key(config.signing_key_path))
         self.dropped: collections.Counter[str] = collections.Counter()  # GCS-link frames not taken, by why
-        self._dropped_logged: dict[str, int] = {}
-        self._last_drop_log_s = -math.inf
+        self._gcs_drops = DropReport("gcs_frames_dropped", self.dropped, _DROP_LOG_INTERVAL_S)
+        self.pin = AutopilotPin(config.system_id, PeerAddress.parse(config.autopilot_peer) if config.autopilot_peer
+                                else None, repin_after_s=config.link_timeout_s)
+        self._autopilot_drops = DropReport("autopilot_frames_dropped", self.pin.dropped, _DROP_LOG_INTERVAL_S)
 
     # ------------------------------------------------------------ helpers
 
@@ -197,7 +193,19 @@ class Daemon:
 
     # ------------------------------------------------------------ frames in
 
-    def on_autopilot_frame(self, link: Link, frame: Frame) -> None:
+    def on_autopilot_frame(self, link: Link, frame: Frame) -> bool:
+        """False for a frame from another address than the autopilot's (see autopilot_pin): it is
+        dropped here, before the vehicle state, MAVSDK and the routing, and its sender is no peer."""
+        pinned_before = self.pin.pinned
+        why = self.pin.admit(frame.peer, frame.msg, frame.src, self.now())
+        if why is not None:
+            self._drop_autopilot(why, frame)
+            return False
+        if self.pin.pinned != pinned_before and isinstance(link, UdpInLink):
+            link.forget_peers_but(self.pin.pinned)
+            event("info" if pinned_before is None else "warning", "autopilot_peer_pinned",
+                  peer=f"{frame.peer[0]}:{frame.peer[1]}", replaces=None if pinned_before is None
+                  else f"{pinned_before[0]}:{pinned_before[1]}")
         try:
             if frame.msg is not None and frame.src[0] == self.config.system_id:
                 now = self.now()
@@ -209,10 +217,20 @@ class Daemon:
         except Exception:
             log.exception("message handling failed", extra={"event": "message_error", "fields": {
                 "link": "autopilot", "message": frame.name}})
-        if self.mavsdk_link is not None and (frame.name in _FOR_MAVSDK or frame.name.startswith("MISSION_")):
-            self.mavsdk_link.send(frame.raw)
+        if self.mavsdk.link is not None and self._for_mavsdk(frame):
+            self.mavsdk.link.send(frame.raw)
         if self.gcs_link is not None and _target(frame.msg) != (self.config.system_id, COMPONENT_ID):
             self._send_raw_to_gcs(self.gcs_link, frame.raw)
+        return True
+
+    def _for_mavsdk(self, frame: Frame) -> bool:
+        """What MAVSDK gets: the vehicle's frames it needs for MissionRaw; those that set up its view
+        of the autopilot only from the autopilot's own (system id, component)."""
+        if frame.src[0] != self.config.system_id:
+            return False
+        if frame.name in _CONFIGURES_MAVSDK:
+            return self._last_hb_s is not None and frame.src[1] == self._autopilot_comp
+        return frame.name in _FOR_MAVSDK or frame.name.startswith("MISSION_")
 
     def on_mavsdk_frame(self, link: Link, frame: Frame) -> None:
         if self.autopilot_link is not None:
@@ -244,18 +262,10 @@ class Daemon:
 
     def _drop(self, why: str, frame: Frame) -> None:
         self.dropped[why] += 1
-        now = self.now()
-        if now - self._last_drop_log_s >= _DROP_LOG_INTERVAL_S:
-            self._log_drops(now, last=frame)
+        self._gcs_drops.maybe_log(self.now(), last=frame)
 
-    def _log_drops(self, now: float, last: Frame | None = None) -> None:
-        counts = dict(self.dropped)
-        if counts == self._dropped_logged:
-            return
-        self._dropped_logged = counts
-        self._last_drop_log_s = now
-        extra = {"last_src": list(last.src), "last_message": last.name} if last is not None else {}
-        event("warning", "gcs_frames_dropped", **counts, **extra)
+    def _drop_autopilot(self, why: str, frame: Frame) -> None:
+        self._autopilot_drops.maybe_log(self.now(), last=frame)  # AutopilotPin counted it
 
     def _on_request_frame(self, frame: Frame) -> None:
         msg = frame.msg
@@ -264,7 +274,7 @@ class Daemon:
     def _on_vehicle_message(self, msg: Any, src: tuple[int, int], now: float) -> None:
         name = msg.get_type()
         if name == "HEARTBEAT":
-            if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type in _NOT_A_VEHICLE:
+            if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID or msg.type in NOT_A_VEHICLE:
                 return  # a camera, a gimbal, MAVSDK, a companion script: not the autopilot
             if self._last_hb_s is not None and src[1] not in (self._autopilot_comp, mavlink.MAV_COMP_ID_AUTOPILOT1):
                 return  # the autopilot is known; another component claiming an autopilot type does not replace it
@@ -314,19 +324,6 @@ class Daemon:
 
     # ------------------------------------------------------------ loops
 
-    async def _find_autopilot(self) -> None:
-        system = None
-        while system is None:
-            system = await self._sdk.first_autopilot(timeout_s=1.0)
-        self._transport = MavsdkMissionTransport(system, self._take_mission_acks)
-        sysid = await system.get_system_id()
-        event("info", "autopilot_system", sysid=sysid)
-        if sysid != self.config.system_id:
-            # Its heartbeats and position would never count: every request NO_VEHICLE.
-            event("error", "system_id_mismatch", autopilot_sysid=sysid, system_id=self.config.system_id,
-                  fix=f"set system_id (--system-id) to {sysid}")
-            self.notify.notify(f"STATUS=autopilot is system {sysid}, configured system_id {self.config.system_id}")
-
     async def _heartbeat_loop(self) -> None:
         """The daemon's heartbeat on the GCS link (MAVSDK's goes to the autopilot)."""
         hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
@@ -345,8 +342,8 @@ class Daemon:
                     self._link_lost.set()
                     self.apply(self.state.on_vehicle_link(False, now))
                     self.notify.notify("STATUS=autopilot link lost; waiting for autopilot")
-            if self.dropped and now - self._last_drop_log_s >= _DROP_LOG_INTERVAL_S:
-                self._log_drops(now)
+            self._gcs_drops.maybe_log(now)
+            self._autopilot_drops.maybe_log(now)
             self.apply(self.state.tick(now))
 
     async def _watchdog_loop(self) -> None:
@@ -375,7 +372,7 @@ class Daemon:
         self._job_task = asyncio.create_task(self._run_job(job))
 
     def _job_context(self, job: PlanJob) -> JobContext:
-        return JobContext(mission=self.state.mission, autopilot_kind=self._autopilot_kind, transport=self._transport,
+        return JobContext(mission=self.state.mission, autopilot_kind=self._autopilot_kind, transport=self.mavsdk if self.mavsdk.ready else None,
                           link_lost=self._link_lost, link_timeout_s=self.config.link_timeout_s,
                           mission_writes=lambda: self.mission_writes,
                           progress=lambda percent, note="": self._progress(job, percent, note))
@@ -417,30 +414,23 @@ class Daemon:
                 event("error", "connection_failed", link=name, url=url, error=str(exc))
                 return f"cannot open the {name} link {url}: {exc.strerror or exc}"
             setattr(self, f"{name}_link", link)
-        # Pinned to MAVSDK's socket: another local sender must not reach the autopilot unsigned.
-        self.mavsdk_link = UdpInLink("mavsdk", LinkSpec("udpin", "127.0.0.1", 0), self.on_mavsdk_frame,
-                                     first_peer_only=True)
-        await self.mavsdk_link.open()
         return None
 
     async def run(self) -> int:
-        from mavsdk.asyncio import ForwardingOption, Mavsdk
-
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, self._stop.set)
         loop.add_signal_handler(signal.SIGHUP, self.reload_map)
         warm = self.pipeline.open()
         route_mavsdk_logs()
-        self._sdk = Mavsdk(companion_configuration(self.config.system_id))
         try:
             failure = await self._open_links()
             if failure is not None:
                 print(f"arrt-mav serve: {failure}", file=sys.stderr)
                 return 2
-            await self._sdk.add_any_connection(f"udpout://127.0.0.1:{self.mavsdk_link.local_port}", ForwardingOption.OFF)
+            await self.mavsdk.open()
             self._tasks = [asyncio.create_task(c) for c in (
-                self._tick_loop(), self._watchdog_loop(), self._heartbeat_loop(), self._find_autopilot())]
+                self._tick_loop(), self._watchdog_loop(), self._heartbeat_loop())]
             for task in self._tasks:
                 task.add_done_callback(self._on_task_done)
             if not await self._wait_warm_up(warm):
@@ -454,8 +444,10 @@ class Daemon:
             event("info", "ready", status=status)
             await self._stop.wait()
             event("info", "stopping", requests_served=self.requests_served, gcs_frames_dropped=dict(self.dropped),
+                  autopilot_frames_dropped=dict(self.pin.dropped),
                   links={link.name: dataclasses.asdict(link.stats) for link in
-                         (self.autopilot_link, self.gcs_link, self.mavsdk_link) if link is not None})
+                         (self.autopilot_link, self.gcs_link, self.mavsdk.link) if link is not None},
+                  mavsdk_rebuilds=self.mavsdk.rebuilds)
             self.notify.notify("STOPPING=1", "STATUS=stopping")
             self.apply(self.state.shutdown(self.now()))
             if self._job_task is not None:
@@ -468,10 +460,8 @@ class Daemon:
             for task in self._tasks:
                 task.cancel()
             await asyncio.gather(*self._tasks, return_exceptions=True)
-            if self._transport is not None:
-                self._transport.close()
-            self._sdk.destroy()
-            for link in (self.autopilot_link, self.gcs_link, self.mavsdk_link):
+            self.mavsdk.close()
+            for link in (self.autopilot_link, self.gcs_link):
                 if link is not None:
                     link.close()
             self.pipeline.close()

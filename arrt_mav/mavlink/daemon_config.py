@@ -48,6 +48,9 @@ class DaemonConfig:
     map_path: str
     system_id: int = 1  # the vehicle's system id (the daemon shares it, as component 191)
     autopilot: str = "auto"  # auto (from the heartbeat) | px4 | ardupilot
+    # UDP autopilot link: the only sender address frames are taken from ("HOST:PORT"); None = the
+    # first address that sends the autopilot's heartbeat (arrt_mav.mavlink.autopilot_pin)
+    autopilot_peer: str | None = None
     # GCS link security
     signing_key_path: str | None = None  # MAVLink 2 signing key file (64 hex characters); None = unsigned
     allowed_gcs_system_ids: tuple[int, ...] | None = None  # None = any system id but the vehicle's
@@ -113,6 +116,13 @@ class DaemonConfig:
                 raise DaemonConfigError(f"{name}: {exc}") from None
         if self.autopilot_url == self.gcs_url:
             raise DaemonConfigError(f"gcs_url: must differ from autopilot_url ({self.gcs_url}); each link needs its own port")
+        if self.autopilot_peer is not None:
+            from arrt_mav.mavlink.autopilot_pin import PeerAddress, PeerAddressError
+
+            try:
+                PeerAddress.parse(self.autopilot_peer)
+            except PeerAddressError as exc:
+                raise DaemonConfigError(f"autopilot_peer: {exc}") from None
         if not isinstance(self.map_path, (str, os.PathLike)):
             raise DaemonConfigError(f"map_path: expected a file name, got {self.map_path!r}")
         if not (_is_int(self.system_id) and 1 <= self.system_id <= 255):

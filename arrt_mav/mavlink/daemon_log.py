@@ -8,6 +8,7 @@ carry the number as ``priority``.
 
 from __future__ import annotations
 
+import collections
 import json
 import logging
 import math
@@ -105,6 +106,29 @@ def setup_logging(fmt: str, level: str, journal: bool | None = None) -> None:
 
 def event(level: str, name: str, **fields_: Any) -> None:
     log.log(getattr(logging, level.upper()), name, extra={"event": name, "fields": fields_})
+
+
+class DropReport:
+    """One log line per `interval_s` with the counts of frames dropped by why, and only when they
+    changed: a flood of dropped frames costs a counter increment each, not a log line each."""
+
+    def __init__(self, name: str, counts: collections.Counter, interval_s: float) -> None:
+        self.name = name
+        self.counts = counts
+        self.interval_s = interval_s
+        self._logged: dict[str, int] = {}
+        self._last_log_s = -math.inf
+
+    def maybe_log(self, now_s: float, last: Any = None) -> None:
+        """Logs the counts if `interval_s` passed since the last line; `last` = the frame just dropped."""
+        if now_s - self._last_log_s < self.interval_s or dict(self.counts) == self._logged:
+            return
+        self._logged = dict(self.counts)
+        self._last_log_s = now_s
+        extra = {"last_src": list(last.src), "last_message": last.name} if last is not None else {}
+        if last is not None and last.peer is not None:
+            extra["last_peer"] = f"{last.peer[0]}:{last.peer[1]}"
+        event("warning", self.name, **self._logged, **extra)
 
 
 def route_mavsdk_logs() -> None:

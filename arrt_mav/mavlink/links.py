@@ -89,6 +89,7 @@ class Frame:
     src: tuple[int, int]  # header (system id, component id)
     msg_id: int
     signed: bool  # carries a signature block (not yet checked)
+    peer: Any = None  # the UDP sender's address; None on a stream or serial link (one peer)
 
     @property
     def name(self) -> str:
@@ -114,7 +115,7 @@ class FrameParser:
         self._decoder = mavlink.MAVLink(None)
         self.stats = stats
 
-    def feed(self, data: bytes, stream: bool = True) -> list[Frame]:
+    def feed(self, data: bytes, stream: bool = True, peer: Any = None) -> list[Frame]:
         buf = self._buf
         buf += data
         out: list[Frame] = []
@@ -142,7 +143,7 @@ class FrameParser:
             if n - j < total:
                 break
             raw = bytes(buf[j:j + total])
-            frame = self._decode(raw, v2)
+            frame = self._decode(raw, v2, peer)
             if frame is None:
                 self.stats.bad_in += 1
                 i = j + 1  # resynchronise from the next byte
@@ -158,7 +159,7 @@ class FrameParser:
         self._buf = bytearray(rest)
         return out
 
-    def _decode(self, raw: bytes, v2: bool) -> Frame | None:
+    def _decode(self, raw: bytes, v2: bool, peer: Any = None) -> Frame | None:
         if v2:
             msg_id = raw[7] | raw[8] << 8 | raw[9] << 16
             src = (raw[5], raw[6])
@@ -171,7 +172,7 @@ class FrameParser:
             return None
         if msg.get_type() == "UNKNOWN" or isinstance(msg, mavlink.MAVLink_unknown):
             msg = None
-        return Frame(raw, msg, src, msg_id, signed)
+        return Frame(raw, msg, src, msg_id, signed, peer)
 
 
 # ------------------------------------------------------------------ links
@@ -243,7 +244,7 @@ class _DatagramLink(Link):
         self._transport, _ = await loop.create_datagram_endpoint(lambda: _Datagram(self._on_datagram), **endpoint)
 
     def _on_datagram(self, data: bytes, addr: Any) -> None:
-        self._deliver(self._parser.feed(data, stream=False))
+        self._deliver(self._parser.feed(data, stream=False, peer=addr))
 
     def _sendto(self, raw: bytes, addr: Any = None) -> None:
         try:
@@ -285,7 +286,7 @@ class UdpInLink(_DatagramLink):
         if self._pinned is not None and addr != self._pinned:
             self.stats.foreign_in += 1
             return
-        frames = self._parser.feed(data, stream=False)
+        frames = self._parser.feed(data, stream=False, peer=addr)
         if not frames:
             return
         if self._first_peer_only:
@@ -297,6 +298,11 @@ class UdpInLink(_DatagramLink):
             del self.peers[addr]
         elif len(self.peers) > MAX_UDP_PEERS:
             del self.peers[next(iter(self.peers))]  # dict order is the order last heard
+
+    def forget_peers_but(self, addr: Any) -> None:
+        """Sends go to `addr` alone from now on (the autopilot link once it is pinned to one peer)."""
+        for other in [a for a in self.peers if a != addr]:
+            del self.peers[other]
 
     def send(self, raw: bytes) -> None:
         if self._transport is None:
