@@ -7,6 +7,10 @@
 # sends first (udpin), or is on a serial port (Raspberry Pi: serial:///dev/serial0:921600):
 #   autopilot_url: serial:///dev/ttyACM0:921600
 autopilot_url: udpin://127.0.0.1:14540
+# UDP autopilot link: frames are taken from one sender address only. null: the first address
+# that sends the autopilot's heartbeat; set it (HOST:PORT) when the autopilot or mavlink-router
+# sends from a fixed port, e.g. 127.0.0.1:14580 for PX4 SITL.
+autopilot_peer: null
 # The GCS link: the GCS sends to this port and sees the daemon (1, 191) and, routed through it,
 # the autopilot. Vehicle state is taken only from the autopilot link, requests only from this
 # one. null: no GCS link; requests come over the autopilot link (mavlink-router serving the GCS).
