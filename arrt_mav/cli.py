@@ -67,6 +67,21 @@ def _bounded_int(name: str, minimum: int, maximum: int):
     return parse
 
 
+def _bounded_float(low: float, high: float, low_open: bool = False):
+    """A number of metres within [low, high] ((low, high] when low_open); exit 2 outside, never a clamp."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text[:40]!r}") from None
+        if not (low < value if low_open else low <= value) or not value <= high:
+            raise argparse.ArgumentTypeError(f"must be within {'(' if low_open else '['}{low:g}, {high:g}], got {text}")
+        return value
+
+    parse.__name__ = "metres"
+    return parse
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -116,8 +131,9 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stations", type=_bounded_int("stations", 1, LIMITS.stations), metavar="N",
                    help=f"intermediate stations per path, 1..{LIMITS.stations} (default: the mission's, else 5)")
     p.add_argument("--seed", type=_seed, default=0, metavar="N", help="random seed, >= 0 (default 0)")
-    p.add_argument("--clearance", type=_non_negative_float, metavar="M",
-                   help="vehicle clearance in metres (default: the mission's planner.clearance_m, else 0)")
+    p.add_argument("--clearance", type=_bounded_float(0.0, LIMITS.clearance_m), metavar="M",
+                   help=f"vehicle clearance in metres, 0..{LIMITS.clearance_m:g} (default: the mission's "
+                        "planner.clearance_m, else 0)")
     p.add_argument("--paper", action="store_true", help="the paper's method alone, no post-optimisation")
     p.add_argument("--vehicle", action="append", metavar="ID", help="plan only this vehicle (repeatable)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -137,13 +153,14 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                         "a rover neither takes off nor lands")
     p.add_argument("--fence", action="store_true",
                    help="add the map bounds as a QGC inclusion geofence to the .plan")
-    p.add_argument("--takeoff-alt", type=_positive_float, default=5.0, metavar="M",
-                   help="climb above a start on the ground when that is free, else the 2.5 m minimum (default 5)")
+    p.add_argument("--takeoff-alt", type=_bounded_float(0.0, LIMITS.takeoff_alt_m, low_open=True), default=5.0,
+                   metavar="M", help="climb above a start on the ground when that is free, else the 2.5 m minimum; "
+                   f"at most {LIMITS.takeoff_alt_m:g} and no more than the map's height (default 5)")
     p.add_argument("--airborne", action="store_true",
                    help="the vehicle is already in the air at the start: no takeoff, plan from the start itself")
-    p.add_argument("--margin", type=_non_negative_float, default=0.1, metavar="M",
+    p.add_argument("--margin", type=_bounded_float(0.0, 10.0), default=0.1, metavar="M",
                    help="extra clearance while planning, so the .plan's 1e-7 deg rounding cannot graze a box; "
-                        "the checks use the mission's clearance (default 0.1)")
+                        "the checks use the mission's clearance; 0..10 (default 0.1)")
     p.add_argument("--end", choices=["land", "loiter", "rtl", "none"],
                    help="after the goal: land below it (checked), loiter, return to launch (the autopilot's "
                         "own path, not checked) or nothing (default land; none for a rover)")
@@ -174,6 +191,10 @@ def _run_plan(args: argparse.Namespace) -> int:
     from arrt_mav.world import load_mission
 
     mission = load_mission(_mission_path(args.mission))
+    height_m = mission.world.bounds_max_m[2] - mission.world.bounds_min_m[2]
+    if args.takeoff_alt > height_m:
+        raise BadInput(f"--takeoff-alt: {args.takeoff_alt:g} m is above the map's height of {height_m:g} m "
+                       f"({mission.source}: bounds)")
     if args.clearance is not None:
         mission = with_clearance(mission, args.clearance)
     algorithm = args.algorithm or mission.planner.algorithm

@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
-import yaml
+
+from arrt_mav.safe_yaml import YAML_LIMITS, YamlInputError, excerpt, load_yaml_file
 
 Vec3 = tuple[float, float, float]
 
@@ -39,7 +41,13 @@ class Limits:
     population: int = 1000  # search agents
     iterations: int = 10_000
     vehicles: int = 100  # per mission file
-    boxes: int = 200_000  # per mission (inline or obstacle file)
+    boxes: int = 200_000  # per mission (inline or obstacle file; a YAML file holds fewer, see safe_yaml)
+    coordinate_m: float = 100_000.0  # |x|, |y|, |z| of bounds, boxes, starts and goals
+    clearance_m: float = 100.0
+    takeoff_alt_m: float = 1_000.0
+    name_chars: int = 200  # a mission's name
+    id_chars: int = 64  # a vehicle's id (it names files: FILE-<id>.plan)
+    same_point_m: float = 0.01  # a goal closer than this to its start is the start
 
 
 LIMITS = Limits()
@@ -132,6 +140,8 @@ class Mission:
     vehicles: tuple[Vehicle, ...]
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     source: str = "<inline>"
+    # the file's parsed YAML, read once (the fleet keys are read from it); not part of the value
+    document: Mapping[str, Any] | None = field(default=None, compare=False, repr=False)
 
     @property
     def map_name(self) -> str:
@@ -151,21 +161,42 @@ class _Where:
     def fail(self, field_name: str, what: str) -> MissionError:
         return MissionError(f"{self.source}: {field_name}: {what}")
 
-    def number(self, value: Any, field_name: str) -> float:
+    def number(self, value: Any, field_name: str, maximum: float | None = None) -> float:
+        """A finite number (|value| <= maximum when given)."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(field_name, f"expected a number, got {value!r}")
+            hint = ""
+            if isinstance(value, str) and _parses_as_float(value):
+                hint = " (a number in quotes is text; write it without quotes)"
+            raise self.fail(field_name, f"expected a number, got {excerpt(value)}{hint}")
         if not math.isfinite(value):
             raise self.fail(field_name, f"must be finite, got {value!r}")
+        if maximum is not None and abs(value) > maximum:
+            raise self.fail(field_name, f"{value:g} is beyond the limit of {maximum:g}")
         return float(value)
 
     def vec3(self, value: Any, field_name: str) -> Vec3:
+        """[x, y, z] in metres, each within LIMITS.coordinate_m."""
         if not isinstance(value, (list, tuple)) or len(value) != 3:
-            raise self.fail(field_name, f"expected a list of 3 numbers [x, y, z], got {value!r}")
-        return tuple(self.number(v, f"{field_name}[{i}]") for i, v in enumerate(value))  # type: ignore[return-value]
+            raise self.fail(field_name, f"expected a list of 3 numbers [x, y, z], got {excerpt(value)}")
+        return tuple(self.number(v, f"{field_name}[{i}]", LIMITS.coordinate_m)  # type: ignore[return-value]
+                     for i, v in enumerate(value))
 
     def mapping(self, value: Any, field_name: str) -> dict:
         if not isinstance(value, dict):
             raise self.fail(field_name, f"expected a mapping, got {type(value).__name__}")
+        return value
+
+    def text(self, value: Any, field_name: str, max_chars: int, pattern: re.Pattern | None = None) -> str:
+        """A non-empty name: a string (or a whole number, read as its digits) of at most `max_chars`."""
+        if isinstance(value, int) and not isinstance(value, bool):
+            value = str(value)
+        if not isinstance(value, str) or not value.strip():
+            raise self.fail(field_name, f"expected a non-empty name, got {excerpt(value)}")
+        if len(value) > max_chars:
+            raise self.fail(field_name, f"{len(value)} characters is above the limit of {max_chars}")
+        if pattern is not None and not pattern.fullmatch(value):
+            raise self.fail(field_name, f"{excerpt(value)}: use letters, digits, '_', '-' and '.' only, starting with "
+                            "a letter or digit (it names files)")
         return value
 
     def key(self, mapping: dict, key: str, field_name: str) -> Any:
@@ -175,7 +206,7 @@ class _Where:
 
     def positive_int(self, value: Any, field_name: str, minimum: int = 1, maximum: int | None = None) -> int:
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise self.fail(field_name, f"expected a whole number >= {minimum}, got {value!r}")
+            raise self.fail(field_name, f"expected a whole number >= {minimum}, got {excerpt(value)}")
         if maximum is not None and value > maximum:
             raise self.fail(field_name, f"{value} is above the limit of {maximum}")
         return value
@@ -202,23 +233,26 @@ def _suggestion(key: str, known: tuple[str, ...]) -> str:
     return ""
 
 
-def _read_yaml(path: Path) -> Any:
-    if path.is_dir():
-        raise MissionError(f"{path}: is a folder, not a YAML file")
-    if not path.is_file():
-        raise MissionError(f"{path}: file not found")
+def _parses_as_float(text: str) -> bool:
     try:
-        data = yaml.safe_load(path.read_text())
-        if data is None:
-            raise MissionError(f"{path}: the file is empty")
-        return data
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise MissionError(f"{path}: malformed YAML{where}: {problem}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MissionError(f"{path}: cannot read: {exc}") from None
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+VEHICLE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+
+def read_yaml(path: Path) -> Any:
+    """A mission or obstacle file's YAML, read once within the limits of arrt_mav.safe_yaml."""
+    try:
+        data = load_yaml_file(path, YAML_LIMITS)
+    except YamlInputError as exc:
+        raise MissionError(str(exc)) from None
+    if data is None:
+        raise MissionError(f"{path}: the file is empty")
+    return data
 
 
 def parse_boxes(entries: Any, where: _Where, field_name: str) -> tuple[Box, ...]:
@@ -233,14 +267,14 @@ def parse_boxes(entries: Any, where: _Where, field_name: str) -> tuple[Box, ...]
         where.known_keys(entry, BOX_KEYS, name_field)
         a = np.array(where.vec3(where.key(entry, "min", name_field), f"{name_field}.min"))
         b = np.array(where.vec3(where.key(entry, "max", name_field), f"{name_field}.max"))
-        name = str(entry.get("name", f"box{i + 1}"))
+        name = where.text(entry.get("name", f"box{i + 1}"), f"{name_field}.name", LIMITS.name_chars)
         boxes.append(Box(name, tuple(np.minimum(a, b).tolist()), tuple(np.maximum(a, b).tolist())))
     return tuple(boxes)
 
 
 def load_obstacles(path: str | Path) -> tuple[Box, ...]:
     path = Path(path)
-    data = _read_yaml(path)
+    data = read_yaml(path)
     where = _Where(str(path))
     data = where.mapping(data, "(top level)")
     where.known_keys(data, OBSTACLE_FILE_KEYS, "")
@@ -265,7 +299,7 @@ def _parse_origin(data: dict, where: _Where) -> Origin:
     where.known_keys(origin, ORIGIN_KEYS, "origin")
     lat = where.number(where.key(origin, "lat", "origin"), "origin.lat")
     lon = where.number(where.key(origin, "lon", "origin"), "origin.lon")
-    alt = where.number(origin.get("alt", 0.0), "origin.alt")
+    alt = where.number(origin.get("alt", 0.0), "origin.alt", LIMITS.coordinate_m)
     if not -90 <= lat <= 90:
         raise where.fail("origin.lat", f"must be within [-90, 90] degrees, got {lat}")
     if not -180 <= lon <= 180:
@@ -280,7 +314,7 @@ def _parse_planner(data: dict, where: _Where) -> PlannerConfig:
     defaults = PlannerConfig()
     algorithm = raw.get("algorithm", defaults.algorithm)
     if not isinstance(algorithm, str):
-        raise where.fail("planner.algorithm", f"expected a name, got {algorithm!r}")
+        raise where.fail("planner.algorithm", f"expected a name, got {excerpt(algorithm)}")
     return PlannerConfig(
         algorithm=algorithm,
         population=where.positive_int(raw.get("population", defaults.population), "planner.population", 4,
@@ -295,8 +329,8 @@ def _parse_clearance(data: dict, where: _Where) -> float:
     planner = data.get("planner") or {}
     value = planner.get("clearance_m", 0.0) if isinstance(planner, dict) else 0.0
     clearance = where.number(value, "planner.clearance_m")
-    if clearance < 0:
-        raise where.fail("planner.clearance_m", f"must be >= 0, got {clearance}")
+    if not 0 <= clearance <= LIMITS.clearance_m:
+        raise where.fail("planner.clearance_m", f"must be within [0, {LIMITS.clearance_m:g}] m, got {clearance:g}")
     return clearance
 
 
@@ -337,7 +371,7 @@ def parse_mission(data: Any, source: str, base_dir: Path) -> Mission:
     where = _Where(source)
     data = where.mapping(data, "(top level)")
     where.known_keys(data, TOP_LEVEL_KEYS, "")
-    name = str(where.key(data, "name", ""))
+    name = where.text(where.key(data, "name", ""), "name", LIMITS.name_chars)
     origin = _parse_origin(data, where)
     lo, hi = _parse_bounds(data, where)
     obstacles = data.get("obstacles", [])
@@ -361,7 +395,7 @@ def parse_mission(data: Any, source: str, base_dir: Path) -> Mission:
         field_name = f"vehicles[{i}]"
         raw = where.mapping(raw, field_name)
         where.known_keys(raw, VEHICLE_KEYS, field_name)
-        vid = str(where.key(raw, "id", field_name))
+        vid = where.text(where.key(raw, "id", field_name), f"{field_name}.id", LIMITS.id_chars, VEHICLE_ID)
         if vid in seen:
             raise where.fail(f"{field_name}.id", f"duplicate vehicle id {vid!r}")
         seen.add(vid)
@@ -369,12 +403,15 @@ def parse_mission(data: Any, source: str, base_dir: Path) -> Mission:
         goal = where.vec3(where.key(raw, "goal", field_name), f"{field_name}.goal")
         check_free_endpoint(world, start, f"{field_name}.start", source)
         check_free_endpoint(world, goal, f"{field_name}.goal", source)
-        if start == goal:
-            raise where.fail(f"{field_name}.goal", f"{list(goal)} is the start itself; nothing to plan")
+        if math.dist(start, goal) < LIMITS.same_point_m:
+            raise where.fail(f"{field_name}.goal", f"{_plain(goal)} is within {LIMITS.same_point_m:g} m of the start "
+                             f"{_plain(start)}; nothing to plan")
         vehicles.append(Vehicle(vid, start, goal))
     return Mission(name, origin, world, tuple(vehicles), _parse_planner(data, where), source)
 
 
 def load_mission(path: str | Path) -> Mission:
+    """The mission of a YAML file, its obstacle file included; each file is parsed once."""
     path = Path(path)
-    return parse_mission(_read_yaml(path), str(path), path.parent)
+    data = read_yaml(path)
+    return replace(parse_mission(data, str(path), path.parent), document=data)

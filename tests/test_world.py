@@ -3,7 +3,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arrt_mav.world import MissionError, World, Box, check_free_endpoint, load_mission, load_obstacles
+from arrt_mav.world import MissionError, World, Box, check_free_endpoint, load_mission, load_obstacles, parse_mission
 
 PAPER = ["small", "medium", "crowded", "large"]
 ROOT = Path(__file__).resolve().parents[1]
@@ -146,9 +146,14 @@ def test_too_many_vehicles_and_boxes_are_refused_before_parsing_them(tmp_path):
     with pytest.raises(MissionError, match=f"vehicles: {LIMITS.vehicles + 1} vehicles are above the limit"):
         load_mission(write(tmp_path, text))
     # boxes: the count is checked first, so even entries that are not boxes never get parsed
+    data = {"name": "t", "bounds": {"min": [0, 0, 0], "max": [10, 10, 10]}, "obstacles": ["x"] * (LIMITS.boxes + 1),
+            "vehicles": [{"id": "u", "start": [0, 0, 0], "goal": [9, 9, 9]}]}
+    with pytest.raises(MissionError, match=f"obstacles: {LIMITS.boxes + 1} boxes are above the limit"):
+        parse_mission(data, "m.yaml", tmp_path)
+    # in a file, the YAML reader stops at its own limit of items in one list, while reading
     text = "name: t\nbounds: {min: [0, 0, 0], max: [10, 10, 10]}\nobstacles: [" + ", ".join(["x"] * (LIMITS.boxes + 1)) \
         + "]\nvehicles: [{id: u, start: [0, 0, 0], goal: [9, 9, 9]}]\n"
-    with pytest.raises(MissionError, match=f"obstacles: {LIMITS.boxes + 1} boxes are above the limit"):
+    with pytest.raises(MissionError, match=r"m.yaml: line 3: more than 100,000 items in one list \(the limit\)"):
         load_mission(write(tmp_path, text))
 
 
@@ -172,9 +177,10 @@ def test_located_messages_for_folders_empty_files_and_missing_obstacle_files(tmp
     assert "nope.yaml" in str(err.value) and "not found" in str(err.value)
 
 
-def test_start_equal_to_goal_is_refused(tmp_path):
-    same = GOOD.replace("goal: [10, 10, 10]", "goal: [0, 0, 0]")
-    with pytest.raises(MissionError, match=r"vehicles\[0\].goal: \[0.0, 0.0, 0.0\] is the start itself"):
+@pytest.mark.parametrize("goal", ["[0, 0, 0]", "[0, 0, 1.0e-12]", "[0.005, 0, 0]"])
+def test_a_goal_at_or_within_a_centimetre_of_the_start_is_refused(tmp_path, goal):
+    same = GOOD.replace("goal: [10, 10, 10]", f"goal: {goal}")
+    with pytest.raises(MissionError, match=r"vehicles\[0\].goal: \[.*\] is within 0.01 m of the start \[0.0, 0.0, 0.0\]"):
         load_mission(write(tmp_path, same))
 
 

@@ -9,12 +9,9 @@ planner, seed and flight options when holds cannot help. A vehicle without a rou
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
-import yaml
-
 from arrt_mav.fleet.config import fleet_from_mission
 from arrt_mav.fleet.conflicts import Approach, min_separation
 from arrt_mav.fleet.resolve import FleetPlan, FleetSettings, FleetVehicle, NoRouteError, deconflict
@@ -58,12 +55,10 @@ def replanner(mission: Mission, algorithm: str, settings: PlannerSettings, seed:
 
 
 def mission_data(mission: Mission) -> dict:
-    """The mission file's YAML (the fleet keys are read from it); {} for a mission not from a file."""
-    path = Path(mission.source)
-    if not path.is_file():
-        return {}
-    data = yaml.safe_load(path.read_text())
-    return data if isinstance(data, dict) else {}
+    """The mission file's YAML as load_mission read it (the fleet keys are read from it); {} for a
+    mission not from a file."""
+    data = mission.document
+    return dict(data) if isinstance(data, dict) else {}
 
 
 def fleet_for_mission(

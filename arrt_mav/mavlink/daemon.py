@@ -410,8 +410,7 @@ class Daemon:
             link = make_link(name, url, handler)
             try:
                 await link.open()
-            except OSError as exc:
-                event("error", "connection_failed", link=name, url=url, error=str(exc))
+            except OSError as exc:  # printed by run() as the one line
                 return f"cannot open the {name} link {url}: {exc.strerror or exc}"
             setattr(self, f"{name}_link", link)
         return None
@@ -506,8 +505,7 @@ def run_daemon(config: DaemonConfig) -> int:
     setup_logging(config.log_format, config.log_level)
     try:
         mission = load_mission(config.map_path)
-    except MissionError as exc:
-        event("error", "bad_map", error=str(exc))
+    except MissionError as exc:  # one line, as for every bad input
         print(f"arrt-mav serve: {exc}", file=sys.stderr)
         return 2
     from arrt_mav.planners import registry

@@ -14,13 +14,13 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
+from arrt_mav.safe_yaml import YamlInputError, load_yaml_file
+from arrt_mav.world import LIMITS
 
-#: Upper bounds of the planner settings, as for mission files: beyond them a companion
-#: computer runs out of memory or time.
-MAX_POPULATION = 10_000
-MAX_ITERATIONS = 100_000
-MAX_STATIONS = 1_000
+#: Upper bounds of the planner settings: the same as for mission files and `plan` options.
+MAX_POPULATION = LIMITS.population
+MAX_ITERATIONS = LIMITS.iterations
+MAX_STATIONS = LIMITS.stations
 # The planner's own deadline when none is configured, as a share of plan_timeout_s: it returns its
 # best path at the deadline, and the rest is for the refine under way, the final check and the
 # reply, so the worker is stopped only when something hangs.
@@ -218,17 +218,14 @@ def load_daemon_config(path: str | os.PathLike | None, **overrides: Any) -> Daem
     """DaemonConfig from a YAML file (keys = DaemonConfig fields; see systemd/arrt-mav.yaml),
     with `overrides` (e.g. the CLI's --autopilot/--gcs/--map) winning over the file; None values are ignored."""
     data: dict[str, Any] = {}
+    file_keys: set[str] = set()
     known = [f.name for f in fields(DaemonConfig)]
     if path is not None:
         p = Path(path)
         try:
-            raw = yaml.safe_load(p.read_text())
-        except IsADirectoryError:
-            raise DaemonConfigError(f"{p}: is a directory, not a settings file") from None
-        except OSError as exc:
-            raise DaemonConfigError(f"{p}: cannot read: {exc.strerror or exc}") from None
-        except yaml.YAMLError as exc:
-            raise DaemonConfigError(f"{p}: malformed YAML: {str(exc).splitlines()[0]}") from None
+            raw = load_yaml_file(p)
+        except YamlInputError as exc:
+            raise DaemonConfigError(str(exc)) from None
         if raw is None:
             raw = {}
         if not isinstance(raw, dict):
@@ -237,8 +234,9 @@ def load_daemon_config(path: str | os.PathLike | None, **overrides: Any) -> Daem
             if key not in known:
                 close = difflib.get_close_matches(str(key), known, n=1)
                 hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(known)}"
-                raise DaemonConfigError(f"{p}: unknown setting {key!r}{hint}")
+                raise DaemonConfigError(f"{p}: unknown setting {str(key)[:60]!r}{hint}")
         data.update(raw)
+        file_keys = set(raw)
         for name in ("map_path", "signing_key_path"):
             if isinstance(data.get(name), str) and not Path(data[name]).is_absolute():
                 data[name] = str(p.parent / data[name])
@@ -253,3 +251,9 @@ def load_daemon_config(path: str | os.PathLike | None, **overrides: Any) -> Daem
         return DaemonConfig(**data)
     except TypeError as exc:
         raise DaemonConfigError(str(exc)) from None
+    except DaemonConfigError as exc:  # one short line; a setting from the file names the file too
+        message = str(exc) if len(str(exc)) <= 300 else str(exc)[:297] + "..."
+        setting = message.split(":", 1)[0]
+        if path is not None and setting in file_keys and overrides.get(setting) is None:
+            message = f"{path}: {message}"
+        raise DaemonConfigError(message) from None
