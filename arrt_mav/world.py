@@ -40,7 +40,7 @@ class Limits:
     stations: int = 200  # intermediate stations per path
     population: int = 1000  # search agents
     iterations: int = 10_000
-    vehicles: int = 100  # per mission file
+    vehicles: int = 1000  # per mission file (a fleet; arrt_mav.fleet deconflicts up to this many)
     boxes: int = 200_000  # per mission (inline or obstacle file; a YAML file holds fewer, see safe_yaml)
     coordinate_m: float = 100_000.0  # |x|, |y|, |z| of bounds, boxes, starts and goals
     clearance_m: float = 100.0
@@ -58,7 +58,7 @@ ORIGIN_KEYS = ("lat", "lon", "alt")
 BOUNDS_KEYS = ("min", "max")
 BOX_KEYS = ("name", "min", "max")
 OBSTACLE_FILE_KEYS = ("boxes",)
-VEHICLE_KEYS = ("id", "start", "goal", "speed_mps", "climb_mps", "start_time_s", "priority")
+VEHICLE_KEYS = ("id", "start", "goal", "speed_mps", "climb_mps", "accel_mps2", "speed_error", "start_time_s", "priority")
 PLANNER_KEYS = ("algorithm", "population", "iterations", "stations", "clearance_m")
 _ALL_SECTIONS = {"": TOP_LEVEL_KEYS, "origin.": ORIGIN_KEYS, "bounds.": BOUNDS_KEYS, "obstacles[i].": BOX_KEYS,
                  "vehicles[i].": VEHICLE_KEYS, "planner.": PLANNER_KEYS}

@@ -22,7 +22,7 @@ def test_plan_json_contract(capsys):
     for v in out["vehicles"]:
         assert v["status"] == "ok"
         assert set(v) == {"id", "status", "cost", "stations", "flown", "takeoff_climb_m", "reason", "time_s",
-                          "convergence", "winner", "times_s"}
+                          "convergence", "winner", "times_s", "launch_time_s", "early_s", "late_s"}
         assert len(v["convergence"]) == 40 and v["cost"] > 0 and v["reason"] is None
         assert all(len(s) == 3 for s in v["stations"])
     uav1 = out["vehicles"][0]

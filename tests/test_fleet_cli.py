@@ -70,8 +70,11 @@ def test_plan_out_flies_the_schedule_with_standard_items(tmp_path, capsys, mavsd
         items, _ = read_plan(path)
         commands = [i.command for i in items]
         assert CMD_DO_CHANGE_SPEED in commands
+        assert CMD_NAV_DELAY not in commands  # never an armed wait on the ground
+        entry = next(v for v in out["vehicles"] if v["id"] == vid)
+        assert entry["launch_time_s"] == entry["times_s"][1 if entry["flown"][1] == entry["flown"][0] else 0]
         if delays[vid]["delay_s"] > 0:
-            assert CMD_NAV_DELAY in commands or 19 in commands  # a later start or a timed loiter
+            assert entry["launch_time_s"] > 0 or 19 in commands  # a later launch or a timed loiter
         imported = mavsdk_importer["px4"].import_qgroundcontrol_mission(str(path)).mission_items
         assert [i.command for i in imported] == commands
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from arrt_mav.fleet.mission_items import CMD_DO_CHANGE_SPEED, CMD_NAV_DELAY, CMD_NAV_LOITER_TIME, scheduled_items
+from arrt_mav.fleet.mission_items import CMD_DO_CHANGE_SPEED, CMD_NAV_DELAY, CMD_NAV_LOITER_TIME, departure_time_s, scheduled_items
 from arrt_mav.fleet.timing import SpeedModel, schedule
 from arrt_mav.mission import (
     CMD_NAV_LAND,
@@ -32,12 +32,13 @@ def _route(holds):
     return schedule("a", FLOWN, SpeedModel(4.0, 1.5), 0.0, np.array(holds, dtype=float))
 
 
-def test_a_later_start_is_a_delay_before_the_takeoff_and_the_cruise_speed_follows_it():
-    items = scheduled_items(_items(), _route([7.5, 0, 0, 0, 0]), PX4_SITL_HOME, 4.0)
-    assert [i.command for i in items] == [CMD_NAV_DELAY, CMD_NAV_TAKEOFF, CMD_DO_CHANGE_SPEED, CMD_NAV_WAYPOINT, CMD_NAV_WAYPOINT, CMD_NAV_LAND]
-    assert items[0].param1 == 7.5 and (items[0].param2, items[0].param3, items[0].param4) == (-1, -1, -1)
-    assert (items[2].param1, items[2].param2, items[2].param3) == (1.0, 4.0, -1.0)
-    assert [i.seq for i in items] == list(range(6)) and [i.current for i in items] == [1, 0, 0, 0, 0, 0]
+def test_a_later_start_is_a_launch_time_not_an_armed_wait_and_the_cruise_speed_follows_the_takeoff():
+    route = _route([7.5, 0, 0, 0, 0])
+    items = scheduled_items(_items(), route, PX4_SITL_HOME, 4.0)
+    assert [i.command for i in items] == [CMD_NAV_TAKEOFF, CMD_DO_CHANGE_SPEED, CMD_NAV_WAYPOINT, CMD_NAV_WAYPOINT, CMD_NAV_LAND]
+    assert departure_time_s(route) == 7.5
+    assert (items[1].param1, items[1].param2, items[1].param3) == (1.0, 4.0, -1.0)
+    assert [i.seq for i in items] == list(range(5)) and [i.current for i in items] == [1, 0, 0, 0, 0]
 
 
 def test_a_wait_in_the_air_is_a_timed_loiter_at_that_waypoint():
@@ -51,10 +52,10 @@ def test_a_wait_in_the_air_is_a_timed_loiter_at_that_waypoint():
     assert np.allclose(flown[[0, 1, 3, 4]], FLOWN[1:], atol=0.02) and np.allclose(flown[2], flown[1])
 
 
-def test_the_departure_counts_from_the_mission_start():
+def test_the_launch_time_counts_from_the_mission_start():
     late = schedule("a", FLOWN, SpeedModel(4.0, 1.5), 10.0, np.array([2.5, 0, 0, 0, 0]))
     items = scheduled_items(_items(), late, PX4_SITL_HOME, 4.0)
-    assert items[0].command == CMD_NAV_DELAY and items[0].param1 == 12.5
+    assert departure_time_s(late) == 12.5 and CMD_NAV_DELAY not in [i.command for i in items]
 
 
 def test_a_hold_no_item_flies_to_is_refused():

@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from arrt_mav.fleet.mission_items import CMD_NAV_DELAY, CMD_NAV_LOITER_TIME, route_items
+from dataclasses import replace
+
+from arrt_mav.fleet.mission_items import CMD_NAV_DELAY, CMD_NAV_LOITER_TIME, departure_time_s, route_items
 from arrt_mav.fleet.simulate import ARDUPILOT, PX4, VehicleDynamics, fly_items, speed_factors
 from arrt_mav.fleet.timing import SpeedModel, schedule
 from arrt_mav.mission import CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, EndAction, ItemOptions, stations_to_items
@@ -59,17 +61,26 @@ def test_the_flight_stays_on_the_legs():
     assert np.allclose(flight.route.points_m[-1], legs[-1], atol=0.02)
 
 
-def test_holds_and_the_armed_wait_on_the_ground():
+def test_a_wait_at_the_start_is_a_launch_time_and_a_wait_in_the_air_a_loiter():
     flown = np.array([[0, 0, 0], [0, 0, 5], [40, 0, 5], [40, 0, 0.0]])
-    timed = schedule("a", flown, SpeedModel(5.0, 2.0), 0.0, np.array([12.0, 0, 6.0, 0]))
+    timed = schedule("a", flown, SpeedModel(5.0, 2.0), 3.0, np.array([9.0, 0, 6.0, 0]))
     items = route_items(timed, HOME, 5.0)
-    assert [i.command for i in items][:2] == [CMD_NAV_DELAY, CMD_NAV_TAKEOFF]
+    assert departure_time_s(timed) == 12.0 and items[0].command == CMD_NAV_TAKEOFF
     assert CMD_NAV_LOITER_TIME in [i.command for i in items] and items[-1].command == CMD_NAV_LAND
-    exact = fly_items("a", items, HOME, flown[0], dynamics=VehicleDynamics(accel_mps2=1e6, cruise_mps=5.0, climb_mps=2.0))
+    exact = fly_items("a", items, HOME, flown[0], launch_time_s=12.0,
+                      dynamics=VehicleDynamics(accel_mps2=1e6, cruise_mps=5.0, climb_mps=2.0))
     # with (almost) no acceleration limit the flight is the schedule
     t = np.linspace(0, timed.end_time_s + 5, 400)
     assert np.abs(exact.route.positions_at(t) - timed.positions_at(t)).max() < 0.05
-    assert len(exact.problems) == 1 and "12.0 s armed on the ground" in exact.problems[0] and "px4" in exact.problems[0]
+    assert exact.problems == ()
+
+
+def test_an_armed_wait_on_the_ground_longer_than_the_autopilot_allows_is_a_problem():
+    items = stations_to_items(np.array([[0, 0, 0], [20, 0, 5.0]]), HOME, ItemOptions(takeoff=True, takeoff_alt_m=5.0))
+    delay = replace(items[0], command=CMD_NAV_DELAY, param1=12.0, param2=-1, param3=-1, param4=-1)
+    flight = fly_items("a", [delay, *items], HOME, [0, 0, 0])
+    assert len(flight.problems) == 1 and "12.0 s armed on the ground" in flight.problems[0] and "px4" in flight.problems[0]
+    assert fly_items("a", [replace(delay, param1=8.0), *items], HOME, [0, 0, 0]).problems == ()
 
 
 def test_landing_descends_at_the_climb_speed_and_takeoff_climbs_vertically():
@@ -86,3 +97,42 @@ def test_speed_factors_are_seeded_and_within_the_bound():
     assert np.array_equal(a, speed_factors(np.random.default_rng(3), 200, 0.1))
     assert a.min() >= 0.9 - 1e-12 and a.max() <= 1.1 + 1e-12
     assert np.isclose(a, 0.9).any() and np.isclose(a, 1.1).any()
+
+
+# ---------------------------------------------------------------- deconflicted plans, flown
+
+from arrt_mav.fleet.conflicts import min_separation  # noqa: E402
+from arrt_mav.fleet.resolve import FleetSettings, deconflict, independent_routes  # noqa: E402
+from arrt_mav.fleet.route_planners import flown_route_planner  # noqa: E402
+from arrt_mav.fleet.scenarios import scenario  # noqa: E402
+from arrt_mav.fleet.simulate import fly_fleet  # noqa: E402
+from arrt_mav.planners.base import PlannerSettings  # noqa: E402
+
+
+def _flown_min_separation_m(name: str, n: int, tube: bool, draws: int = 4) -> tuple[float, float]:
+    """(planned, worst flown) minimum separation: the plan flown at a = 2 m/s^2 with speed errors
+    within +-10 % and launches within +-time_margin_s, `draws` seeded draws."""
+    sc = scenario(name, 0, n, tube=tube)
+    plan_route = flown_route_planner("adapted-rrt-exgwo", PlannerSettings(), 0)
+    settings = FleetSettings()
+    plan = deconflict(sc.world, sc.vehicles, independent_routes(sc.world, sc.vehicles, plan_route), plan_route, settings)
+    routes = [o.route for o in plan.outcomes]
+    worst = np.inf
+    for seed in range(draws):
+        rng = np.random.default_rng([7, seed])
+        factors = speed_factors(rng, n, 0.1)
+        late = rng.uniform(-settings.time_margin_s, settings.time_margin_s, n)
+        flights = fly_fleet(routes, [v.speed.speed_mps for v in sc.vehicles], [v.speed.climb_mps for v in sc.vehicles], HOME,
+                            speed_factor=factors, accel_mps2=2.0, launch_offsets_s=late)
+        assert all(f.problems == () for f in flights)  # no armed wait on the ground
+        worst = min(worst, min_separation([f.route for f in flights], 0.0).distance_m)
+    return plan.min_separation_m, worst
+
+
+@pytest.mark.parametrize("name, n", [("circle-50", 6), ("corridor-20", 10)])
+def test_separation_holds_in_flight_with_the_timing_tube_and_not_without(name, n):
+    planned, flown = _flown_min_separation_m(name, n, tube=True)
+    assert planned >= 5.0 - 1e-9 and flown >= 5.0
+    # the same scenario planned on the constant-speed schedule +- time_margin_s alone
+    planned_plain, flown_plain = _flown_min_separation_m(name, n, tube=False)
+    assert planned_plain >= 5.0 - 1e-9 and flown_plain < 5.0

@@ -1,7 +1,8 @@
 """Broad phase: space cells and time bins over pieces, so only pairs that may be close get an exact test.
 
 Each piece is a box in space (its end points, widened by half of `reach_m` on every side) and an
-interval in time (widened by `margin_s` on both ends). Moving pieces and holds are filed under
+interval in time (widened by `margin_s` on both ends, and by the piece's own timing tube: its
+`early_s` before and `late_s` after). Moving pieces and holds are filed under
 every (space cell, time bin) their box and interval cover, in one sorted table; the stands before
 a vehicle's first time and after its last (unbounded in time) are filed by space cell alone in a
 second table. A query reads, per space cell, one contiguous range of time bins from the first
@@ -72,8 +73,8 @@ class SpaceTimeGrid:
         finite = np.flatnonzero((pieces.kind == LEG) | (pieces.kind == HOLD))
         stands = np.flatnonzero((pieces.kind != LEG) & (pieces.kind != HOLD))
         owner, cell = _cells(shape, pieces.lo_m[finite], pieces.hi_m[finite])
-        tb0 = _time_bin(shape, pieces.t0_s[finite] - shape.margin_s)[owner]
-        tb1 = _time_bin(shape, pieces.t1_s[finite] + shape.margin_s)[owner]
+        tb0 = _time_bin(shape, (pieces.t0_s - shape.margin_s - pieces.early_s)[finite])[owner]
+        tb1 = _time_bin(shape, (pieces.t1_s + shape.margin_s + pieces.late_s)[finite])[owner]
         n_bins = tb1 - tb0 + 1
         entry = np.repeat(np.arange(len(owner)), n_bins)
         local = np.arange(len(entry)) - np.repeat(np.cumsum(n_bins) - n_bins, n_bins)
@@ -92,8 +93,8 @@ class SpaceTimeGrid:
             return np.zeros(0, int), np.zeros(0, int)
         shape = self.shape
         owner, cell = _cells(shape, q.lo_m, q.hi_m)
-        tb0 = _time_bin(shape, q.t0_s - shape.margin_s)[owner]
-        tb1 = _time_bin(shape, q.t1_s + shape.margin_s)[owner]
+        tb0 = _time_bin(shape, q.t0_s - shape.margin_s - q.early_s)[owner]
+        tb1 = _time_bin(shape, q.t1_s + shape.margin_s + q.late_s)[owner]
         start = np.searchsorted(self._keys, (cell << _TIME_BITS) | tb0, side="left")
         stop = np.searchsorted(self._keys, (cell << _TIME_BITS) | tb1, side="right")
         qi_a, fi_a = _expand(owner, start, stop, self._ids)
@@ -120,7 +121,8 @@ def _overlapping(shape: GridShape, q: Pieces, qi: np.ndarray, f: Pieces, fi: np.
     """Keep the pairs of different vehicles whose widened boxes and intervals overlap."""
     m = shape.margin_s
     keep = q.vehicle[qi] != f.vehicle[fi]
-    keep &= (q.t0_s[qi] - m <= f.t1_s[fi] + m) & (f.t0_s[fi] - m <= q.t1_s[qi] + m)
+    keep &= (q.t0_s[qi] - m - q.early_s[qi] <= f.t1_s[fi] + m + f.late_s[fi])
+    keep &= (f.t0_s[fi] - m - f.early_s[fi] <= q.t1_s[qi] + m + q.late_s[qi])
     keep &= np.all(q.lo_m[qi] - shape.reach_m <= f.hi_m[fi], axis=1)
     keep &= np.all(f.lo_m[fi] - shape.reach_m <= q.hi_m[qi], axis=1)
     return qi[keep], fi[keep]

@@ -1,8 +1,10 @@
 """The fleet keys of a mission file, checked like every other field (file, field, what to fix).
 
 Top level: `separation_m` (default 5.0) and `time_margin_s` (default 2.0, how far each vehicle may
-run off its schedule). Per vehicle: `speed_mps` (5.0), `climb_mps` (2.0), `start_time_s` (0) and
-`priority` (0; higher plans first, ties in file order).
+run off its schedule at the launch). Per vehicle: `speed_mps` (5.0), `climb_mps` (2.0),
+`accel_mps2` (2.5, speeding up and braking along the path), `speed_error` (0.1, the fraction its
+speeds may be off by; with accel_mps2 they make the timing tube of arrt_mav.fleet.timing),
+`start_time_s` (0) and `priority` (0; higher plans first, ties in file order).
 """
 
 from __future__ import annotations
@@ -16,12 +18,14 @@ from arrt_mav.fleet.timing import SpeedModel
 from arrt_mav.world import Mission, MissionError
 
 FLEET_KEYS = ("separation_m", "time_margin_s")
-VEHICLE_KEYS = ("speed_mps", "climb_mps", "start_time_s", "priority")
+VEHICLE_KEYS = ("speed_mps", "climb_mps", "accel_mps2", "speed_error", "start_time_s", "priority")
+DEFAULT_ACCEL_MPS2 = 2.5
+DEFAULT_SPEED_ERROR = 0.1
 
 
 @dataclass(frozen=True)
 class VehicleTiming:
-    speed: SpeedModel = SpeedModel()
+    speed: SpeedModel = SpeedModel(accel_mps2=DEFAULT_ACCEL_MPS2, speed_error=DEFAULT_SPEED_ERROR)
     start_time_s: float = 0.0
     priority: float = 0.0
 
@@ -44,10 +48,11 @@ def parse_fleet_settings(data: dict, source: str) -> FleetSettings:
 
 def parse_vehicle_timing(raw: dict, source: str, field: str) -> VehicleTiming:
     defaults = VehicleTiming()
-    speed = SpeedModel(
-        _number(source, f"{field}.speed_mps", raw.get("speed_mps", defaults.speed.speed_mps), 0.0, True),
-        _number(source, f"{field}.climb_mps", raw.get("climb_mps", defaults.speed.climb_mps), 0.0, True),
-    )
+    number = lambda key, strict: _number(source, f"{field}.{key}", raw.get(key, getattr(defaults.speed, key)), 0.0, strict)  # noqa: E731
+    speed_error = number("speed_error", False)
+    if speed_error >= 0.5:
+        raise MissionError(f"{source}: {field}.speed_error: a fraction below 0.5 (0.1 = speeds off by up to 10 %), got {speed_error}")
+    speed = SpeedModel(number("speed_mps", True), number("climb_mps", True), number("accel_mps2", True), speed_error)
     start = _number(source, f"{field}.start_time_s", raw.get("start_time_s", 0.0), 0.0, False)
     priority = raw.get("priority", 0)
     if isinstance(priority, bool) or not isinstance(priority, (int, float)) or not math.isfinite(priority):

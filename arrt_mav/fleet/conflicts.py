@@ -102,9 +102,11 @@ class FleetChecker:
 
 
 def overlapping_volumes(q: Pieces, qi: np.ndarray, f: Pieces, fi: np.ndarray, separation_m: float, margin_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Of the candidate pairs, those whose volumes (box + separation / 2, interval +- margin) intersect."""
+    """Of the candidate pairs, those whose volumes (box + separation / 2, interval widened by the
+    margin and the piece's tube) intersect."""
     keep = np.all(q.lo_m[qi] - separation_m < f.hi_m[fi], axis=1) & np.all(f.lo_m[fi] - separation_m < q.hi_m[qi], axis=1)
-    keep &= (q.t0_s[qi] - margin_s < f.t1_s[fi] + margin_s) & (f.t0_s[fi] - margin_s < q.t1_s[qi] + margin_s)
+    keep &= (q.t0_s[qi] - margin_s - q.early_s[qi] < f.t1_s[fi] + margin_s + f.late_s[fi])
+    keep &= (f.t0_s[fi] - margin_s - f.early_s[fi] < q.t1_s[qi] + margin_s + q.late_s[qi])
     keep &= q.vehicle[qi] != f.vehicle[fi]
     return qi[keep], fi[keep]
 

@@ -66,8 +66,8 @@ def operational_intents(
     begin_s = min(r.start_time_s for r in routes)
     end_s = max(r.end_time_s for r in routes)
     pieces = fleet_pieces(routes, piece_m)
-    t0 = np.where(pieces.kind == PRE, begin_s, pieces.t0_s) - time_margin_s
-    t1 = np.where(pieces.kind == POST, end_s, pieces.t1_s) + time_margin_s
+    t0 = np.where(pieces.kind == PRE, begin_s, pieces.t0_s) - time_margin_s - pieces.early_s
+    t1 = np.where(pieces.kind == POST, end_s, pieces.t1_s) + time_margin_s + pieces.late_s
     lo = pieces.lo_m - separation_m / 2
     hi = pieces.hi_m + separation_m / 2
     corners = np.stack([lo, np.column_stack([hi[:, 0], lo[:, 1:]]), np.column_stack([hi[:, :2], lo[:, 2]]), np.column_stack([lo[:, 0], hi[:, 1], lo[:, 2]])], axis=1)

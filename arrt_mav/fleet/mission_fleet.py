@@ -98,13 +98,19 @@ def fleet_for_mission(
 
 
 def fleet_vehicle_json(fleet: MissionFleet, vehicle_id: str) -> dict:
-    """The fleet keys of one vehicle's --json entry: flown (holds as repeated points) and times_s."""
+    """The fleet keys of one vehicle's --json entry: launch_time_s (when to start its mission),
+    flown (holds as repeated points), times_s, and the timing tube early_s / late_s."""
     route = fleet.routes.get(vehicle_id)
     if route is None:
         return {"times_s": []}
+    from arrt_mav.fleet.mission_items import departure_time_s
+
     return {
+        "launch_time_s": round(departure_time_s(route), 6),
         "flown": [[float(c) for c in p] for p in route.points_m],
         "times_s": [round(float(t), 6) for t in route.times_s],
+        "early_s": [round(float(t), 6) for t in route.early_s],
+        "late_s": [round(float(t), 6) for t in route.late_s],
     }
 
 

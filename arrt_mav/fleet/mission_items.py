@@ -5,9 +5,11 @@ Standard MAVLink items only, so QGroundControl's loader and MAVSDK's importer ta
 - DO_CHANGE_SPEED (178) after the takeoff (airborne: before the first waypoint): param1 = 1 (ground speed), param2 = the
   vehicle's speed_mps, param3 = -1 (throttle unchanged). The vertical speeds are parameters of
   the autopilot (docs/fleet.md says which).
-- a later departure (start_time_s and any wait at the start, counted from the mission start):
-  NAV_DELAY (93) before the first item, param1 = the seconds, params 2-4 = -1 (no time of day).
-  PX4 and ArduPilot hold on the ground until it ends.
+- no wait on the ground: a later departure (start_time_s and any wait at the start) is the
+  vehicle's launch time (`departure_time_s`, in --json and the intents): its mission is started
+  then. An armed vehicle that waits on the ground is disarmed after 10 s (PX4 COM_DISARM_PRFLT,
+  ArduPilot DISARM_DELAY), so NAV_DELAY before the takeoff is never written; a fleet planned with
+  `hold_after_takeoff` waits in the air above its start instead (a loiter, below).
 - a wait at a point in the air: NAV_LOITER_TIME (19) at that point right after the item that
   flies there, param1 = the seconds (param2 0: no heading needed, param3 0: the default radius).
 """
@@ -46,12 +48,8 @@ def scheduled_items(items: Sequence[MissionItem], route: TimedRoute, origin: Ori
     home = has_home_item(items)
     head, body = (items[:1], items[1:]) if home else ([], items)
     holds = route.holds()
-    # the departure counts from the mission start: a later start_time_s and a hold at the start
-    start_hold_s = route.start_time_s + sum(s for i, s in holds if i == 0)
-    air = [(route.points_m[i], s) for i, s in holds if i != 0]
+    air = [(route.points_m[i], s) for i, s in holds if i != 0]  # a wait at the start is the launch time
     out: list[MissionItem] = []
-    if start_hold_s > 0:
-        out.append(_command(CMD_NAV_DELAY, round(start_hold_s, 3), -1, -1, -1))
     speed_item = _command(CMD_DO_CHANGE_SPEED, SPEED_TYPE_GROUND, speed_mps, -1, 0)
     placed_speed = False
     next_hold = 0
@@ -79,6 +77,11 @@ def scheduled_items(items: Sequence[MissionItem], route: TimedRoute, origin: Ori
     result = [replace(item, seq=i, current=int(i == first)) for i, item in enumerate(result)]
     validate_items(result)
     return result
+
+
+def departure_time_s(route: TimedRoute) -> float:
+    """When the vehicle leaves its start (seconds from the mission start): its launch time."""
+    return route.start_time_s + sum(s for i, s in route.holds() if i == 0)
 
 
 def route_items(route: TimedRoute, origin: Origin, speed_mps: float, ground_z_m: float = 0.0) -> list[MissionItem]:

@@ -178,7 +178,7 @@ def _clearing_delay_s(q: Pieces, f: Pieces, settings: FleetSettings) -> float:
     are [0, the largest of the pairs' interval ends), found per pair by bisection.
     """
     window_s = 2 * settings.time_margin_s
-    upper_s = np.maximum(f.t1_s + window_s - q.t0_s, 0.0) + 1e-3  # beyond: their times no longer meet
+    upper_s = np.maximum(f.t1_s + f.late_s + window_s + q.early_s - q.t0_s, 0.0) + 1e-3  # beyond: their times no longer meet
     return float(clearing_shifts_s(q, f, window_s, settings.separation_m, upper_s).max()) + 1e-6
 
 
@@ -221,7 +221,8 @@ def _delay_search(
         same = (pieces.kind[hits.query] == kind) & (pieces.base[hits.query] == base) & np.isfinite(checker.pieces.t1_s[hits.fixed])
         q_same, f_same = hits.query[same], hits.fixed[same]
         if by_volume:  # start the volumes after the others' end
-            wait_s = float(np.max(checker.pieces.t1_s[f_same] - pieces.t0_s[q_same])) + 2 * settings.time_margin_s + 1e-6
+            f_late = checker.pieces.t1_s[f_same] + checker.pieces.late_s[f_same]
+            wait_s = float(np.max(f_late - pieces.t0_s[q_same] + pieces.early_s[q_same])) + 2 * settings.time_margin_s + 1e-6
         else:
             wait_s = _clearing_delay_s(pieces.take(q_same), checker.pieces.take(f_same), settings)
         holds[target] += wait_s

@@ -7,7 +7,8 @@
   city-100        100 random pairs on the streets of the 1,000-building city (arrt_mav.maps.hard)
   mixed-speed-40  40 random pairs over open ground at 2-15 m/s, starting 0-60 s apart
 
-Every vehicle starts and ends on the ground (a takeoff, a landing). `vehicles=` makes a smaller
+Every vehicle starts and ends on the ground (a takeoff, a landing), with the mission file's
+defaults of the timing tube (accel_mps2 2.5, speed_error 0.1) unless `tube=False`. `vehicles=` makes a smaller
 version of the same layout (tests); the same name, seed and size always give the same scenario.
 """
 
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arrt_mav.fleet.config import DEFAULT_ACCEL_MPS2, DEFAULT_SPEED_ERROR
 from arrt_mav.fleet.resolve import FleetVehicle
 from arrt_mav.fleet.timing import SpeedModel
 from arrt_mav.world import Box, World
@@ -32,7 +34,13 @@ class Scenario:
     vehicles: tuple[FleetVehicle, ...]
 
 
-def _corridor(n: int) -> Scenario:
+def _speed(speed_mps: float = 5.0, tube: bool = True) -> SpeedModel:
+    if not tube:
+        return SpeedModel(speed_mps, 2.0)
+    return SpeedModel(speed_mps, 2.0, DEFAULT_ACCEL_MPS2, DEFAULT_SPEED_ERROR)
+
+
+def _corridor(n: int, tube: bool) -> Scenario:
     length, width = 160.0, 60.0
     walls = (Box("wall-south", (70, -1, 0), (90, 25, 25)), Box("wall-north", (70, 35, 0), (90, width + 1, 25)))
     world = World((0, 0, 0), (length, width, 20), walls, 0.5)
@@ -47,11 +55,11 @@ def _corridor(n: int) -> Scenario:
         start, goal = ((x, y, 0.0), (length - x, y, 0.0))
         if group == 1:
             start, goal = goal, start
-        vehicles.append(FleetVehicle(f"c{k:02d}", start, goal))
+        vehicles.append(FleetVehicle(f"c{k:02d}", start, goal, _speed(tube=tube)))
     return Scenario(f"corridor-{n}", world, tuple(vehicles))
 
 
-def _circle(n: int) -> Scenario:
+def _circle(n: int, tube: bool) -> Scenario:
     radius, centre = 100.0, 110.0
     world = World((0, 0, 0), (2 * centre, 2 * centre, 30), (), 0.5)
     vehicles = []
@@ -60,7 +68,7 @@ def _circle(n: int) -> Scenario:
         b = a + math.pi + (math.pi / n if n % 2 == 0 else 0.0)
         vehicles.append(FleetVehicle(
             f"o{k:02d}", (centre + radius * math.cos(a), centre + radius * math.sin(a), 0.0),
-            (centre + radius * math.cos(b), centre + radius * math.sin(b), 0.0)))
+            (centre + radius * math.cos(b), centre + radius * math.sin(b), 0.0), _speed(tube=tube)))
     return Scenario(f"circle-{n}", world, tuple(vehicles))
 
 
@@ -80,13 +88,13 @@ def free_ground_points(world: World, rng: np.random.Generator, count: int, taken
     raise RuntimeError(f"could not place {count} free ground points {spacing_m} m apart")
 
 
-def _random_pairs(name: str, world: World, rng: np.random.Generator, n: int, speeds: np.ndarray | None = None,
+def _random_pairs(name: str, world: World, rng: np.random.Generator, n: int, tube: bool, speeds: np.ndarray | None = None,
                   starts_s: np.ndarray | None = None) -> Scenario:
     starts = free_ground_points(world, rng, n, [], 7.5)
     goals = free_ground_points(world, rng, n, starts, 7.5)
     vehicles = []
     for i, (s, g) in enumerate(zip(starts, goals)):
-        speed = SpeedModel() if speeds is None else SpeedModel(float(speeds[i]), 2.0)
+        speed = _speed(5.0 if speeds is None else float(speeds[i]), tube)
         vehicles.append(FleetVehicle(f"v{i:03d}", tuple(s.tolist()), tuple(g.tolist()), speed,
                                      0.0 if starts_s is None else float(starts_s[i])))
     return Scenario(name, world, tuple(vehicles))
@@ -99,7 +107,7 @@ def city_world(buildings: int = 1000) -> World:
     return World(case.bounds_min_m, case.bounds_max_m, case.boxes, case.clearance_m)
 
 
-def scenario(name: str, seed: int = 0, vehicles: int | None = None) -> Scenario:
+def scenario(name: str, seed: int = 0, vehicles: int | None = None, tube: bool = True) -> Scenario:
     """The named scenario (NAMES; `city-N` for N vehicles in the city); `vehicles` overrides its size."""
     kind, _, size = name.rpartition("-")
     if not kind or not size.isdigit():
@@ -110,10 +118,10 @@ def scenario(name: str, seed: int = 0, vehicles: int | None = None) -> Scenario:
         raise KeyError(f"unknown scenario {name!r}; known: {', '.join(NAMES)}")
     rng = np.random.default_rng([seed, kinds.index(kind), n])
     if kind == "corridor":
-        return _corridor(n)
+        return _corridor(n, tube)
     if kind == "circle":
-        return _circle(n)
+        return _circle(n, tube)
     if kind == "city":
-        return _random_pairs(f"city-{n}", city_world(), rng, n)
+        return _random_pairs(f"city-{n}", city_world(), rng, n, tube)
     world = World((0, 0, 0), (250, 250, 40), (), 0.5)
-    return _random_pairs(f"mixed-speed-{n}", world, rng, n, rng.uniform(2.0, 15.0, n), rng.uniform(0.0, 60.0, n))
+    return _random_pairs(f"mixed-speed-{n}", world, rng, n, tube, rng.uniform(2.0, 15.0, n), rng.uniform(0.0, 60.0, n))

@@ -27,6 +27,13 @@ class Pieces:
     p1_m: np.ndarray  # (S, 3) position at t1
     t0_s: np.ndarray  # (S,) -inf for PRE
     t1_s: np.ndarray  # (S,) +inf for POST
+    early_s: np.ndarray | None = None  # (S,) how much earlier than [t0, t1] the vehicle may fly the piece (the route's tube)
+    late_s: np.ndarray | None = None  # (S,) how much later
+
+    def __post_init__(self) -> None:
+        for name in ("early_s", "late_s"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(len(self.vehicle)))
 
     def __len__(self) -> int:
         return len(self.vehicle)
@@ -36,7 +43,8 @@ class Pieces:
 
     def shifted(self, delay_s: np.ndarray | float) -> "Pieces":
         """The same pieces later by delay_s (per piece or one value)."""
-        return Pieces(self.vehicle, self.kind, self.base, self.p0_m, self.p1_m, self.t0_s + delay_s, self.t1_s + delay_s)
+        return Pieces(self.vehicle, self.kind, self.base, self.p0_m, self.p1_m, self.t0_s + delay_s, self.t1_s + delay_s,
+                      self.early_s, self.late_s)
 
     @property
     def lo_m(self) -> np.ndarray:
@@ -56,7 +64,7 @@ class Pieces:
         return self.p0_m + frac[:, None] * (self.p1_m - self.p0_m)
 
 
-_FIELDS = ("vehicle", "kind", "base", "p0_m", "p1_m", "t0_s", "t1_s")
+_FIELDS = ("vehicle", "kind", "base", "p0_m", "p1_m", "t0_s", "t1_s", "early_s", "late_s")
 
 
 def concat(parts: list[Pieces]) -> Pieces:
@@ -66,11 +74,14 @@ def concat(parts: list[Pieces]) -> Pieces:
 
 
 def empty() -> Pieces:
-    return Pieces(np.zeros(0, int), np.zeros(0, int), np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+    return Pieces(np.zeros(0, int), np.zeros(0, int), np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0),
+                  np.zeros(0), np.zeros(0))
 
 
 def route_pieces(route: TimedRoute, vehicle: int, max_piece_m: float) -> Pieces:
-    """The pieces of one route, in time order."""
+    """The pieces of one route, in time order. A piece's tube is the route's at the end of its leg
+    for the lateness (the braking at a leg's end may come anywhere along it), interpolated to the
+    piece's end for the earliness (which grows with the flying time alone)."""
     points, times = route.points_m, route.times_s
     delta = np.diff(points, axis=0)
     length_m = np.linalg.norm(delta, axis=1)
@@ -88,6 +99,8 @@ def route_pieces(route: TimedRoute, vehicle: int, max_piece_m: float) -> Pieces:
     span = times[seg + 1] - times[seg]
     t0 = times[seg] + f0 * span
     t1 = times[seg] + f1 * span
+    early = route.early_s[seg] + f1 * (route.early_s[seg + 1] - route.early_s[seg])
+    late = route.late_s[seg + 1]
     kind = np.where(moving[seg], LEG, HOLD)
     base = base_of_point[seg]
     first_p, last_p = points[:1], points[-1:]
@@ -100,6 +113,8 @@ def route_pieces(route: TimedRoute, vehicle: int, max_piece_m: float) -> Pieces:
         p1_m=np.concatenate([first_p, p1, last_p]),
         t0_s=np.concatenate([[-np.inf], t0, [times[-1]]]),
         t1_s=np.concatenate([[times[0]], t1, [np.inf]]),
+        early_s=np.concatenate([route.early_s[:1], early, route.early_s[-1:]]),
+        late_s=np.concatenate([route.late_s[:1], late, route.late_s[-1:]]),
     )
 
 

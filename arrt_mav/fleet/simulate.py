@@ -283,19 +283,20 @@ def fly_fleet(
     *,
     speed_factor: Sequence[float],
     accel_mps2: float = 2.5,
-    launch_times_s: Sequence[float] | None = None,
+    launch_offsets_s: Sequence[float] | None = None,
     ground_z_m: float = 0.0,
     profile: AutopilotProfile = PX4,
 ) -> list[Flight]:
     """Each timed route as `plan --plan-out` writes its items (`mission_items.route_items`), flown;
-    a vehicle's mission starts at its launch time (default 0: all at the mission start)."""
-    from arrt_mav.fleet.mission_items import route_items
+    a vehicle's mission starts at its launch time (`departure_time_s`) plus its launch offset
+    (how late its operator started it; the fleet's time_margin_s bounds it)."""
+    from arrt_mav.fleet.mission_items import departure_time_s, route_items
 
     flights = []
     for k, route in enumerate(routes):
         items = route_items(route, origin, float(cruise_mps[k]), ground_z_m)
         dynamics = VehicleDynamics(accel_mps2, float(speed_factor[k]), float(cruise_mps[k]), float(climb_mps[k]))
-        launch = 0.0 if launch_times_s is None else float(launch_times_s[k])
+        launch = departure_time_s(route) + (0.0 if launch_offsets_s is None else float(launch_offsets_s[k]))
         flights.append(fly_items(route.vehicle_id, items, origin, route.points_m[0], launch_time_s=launch,
                                  ground_z_m=ground_z_m, profile=profile, dynamics=dynamics))
     return flights

@@ -5,7 +5,21 @@ straight line flown at constant velocity, as fast as the horizontal limit `speed
 vertical limit `climb_mps` both allow, so a leg takes max(horizontal length / speed_mps,
 |height change| / climb_mps). A vertical climb or descent runs at climb_mps, a level leg at
 speed_mps and a mixed leg at whichever limit binds (its 3D speed may exceed either). Acceleration
-is not modelled: the timing margin of the fleet settings covers it.
+is not in the schedule: it, and a speed error, are in its uncertainty.
+
+Timing uncertainty (the tube around the schedule): a vehicle whose every speed is off by at most
+`speed_error` (a fraction) and that speeds up and brakes at `accel_mps2` along its path reaches
+the point it is scheduled at after F seconds of flying (holds not counted) between
+
+    early = F x speed_error / (1 + speed_error)                      (flying faster, never braking)
+    late  = F x speed_error / (1 - speed_error) + sum over the legs flown of (1 + speed_error) v / a
+
+seconds before or after its scheduled time, v being a leg's speed: a leg flown at speed u from
+any entry speed to any exit speed in [0, u] takes at most L / u + u / a (a full stop at each end;
+a leg too short to reach u takes 2 sqrt(L / a) <= L / u + u / a). Corner speeds from the
+acceptance radius only make it earlier than that bound, so the bound holds for any radius. Holds
+are durations: lateness carries through them. The fleet's `time_margin_s` (the spread of the
+launches) is added on top by the conflict checks.
 
 A hold is two consecutive equal points with two times: the vehicle waits there. Before its first
 time a vehicle stands at its first point, after its last time at its last point.
@@ -24,12 +38,28 @@ _SAME_POINT_M = 1e-9
 class SpeedModel:
     speed_mps: float = 5.0
     climb_mps: float = 2.0
+    accel_mps2: float = np.inf  # along the path; inf: reaches every speed at once (no tube from it)
+    speed_error: float = 0.0  # fraction each speed may be off by
 
     def __post_init__(self) -> None:
         for name in ("speed_mps", "climb_mps"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite speed > 0 m/s, got {value}")
+        if not self.accel_mps2 > 0:
+            raise ValueError(f"accel_mps2 must be > 0 m/s^2, got {self.accel_mps2}")
+        if not 0 <= self.speed_error < 1:
+            raise ValueError(f"speed_error must be a fraction in [0, 1), got {self.speed_error}")
+
+    def uncertainty_s(self, points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(early, late) seconds at each point of a route without holds (module docstring)."""
+        legs_s = self.leg_durations_s(points_m)
+        lengths = np.linalg.norm(np.diff(np.asarray(points_m, dtype=float), axis=0), axis=1)
+        speeds = np.divide(lengths, legs_s, out=np.zeros_like(lengths), where=legs_s > 0)
+        e = self.speed_error
+        flying = np.concatenate([[0.0], np.cumsum(legs_s)])
+        braking = np.concatenate([[0.0], np.cumsum((1 + e) * speeds / self.accel_mps2)])
+        return flying * e / (1 + e), flying * e / (1 - e) + braking
 
     def leg_durations_s(self, points_m: np.ndarray) -> np.ndarray:
         """Duration of each leg between consecutive points, shape (N - 1,)."""
@@ -41,11 +71,15 @@ class SpeedModel:
 
 @dataclass(frozen=True)
 class TimedRoute:
-    """Points (N, 3) in the map frame and their times (N,) in seconds from the mission start."""
+    """Points (N, 3) in the map frame and their times (N,) in seconds from the mission start;
+    early_s / late_s (N,): how much earlier or later than its time the vehicle may be there (the
+    timing tube; zeros when not given)."""
 
     vehicle_id: str
     points_m: np.ndarray
     times_s: np.ndarray
+    early_s: np.ndarray | None = None
+    late_s: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         points = np.asarray(self.points_m, dtype=float).reshape(-1, 3)
@@ -62,6 +96,12 @@ class TimedRoute:
             raise ValueError(f"{self.vehicle_id}: point {int(np.argmax(jumps)) + 1} is reached in no time (a jump)")
         object.__setattr__(self, "points_m", points)
         object.__setattr__(self, "times_s", times)
+        for name in ("early_s", "late_s"):
+            value = getattr(self, name)
+            value = np.zeros(len(times)) if value is None else np.asarray(value, dtype=float).reshape(-1)
+            if len(value) != len(times) or not np.all(np.isfinite(value)) or np.any(value < 0):
+                raise ValueError(f"{self.vehicle_id}: {name} needs one finite value >= 0 per point")
+            object.__setattr__(self, name, value)
 
     @property
     def start_time_s(self) -> float:
@@ -118,15 +158,18 @@ def schedule(
     if not np.isfinite(start_time_s):
         raise ValueError(f"{vehicle_id}: start_time_s must be finite, got {start_time_s}")
     legs_s = speed.leg_durations_s(route)
-    points, times = [], []
+    early, late = speed.uncertainty_s(route)
+    points, times, index = [], [], []
     clock_s = float(start_time_s)
     for i, point in enumerate(route):
         if i > 0:
             clock_s += float(legs_s[i - 1])
         points.append(point)
         times.append(clock_s)
+        index.append(i)
         if holds[i] > 0:
             clock_s += float(holds[i])
             points.append(point)
             times.append(clock_s)
-    return TimedRoute(vehicle_id, np.array(points), np.array(times))
+            index.append(i)
+    return TimedRoute(vehicle_id, np.array(points), np.array(times), early[index], late[index])
