@@ -290,6 +290,75 @@ def test_replayed_signed_frame_is_dropped(signed):
     assert drops[-1].get("replayed", 0) >= 3 and drops != before, drops
 
 
+def _wait_dropped(d: Daemon, why: str, at_least: int, send=lambda: None) -> list[dict]:
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        send()
+        drops = d.events("gcs_frames_dropped")
+        if drops and drops[-1].get(why, 0) >= at_least:
+            break
+        time.sleep(0.3)
+    return drops
+
+
+def test_the_daemons_own_signed_frames_sent_back_are_dropped(signed):
+    # A host on the GCS link hears the daemon's signed frames (its heartbeats as (1, 191), the
+    # autopilot's re-signed as (1, 1)) and sends them back: they must not start a stream and reach
+    # the autopilot.
+    d, gcs = signed
+    listener = GcsClient(f"udpout://127.0.0.1:{d.gcs_port}", signing_key=KEY, system_id=250).start()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.2)
+    captured: list[bytes] = []
+    try:
+        # Join as a peer with one good signed heartbeat, then record what the daemon sends us.
+        mav = mavlink.MAVLink(None, 250, 190)
+        mav.signing.secret_key, mav.signing.sign_outgoing, mav.signing.link_id = KEY, True, 3
+        mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+        sock.sendto(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(mav), ("127.0.0.1", d.gcs_port))
+        deadline = time.monotonic() + 10
+        while len(captured) < 10 and time.monotonic() < deadline:
+            try:
+                captured.append(sock.recv(65535))
+            except OSError:
+                continue
+        assert captured and all(raw[0] == 0xFD and raw[2] & 1 for raw in captured)
+        assert {(raw[5], raw[6]) for raw in captured} >= {(1, 191)}
+
+        def send_back():
+            for raw in captured:
+                sock.sendto(raw, ("127.0.0.1", d.gcs_port))
+
+        drops = _wait_dropped(d, "reflected", len(captured), send_back)
+    finally:
+        sock.close()
+        listener.close()
+    assert drops and drops[-1]["reflected"] >= len(captured), drops
+    assert drops[-1].get("replayed", 0) == 0 or drops[-1]["replayed"] < drops[-1]["reflected"]
+
+
+def test_a_frame_dated_a_day_ahead_is_refused_and_moves_no_clock(signed):
+    d, _ = signed
+    mav = mavlink.MAVLink(None, 250, 190)
+    mav.signing.secret_key, mav.signing.sign_outgoing, mav.signing.link_id = KEY, True, 9
+    mav.signing.timestamp = int((time.time() + 86400 - 1420070400) * 100_000)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        heartbeat = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)
+        drops = _wait_dropped(d, "future", 1, lambda: sock.sendto(heartbeat.pack(mav), ("127.0.0.1", d.gcs_port)))
+    finally:
+        sock.close()
+    assert drops and drops[-1]["future"] >= 1, drops
+    # A GCS starting now is a new stream at today's time: still served, not dropped as replayed.
+    fresh = d.gcs(signing_key=KEY, system_id=250, component_id=191)
+    try:
+        r = fresh.request_plan(goal((15, 40, 20)), timeout_s=TIMEOUT_S)
+    finally:
+        fresh.close()
+    assert r.accepted, r
+
+
 def test_sender_outside_the_allow_list_is_denied(signed):
     d, _ = signed
     assert_sender_refused(d, "allowed_gcs_system_ids", system_id=42, signing_key=KEY)

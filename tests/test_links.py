@@ -20,7 +20,7 @@ from arrt_mav.mavlink.links import (
     UdpInLink,
     parse_link_url,
 )
-from arrt_mav.mavlink.signing import Signer, SigningKeyError, load_key, passphrase_key
+from arrt_mav.mavlink.signing import Signer, SigningKeyError, load_key, mavlink_timestamp, passphrase_key
 
 KEY = bytes(range(32))
 
@@ -265,9 +265,9 @@ def test_key_files(tmp_path):
     key.write_text(KEY.hex() + "\n")
     key.chmod(0o600)
     assert load_key(key) == KEY
-    key.chmod(0o640)
-    assert load_key(key) == KEY  # group-readable (root:arrt-mav 0640) is fine
-    for mode in (0o644, 0o604, 0o660):
+    key.chmod(0o400)
+    assert load_key(key) == KEY
+    for mode in (0o640, 0o644, 0o604, 0o660, 0o700):  # owner-only: no group, no other, no execute
         key.chmod(mode)
         with pytest.raises(SigningKeyError, match="chmod 600"):
             load_key(key)
@@ -278,6 +278,31 @@ def test_key_files(tmp_path):
     with pytest.raises(SigningKeyError, match="No such file"):
         load_key(tmp_path / "missing")
     assert passphrase_key("secret") == hashlib.sha256(b"secret").digest()
+
+
+def test_our_own_frames_sent_back_are_reflected_not_a_new_stream():
+    ours = Signer(KEY, link_id=195, own_ids=(1, 195))
+    heartbeat = mavlink.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3)
+    own = ours.sign(heartbeat.pack(mavlink.MAVLink(None, 1, 195)))
+    routed = ours.sign(heartbeat.pack(mavlink.MAVLink(None, 1, 1)))  # the autopilot's, re-signed by us
+    assert ours.verify(own) == "reflected" and ours.verify(routed) == "reflected"
+    gcs = Signer(KEY, link_id=0)  # MAVProxy / pymavlink: link id 0, system 255
+    assert ours.verify(gcs.sign(heartbeat.pack(mavlink.MAVLink(None, 255, 190)))) == "ok"
+    assert ours.stats.reflected == 2 and ours.stats.good == 1
+
+
+def test_a_timestamp_far_ahead_is_refused_and_moves_no_clock():
+    wall = [1.8e9]
+    ours = Signer(KEY, clock_s=lambda: wall[0])
+    day_ahead = Signer(KEY, link_id=1, clock_s=lambda: wall[0] + 86400)
+    heartbeat = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)
+    assert ours.verify(day_ahead.sign(heartbeat.pack(mavlink.MAVLink(None, 255, 190)))) == "future"
+    assert ours.stats.future == 1
+    just_ahead = Signer(KEY, link_id=2, clock_s=lambda: wall[0] + 50)  # clocks a little apart: fine
+    assert ours.verify(just_ahead.sign(heartbeat.pack(mavlink.MAVLink(None, 255, 190)))) == "ok"
+    now = Signer(KEY, link_id=3, clock_s=lambda: wall[0])  # a new stream at the true time
+    assert ours.verify(now.sign(heartbeat.pack(mavlink.MAVLink(None, 254, 190)))) == "ok"
+    assert ours._timestamp <= mavlink_timestamp(wall[0] + 60)
 
 
 def test_crc_extras_recovered_for_unknown_ids_are_bounded(monkeypatch):

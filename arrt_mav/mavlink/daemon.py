@@ -149,7 +149,10 @@ class Daemon:
         self._outgoing = Outgoing(config.system_id)
         self.signer: Signer | None = None
         if config.signing_key_path:
-            self.signer = Signer(load_key(config.signing_key_path))
+            # Our link id is our component id, so frames we signed and that come back are told apart
+            # (a GCS's, MAVProxy's and pymavlink's default is 0).
+            self.signer = Signer(load_key(config.signing_key_path), link_id=COMPONENT_ID,
+                                 own_ids=(config.system_id, COMPONENT_ID))
         self.dropped: collections.Counter[str] = collections.Counter()  # GCS-link frames not taken, by why
         self._gcs_drops = DropReport("gcs_frames_dropped", self.dropped, _DROP_LOG_INTERVAL_S)
         self.pin = AutopilotPin(config.system_id, PeerAddress.parse(config.autopilot_peer) if config.autopilot_peer

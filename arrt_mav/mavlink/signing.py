@@ -6,12 +6,17 @@ including the timestamp). Incoming frames are judged by :meth:`Signer.verify`:
 
 * ``unsigned``: no signature (incompat flag 0x01 clear, or a MAVLink 1 frame);
 * ``bad_signature``: the signature does not match the key;
+* ``reflected``: a frame we signed ourselves, sent back to us: it carries our own (system id,
+  component id), or our link id with our system id (the autopilot's frames we re-sign for the
+  GCS link). Without this, any host on the GCS link could replay our frames as a new stream;
+* ``future``: a timestamp more than :data:`MAX_AHEAD_S` (60 s) ahead of our wall clock;
 * ``replayed``: the signature matches but the timestamp is not newer than the last one of its
   stream (link id, system id, component id), or a new stream starts more than a minute behind
   our clock.
 
-Only a frame whose signature checks moves its stream's timestamp on, so a forged frame cannot
-lock a real sender out. :meth:`Signer.sign` signs a frame with the original header kept (a
+Only a frame whose signature checks and whose timestamp is at most a minute ahead moves its
+stream's timestamp (and our own signing clock) on, so neither a forged frame nor one dated a
+day ahead can lock a real sender out. :meth:`Signer.sign` signs a frame with the original header kept (a
 MAVLink 1 frame is re-framed as MAVLink 2 first), which is how the daemon signs both its own
 messages and those it routes onto the GCS link.
 
@@ -36,6 +41,8 @@ IFLAG_SIGNED = 0x01
 SIGNATURE_LEN = 13
 _EPOCH_2015_S = 1420070400  # 2015-01-01 00:00:00 UTC
 _NEW_STREAM_SLACK = 60 * 100_000  # a new stream may start a minute behind us (10 us units)
+MAX_AHEAD_S = 60.0  # a timestamp further ahead of our wall clock is refused, never followed
+_MAX_AHEAD = int(MAX_AHEAD_S * 100_000)
 
 
 class SigningKeyError(ValueError):
@@ -56,9 +63,9 @@ def load_key(path: str | os.PathLike) -> bytes:
         raise SigningKeyError(f"signing key {p}: {exc.strerror or exc}") from None
     if not stat.S_ISREG(st.st_mode):
         raise SigningKeyError(f"signing key {p}: not a regular file")
-    if st.st_mode & (stat.S_IRWXO | stat.S_IWGRP):
-        raise SigningKeyError(f"signing key {p}: mode {stat.S_IMODE(st.st_mode):04o} lets others read or change it; "
-                              f"chmod 600 {p}")
+    if st.st_mode & (stat.S_IRWXO | stat.S_IRWXG | stat.S_IXUSR):
+        raise SigningKeyError(f"signing key {p}: mode {stat.S_IMODE(st.st_mode):04o} is not owner-only; "
+                              f"chmod 600 {p} (or 400), owned by the user the daemon runs as")
     try:
         text = p.read_text().strip()
     except (OSError, UnicodeDecodeError) as exc:
@@ -79,20 +86,27 @@ class SigningStats:
     unsigned: int = 0
     bad_signature: int = 0
     replayed: int = 0
+    reflected: int = 0
+    future: int = 0
 
     @property
     def dropped(self) -> int:
-        return self.unsigned + self.bad_signature + self.replayed
+        return self.unsigned + self.bad_signature + self.replayed + self.reflected + self.future
 
 
 class Signer:
-    """Verifies and signs frames with one secret key. Not thread-safe: use from one thread."""
+    """Verifies and signs frames with one secret key. Not thread-safe: use from one thread.
 
-    def __init__(self, key: bytes, link_id: int = 0, clock_s=time.time) -> None:
+    `own_ids` = (system id, component id) the frames we send carry: frames back with them (or with
+    our `link_id` and our system id) are ``reflected``."""
+
+    def __init__(self, key: bytes, link_id: int = 0, clock_s=time.time,
+                 own_ids: tuple[int, int] | None = None) -> None:
         if len(key) != 32:
             raise ValueError("a MAVLink signing key is 32 bytes")
         self._key = bytes(key)
         self.link_id = link_id & 0xFF
+        self.own_ids = own_ids
         self._clock_s = clock_s
         self._timestamp = 0
         self._streams: dict[tuple[int, int, int], int] = {}
@@ -103,7 +117,7 @@ class Signer:
         return self._timestamp
 
     def verify(self, frame: bytes) -> str:
-        """'ok', 'unsigned', 'bad_signature' or 'replayed' (counted in :attr:`stats`)."""
+        """'ok', 'unsigned', 'bad_signature', 'reflected', 'future' or 'replayed' (counted in :attr:`stats`)."""
         if len(frame) < 10 + SIGNATURE_LEN + 2 or frame[0] != 0xFD or not frame[2] & IFLAG_SIGNED:
             self.stats.unsigned += 1
             return "unsigned"
@@ -112,10 +126,18 @@ class Signer:
             self.stats.bad_signature += 1
             return "bad_signature"
         link_id = frame[-13]
+        src = (frame[5], frame[6])
+        if self.own_ids is not None and (src == self.own_ids or (link_id == self.link_id and src[0] == self.own_ids[0])):
+            self.stats.reflected += 1
+            return "reflected"
         stamp = int.from_bytes(frame[-12:-6], "little")
-        stream = (link_id, frame[5], frame[6])
+        wall = mavlink_timestamp(self._clock_s())
+        if stamp > wall + _MAX_AHEAD:
+            self.stats.future += 1
+            return "future"
+        stream = (link_id, *src)
         last = self._streams.get(stream)
-        now = max(self._timestamp, mavlink_timestamp(self._clock_s()))
+        now = max(self._timestamp, wall)
         if (last is not None and stamp <= last) or (last is None and stamp + _NEW_STREAM_SLACK < now):
             self.stats.replayed += 1
             return "replayed"
