@@ -465,3 +465,75 @@ def test_remembered_finals_are_bounded_and_the_newest_still_replays(mission):
     oldest = feed(srv, cmd_int(mission, (500, 500, 500), request_id=1))
     assert not any(isinstance(a, Log) and a.event == "replayed_final" for a in oldest)
     assert any(isinstance(a, Log) and a.event == "request_final" for a in oldest)
+
+
+# ------------------------------------------------------------------ what is remembered
+
+
+def _flying_mission():
+    from arrt_mav.mavlink.flight_mode import FlightMode
+
+    return FlightMode("px4", armed=True, name="AUTO.MISSION", executing_mission=True)
+
+
+def test_mission_running_is_not_replayed_and_param2_is_a_new_request(mission):
+    # The refusal text says "send param2 = 1": the same id with param2 = 1 must be planned, not get 19 again.
+    srv = server(mission)
+    srv.on_flight_mode(_flying_mission())
+    srv.on_vehicle(VehicleState(*geo(mission, (10, 10, 20)), time_s=0.0, on_ground=False))
+    (ack,) = acks(feed(srv, cmd_int(mission, (46, 10, 10), request_id=30)))
+    assert ack.result_param2 == Reason.MISSION_RUNNING
+    again = cmd_int(mission, (46, 10, 10), request_id=30)
+    again.param2 = 1.0
+    (job,) = jobs(feed(srv, again, now=0.8))
+    assert job.replaces_flown_mission
+
+
+def test_mission_running_is_not_replayed_once_the_vehicle_holds(mission):
+    from arrt_mav.mavlink.flight_mode import FlightMode
+
+    srv = server(mission)
+    srv.on_flight_mode(_flying_mission())
+    assert acks(feed(srv, cmd_int(mission, (46, 10, 10), request_id=31)))[0].result_param2 == Reason.MISSION_RUNNING
+    srv.on_flight_mode(FlightMode("px4", armed=True, name="AUTO.LOITER", executing_mission=False))
+    assert jobs(feed(srv, cmd_int(mission, (46, 10, 10), request_id=31), now=0.9))
+
+
+def test_no_vehicle_is_not_replayed_after_the_vehicle_is_back(mission):
+    srv = RequestServer(mission, RequestConfig())
+    assert acks(feed(srv, cmd_int(mission, (30, 30, 40), request_id=32)))[0].result_param2 == Reason.NO_VEHICLE
+    srv.on_vehicle_link(True, 1.0)
+    assert acks(feed(srv, cmd_int(mission, (30, 30, 40), request_id=32), now=1.1))[0].result_param2 == Reason.NO_POSITION
+    srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=1.2))
+    assert jobs(feed(srv, cmd_int(mission, (30, 30, 40), request_id=32), now=1.3))
+
+
+@pytest.mark.parametrize("reason", [Reason.UPLOAD_FAILED, Reason.UPLOAD_TIMEOUT, Reason.VERIFY_MISMATCH])
+def test_a_failed_upload_is_tried_again_on_retransmission(mission, reason):
+    srv = server(mission)
+    (job,) = jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=33)))
+    srv.on_job_done(job.job_id, JobOutcome(reason), 1.0)
+    srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=1.0))
+    assert jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=33), now=1.5))
+
+
+def test_final_outcomes_are_still_replayed(mission):
+    srv = server(mission)
+    (ack,) = acks(feed(srv, cmd_int(mission, (200, 10, 10), request_id=34)))
+    assert ack.result_param2 == Reason.OUT_OF_BOUNDS
+    replay = feed(srv, cmd_int(mission, (200, 10, 10), request_id=34), now=0.7)
+    assert any(isinstance(a, Log) and a.event == "replayed_final" for a in replay)
+
+
+def test_the_fingerprint_covers_every_param(mission):
+    srv = server(mission)
+    (job,) = jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=35)))
+    srv.on_job_done(job.job_id, JobOutcome(Reason.OK, item_count=9), 1.0)
+    srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=1.0))
+    for name in ("param2", "param3", "param4"):
+        other = cmd_int(mission, (50, 50, 50), request_id=35)
+        setattr(other, name, 5.0)
+        out = feed(srv, other, now=1.5)
+        assert not any(isinstance(a, Log) and a.event == "replayed_final" for a in out), name
+        for started in jobs(out):
+            srv.on_job_done(started.job_id, JobOutcome(Reason.OK, item_count=9), 1.6)

@@ -134,6 +134,15 @@ REASON_MISSION_RESULT: dict[Reason, int] = {
 
 RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_RESULT"].items()}
 
+#: Outcomes that say something about the moment, not the request: the vehicle, the link or the
+#: daemon may be ready a second later. They are never replayed (a retransmission is tried afresh);
+#: only final outcomes, which the same request and map would give again, are remembered.
+TRANSIENT_REASONS = frozenset({
+    Reason.BUSY, Reason.NO_VEHICLE, Reason.NO_POSITION, Reason.MISSION_RUNNING, Reason.SHUTTING_DOWN,
+    Reason.START_INVALID, Reason.UPLOAD_FAILED, Reason.UPLOAD_TIMEOUT, Reason.VERIFY_MISMATCH,
+    Reason.INTERNAL_ERROR, *([Reason.WARMING_UP] if hasattr(Reason, "WARMING_UP") else []),
+})
+
 _GLOBAL_REL_FRAMES = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT)
 _SKIPPED_MISSION_COMMANDS = (
     mavlink.MAV_CMD_NAV_TAKEOFF,
@@ -347,8 +356,10 @@ class _Final:
 
 
 def _fingerprint(msg: Any, kind: str) -> tuple:
-    """What a command asks (frame, goal), to tell a retransmission from a new request under an old id."""
-    return (kind, *(getattr(msg, name, None) for name in ("frame", "x", "y", "z", "param5", "param6", "param7")))
+    """Everything a command says (command, frame, every param, the goal), to tell a retransmission
+    from a new request under an old id: the same id with param2 = 1 (replace the flown mission) is
+    another request. repr() so that a NaN param equals itself."""
+    return (kind, *((name, repr(getattr(msg, name))) for name in msg.get_fieldnames()))
 
 
 class RequestServer:
@@ -649,13 +660,12 @@ class RequestServer:
 
     def _refuse(self, src: tuple[int, int], request_id: int, reason: Reason, text: str, now_s: float,
                 fingerprint: tuple | None = None) -> list[Action]:
-        return self._final(src, request_id, reason, f"req {request_id}: {text}", now_s,
-                           remember=reason != Reason.BUSY, fingerprint=fingerprint)
+        return self._final(src, request_id, reason, f"req {request_id}: {text}", now_s, fingerprint=fingerprint)
 
     def _final(self, src: tuple[int, int], request_id: int, reason: Reason, text: str, now_s: float,
-               remember: bool = True, fingerprint: tuple | None = None, **fields: Any) -> list[Action]:
+               fingerprint: tuple | None = None, **fields: Any) -> list[Action]:
         result = REASON_RESULT[reason]
-        if remember:
+        if reason not in TRANSIENT_REASONS:
             key = (src[0], src[1], request_id)
             self._finals.pop(key, None)  # re-inserted last: the dict stays in time order
             self._finals[key] = _Final(reason, text, now_s, fingerprint)
@@ -789,6 +799,7 @@ def _request_id(value: Any) -> int | None:
 
 __all__ = [
     "Action", "CancelJob", "JobOutcome", "Log", "PlanJob", "REASON_MISSION_RESULT", "REASON_RESULT", "Reason",
-    "RequestConfig", "RequestRefused", "RequestServer", "Send", "StartJob", "VehicleState", "check_goal",
+    "RequestConfig", "RequestRefused", "RequestServer", "Send", "StartJob", "TRANSIENT_REASONS", "VehicleState",
+    "check_goal",
     "command_ack", "format_point", "goal_to_map", "statustext",
 ]
