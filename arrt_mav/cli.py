@@ -230,12 +230,13 @@ def _run_plan(args: argparse.Namespace) -> int:
         fleet = run_fleet(args, mission, algorithm, settings, flight, plans)
         plans = fleet.fleet.plans if fleet.fleet else plans
     if args.plan_out and not args.plan_in and not fleet.conflict:
-        from arrt_mav.fleet.plan_command import fleet_items
+        from arrt_mav.fleet.plan_command import fleet_items, vehicle_speed_mps
         from arrt_mav.plan_export import export_plans
 
         # before printing: a .plan whose rounded items leave no room marks its vehicle as failed
         plans, written = export_plans(args.plan_out, mission, plans, flight.end_action, _plan_style(args),
-                                      lambda vid, items: fleet_items(fleet, vid, items, mission))
+                                      lambda vid, items: fleet_items(fleet, vid, items, mission),
+                                      lambda vid: vehicle_speed_mps(fleet, vid))
     if args.json:
         from arrt_mav.fleet.plan_command import extend_json
 
@@ -250,6 +251,11 @@ def _run_plan(args: argparse.Namespace) -> int:
     for plan in plans:
         if not plan.ok:
             print(f"arrt-mav plan: {plan.vehicle.id}: {plan.reason}", file=sys.stderr)
+    if fleet:
+        from arrt_mav.fleet.plan_command import standing_lines
+
+        for line in standing_lines(fleet, plans):
+            print(f"arrt-mav plan: {line}", file=sys.stderr)
     if fleet and fleet.conflict:
         print(f"arrt-mav plan: {fleet.conflict}", file=sys.stderr)
     if fleet and args.intents_out:

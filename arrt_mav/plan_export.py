@@ -50,10 +50,12 @@ def _fence(mission: Mission, style: PlanFileStyle) -> list[tuple[float, float]] 
 def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_action: EndAction,
                  style: PlanFileStyle = PlanFileStyle(),
                  schedule: Callable[[str, list[MissionItem]], list[MissionItem]] | None = None,
+                 speed_mps: Callable[[str], float | None] | None = None,
                  ) -> tuple[list[VehiclePlan], list[Path]]:
     """Write a .plan per vehicle with a route; returns (the plans, failed ones marked so, the files written).
 
-    `schedule(vehicle_id, items)` adds a fleet's timing items (arrt_mav.fleet.plan_command.fleet_items)."""
+    `schedule(vehicle_id, items)` adds a fleet's timing items (arrt_mav.fleet.plan_command.fleet_items);
+    `speed_mps(vehicle_id)` is the vehicle's cruise speed for the file's header (None: QGC's defaults)."""
     written, checked = [], []
     for plan in plans:
         if not plan.ok:
@@ -72,9 +74,11 @@ def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_a
             checked.append(replace(plan, flown=None, reason=f"as written to the .plan: {exc.reason}"))
             continue
         path = plan_file_path(target, plan.vehicle.id, len(plans))
+        speed = speed_mps(plan.vehicle.id) if speed_mps is not None else None
+        header = {} if speed is None else {"cruise_speed_m_s": speed, "hover_speed_m_s": speed}
         write_plan(path, plan_document(items, mission.origin, firmware=style.firmware or "px4",
                                        vehicle_type=style.vehicle_type or "multirotor",
-                                       fence_polygon_deg=_fence(mission, style)))
+                                       fence_polygon_deg=_fence(mission, style), **header))
         written.append(path)
         checked.append(plan)
     return checked, written

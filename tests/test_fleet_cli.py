@@ -71,6 +71,8 @@ def test_plan_out_flies_the_schedule_with_standard_items(tmp_path, capsys, mavsd
         commands = [i.command for i in items]
         assert CMD_DO_CHANGE_SPEED in commands
         assert CMD_NAV_DELAY not in commands  # never an armed wait on the ground
+        header = json.loads(path.read_text())["mission"]
+        assert header["cruiseSpeed"] == header["hoverSpeed"] == 5.0  # the vehicle's speed_mps, not QGC's 15 m/s
         entry = next(v for v in out["vehicles"] if v["id"] == vid)
         assert entry["launch_time_s"] == entry["times_s"][1 if entry["flown"][1] == entry["flown"][0] else 0]
         if delays[vid]["delay_s"] > 0:

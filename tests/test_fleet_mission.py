@@ -111,3 +111,32 @@ def test_fleet_keys_reach_the_vehicles():
     assert (settings.separation_m, settings.time_margin_s) == (3.0, 0.5)
     assert (a.speed.speed_mps, a.speed.climb_mps, a.start_time_s, a.priority) == (8.0, 3.0, 4.0, 2.0)
     assert (b.speed.speed_mps, b.speed.climb_mps, b.start_time_s, b.priority) == (5.0, 2.0, 0.0, 0.0)
+
+
+def test_a_vehicle_that_failed_to_plan_is_an_obstacle_where_it_stands():
+    from arrt_mav.fleet.resolve import deconflict
+    from arrt_mav.fleet.route_planners import registry_planner
+    from arrt_mav.fleet.timing import TimedRoute
+
+    world = World((0, 0, 0), (100, 100, 40))
+    b = FleetVehicle("b", (50, 5, 10), (50, 95, 10))
+    plan_route = registry_planner("adapted-rrt-exgwo", PlannerSettings(), 0)
+    dead = (50.0, 50.0, 10.0)
+    plan = deconflict(world, [b], [_straight(world, b.start_m, b.goal_m)], plan_route, FleetSettings(), standing=[("dead", dead)])
+    (outcome,) = plan.outcomes
+    assert outcome.method == "replan"
+    stand = TimedRoute("dead", np.array([dead]), np.zeros(1))
+    assert find_conflicts([outcome.route, stand], 5.0, 2.0) == []
+    assert plan.min_separation_m >= 5.0
+    # standing on another's goal: nothing can keep them apart, said at once with both names
+    with pytest.raises(FleetConflictError, match="b's end and dead's start are 2.00 m apart"):
+        deconflict(world, [b], [_straight(world, b.start_m, b.goal_m)], plan_route, FleetSettings(), standing=[("dead", (50, 97, 10))])
+
+
+def test_endpoints_in_the_volumes_geometry_are_apart_on_every_axis():
+    from arrt_mav.fleet.resolve import check_endpoints
+
+    # 4 m apart in x and 4 m in y: 5.66 m in a straight line, but the volumes (boxes) meet
+    check_endpoints(["a", "b"], [(0, 0, 0), (4, 4, 0)], [(50, 0, 0), (50, 20, 0)], 5.0)
+    with pytest.raises(FleetConflictError, match="a's start and b's start are 4.00 m apart on every axis"):
+        check_endpoints(["a", "b"], [(0, 0, 0), (4, 4, 0)], [(50, 0, 0), (50, 20, 0)], 5.0, boxes=True)

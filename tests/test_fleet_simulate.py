@@ -136,3 +136,20 @@ def test_separation_holds_in_flight_with_the_timing_tube_and_not_without(name, n
     # the same scenario planned on the constant-speed schedule +- time_margin_s alone
     planned_plain, flown_plain = _flown_min_separation_m(name, n, tube=False)
     assert planned_plain >= 5.0 - 1e-9 and flown_plain < 5.0
+
+
+def test_hold_after_takeoff_waits_in_the_air_above_the_start_and_still_keeps_the_separation():
+    sc = scenario("circle-50", 0, 8)
+    plan_route = flown_route_planner("adapted-rrt-exgwo", PlannerSettings(), 0)
+    settings = FleetSettings(hold_after_takeoff=True)
+    plan = deconflict(sc.world, sc.vehicles, independent_routes(sc.world, sc.vehicles, plan_route), plan_route, settings)
+    routes = [o.route for o in plan.outcomes]
+    assert all(departure_time_s(r) == 0.0 for r in routes)  # every one launches at the mission start
+    waiting = [r for r in routes if any(i == 1 for i, _ in r.holds())]
+    assert waiting, "some vehicle must wait in this crowd"
+    for route in waiting:
+        items = route_items(route, HOME, 5.0)
+        assert [i.command for i in items][:3] == [CMD_NAV_TAKEOFF, 178, CMD_NAV_LOITER_TIME]  # speed, then the wait
+    flights = fly_fleet(routes, [5.0] * 8, [2.0] * 8, HOME, speed_factor=speed_factors(np.random.default_rng(2), 8, 0.1),
+                        accel_mps2=2.0, launch_offsets_s=np.random.default_rng(3).uniform(-2, 2, 8))
+    assert min_separation([f.route for f in flights], 0.0).distance_m >= 5.0

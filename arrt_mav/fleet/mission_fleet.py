@@ -33,6 +33,7 @@ class MissionFleet:
     plans: list[VehiclePlan]  # the mission's plans, re-planned flown routes in place
     closest: Approach | None  # the closest approach of any two, margin applied
     deconflicted: FleetPlan | None  # None when planned independently
+    standing: tuple[str, ...] = ()  # vehicles that failed to plan: obstacles at their starts for the others
 
     @property
     def min_separation_m(self) -> float | None:
@@ -62,16 +63,19 @@ def mission_data(mission: Mission) -> dict:
 
 
 def fleet_for_mission(
-    mission: Mission, plans: list[VehiclePlan], replan: Replanner, *, independent: bool = False, volumes: bool = False
+    mission: Mission, plans: list[VehiclePlan], replan: Replanner, *, independent: bool = False, volumes: bool = False,
+    hold_after_takeoff: bool = False,
 ) -> MissionFleet:
     """Time (and unless independent, deconflict) the planned vehicles. Raises FleetConflictError."""
     settings, all_vehicles = fleet_from_mission(mission, mission_data(mission))
-    settings = replace(settings, volumes=volumes)
+    settings = replace(settings, volumes=volumes, hold_after_takeoff=hold_after_takeoff)
     by_id = {v.id: v for v in all_vehicles}
     flying = [p for p in plans if p.ok]
     vehicles = [by_id[p.vehicle.id] for p in flying]
     routes_m = [distinct_points(p.flown.points_m) for p in flying]
-    if independent or len(flying) < 2:
+    # a vehicle that failed to plan stays where it is: the others keep away from it
+    standing = [(p.vehicle.id, tuple(float(c) for c in p.vehicle.start_m)) for p in plans if not p.ok]
+    if independent or not flying or len(flying) + len(standing) < 2:
         timed = {v.id: schedule(v.id, r, v.speed, v.start_time_s) for v, r in zip(vehicles, routes_m)}
         closest = min_separation(list(timed.values()), settings.time_margin_s)
         return MissionFleet(settings, {v.id: v for v in vehicles}, timed, plans, closest, None)
@@ -88,13 +92,11 @@ def fleet_for_mission(
         replanned[vid] = again
         return again.flown.points_m
 
-    fleet = deconflict(mission.world, vehicles, routes_m, plan_route, settings)
-    new_plans = [
-        replanned[p.vehicle.id] if p.ok and next(o for o in fleet.outcomes if o.vehicle_id == p.vehicle.id).method == "replan" else p
-        for p in plans
-    ]
+    fleet = deconflict(mission.world, vehicles, routes_m, plan_route, settings, standing)
+    method = {o.vehicle_id: o.method for o in fleet.outcomes}
+    new_plans = [replanned[p.vehicle.id] if p.ok and method[p.vehicle.id] == "replan" else p for p in plans]
     timed = {o.vehicle_id: o.route for o in fleet.outcomes}
-    return MissionFleet(settings, {v.id: v for v in vehicles}, timed, new_plans, fleet.closest, fleet)
+    return MissionFleet(settings, {v.id: v for v in vehicles}, timed, new_plans, fleet.closest, fleet, tuple(i for i, _ in standing))
 
 
 def fleet_vehicle_json(fleet: MissionFleet, vehicle_id: str) -> dict:
@@ -132,6 +134,7 @@ def fleet_json(fleet: MissionFleet) -> dict:
             "time_margin_s": fleet.settings.time_margin_s,
             "independent": fleet.deconflicted is None,
             "closest_pair": None if closest is None else [closest.vehicle_a, closest.vehicle_b],
+            "standing": list(fleet.standing),
             "closest_point_m": None if closest is None else [round(c, 4) for c in closest.midpoint_m],
             "vehicles": vehicles,
         },

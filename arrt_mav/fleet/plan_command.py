@@ -28,6 +28,9 @@ def add_fleet_options(parser: argparse.ArgumentParser) -> None:
                              "(--json still says how close they come)")
     parser.add_argument("--strategic", action="store_true",
                         help="also keep the vehicles' 4D volumes of --intents-out apart, not only their distance")
+    parser.add_argument("--hold-after-takeoff", action="store_true",
+                        help="fly a vehicle's wait before leaving as a timed loiter above its start, after the takeoff, "
+                             "instead of a later launch time (an armed vehicle may not wait on the ground)")
     parser.add_argument("--intents-out", type=Path, metavar="FILE.json",
                         help="write each vehicle's operational intent as 4D volumes (docs/fleet.md)")
 
@@ -50,7 +53,8 @@ def run_fleet(args: argparse.Namespace, mission: Mission, algorithm: str, settin
         raise ValueError(f"--intents-out: folder {str(args.intents_out.parent)!r} does not exist")
     try:
         fleet = fleet_for_mission(mission, plans, replanner(mission, algorithm, settings, args.seed, flight),
-                                  independent=args.independent, volumes=args.strategic)
+                                  independent=args.independent, volumes=args.strategic,
+                                  hold_after_takeoff=args.hold_after_takeoff)
     except FleetConflictError as exc:
         return FleetRun(None, exc)
     return FleetRun(fleet, None)
@@ -80,6 +84,12 @@ def fleet_items(run: FleetRun, vehicle_id: str, items: Sequence[MissionItem], mi
     return scheduled_items(items, run.fleet.routes[vehicle_id], mission.origin, run.fleet.vehicles[vehicle_id].speed.speed_mps)
 
 
+def vehicle_speed_mps(run: FleetRun, vehicle_id: str) -> float | None:
+    """The vehicle's cruise speed (mission key speed_mps), for the .plan header's cruise and hover speeds."""
+    vehicle = run.fleet.vehicles.get(vehicle_id) if run.fleet is not None else None
+    return None if vehicle is None else vehicle.speed.speed_mps
+
+
 def write_intents(path: Path, run: FleetRun, mission: Mission) -> list[str]:
     """Write --intents-out; returns the lines to print (what was written, and any volumes that meet)."""
     from arrt_mav.fleet.intents import intersecting_volumes, operational_intents
@@ -96,6 +106,19 @@ def write_intents(path: Path, run: FleetRun, mission: Mission) -> list[str]:
         lines.append(f"warning: {len(meeting)} pairs of volumes of different vehicles intersect (first {a} and {b}): "
                      "the vehicles keep separation_m, but their conservative boxes meet; --strategic keeps them apart")
     return lines
+
+
+def standing_lines(run: FleetRun, plans: Sequence[VehiclePlan]) -> list[str]:
+    """What became of the vehicles that failed to plan: obstacles for the others where they stand,
+    or (the others could not be kept apart from them) no file for anyone."""
+    failed = [p.vehicle for p in plans if not p.ok]
+    if not failed or not any(p.ok for p in plans) or (run.fleet is not None and run.fleet.deconflicted is None):
+        return []
+    where = ", ".join(f"{v.id} at ({v.start_m[0]:g}, {v.start_m[1]:g}, {v.start_m[2]:g})" for v in failed)
+    if run.conflict is not None:
+        return [f"no vehicle gets a .plan: the others cannot be kept apart from each other or from the vehicles "
+                f"that failed, standing at their starts ({where})"]
+    return [f"the other vehicles keep separation_m from the vehicles that failed, standing at their starts: {where}"]
 
 
 def summary_lines(run: FleetRun) -> list[str]:

@@ -79,6 +79,7 @@ class FleetSettings:
     max_reorders: int = 5  # times a blocked vehicle may go before its blocker (equal priorities only)
     piece_m: float = DEFAULT_PIECE_M
     volumes: bool = False  # also keep the operational intents' 4D volumes apart (arrt_mav.fleet.intents)
+    hold_after_takeoff: bool = False  # a wait before leaving is flown in the air above the start, not as a later launch
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.separation_m) and self.separation_m > 0):
@@ -142,25 +143,40 @@ def priority_order(vehicles: Sequence[FleetVehicle]) -> list[int]:
     return sorted(range(len(vehicles)), key=lambda i: (-vehicles[i].priority, i))
 
 
-def check_endpoints(ids: Sequence[str], firsts_m: Sequence, lasts_m: Sequence, separation_m: float) -> None:
+def check_endpoints(ids: Sequence[str], firsts_m: Sequence, lasts_m: Sequence, separation_m: float, boxes: bool = False) -> None:
     """Vehicles stand at their first point before leaving and at their last after arriving, so no
-    two of those points (and no last point and another's first) may be closer than the separation."""
-    for i in range(len(ids)):
-        for j in range(i + 1, len(ids)):
-            for name_a, pa, name_b, pb in (
-                ("start", firsts_m[i], "start", firsts_m[j]),
-                ("end", lasts_m[i], "end", lasts_m[j]),
-                ("end", lasts_m[i], "start", firsts_m[j]),
-                ("start", firsts_m[i], "end", lasts_m[j]),
-            ):
-                gap = float(np.linalg.norm(np.subtract(pa, pb)))
-                if gap < separation_m:
-                    where = (np.asarray(pa, dtype=float) + np.asarray(pb, dtype=float)) / 2
-                    raise FleetConflictError(
-                        ids[i], ids[j], where, None,
-                        f"{ids[i]}'s {name_a} and {ids[j]}'s {name_b} are {gap:.2f} m apart, less than "
-                        f"separation_m = {separation_m} m, and a vehicle stands at both; move one",
-                    )
+    two of those points (and no last point and another's first) may be closer than the separation.
+
+    `boxes`: in the geometry of the 4D volumes (arrt_mav.fleet.intents), where two stands meet
+    when they are closer than the separation along every axis at once. Every pair is found at
+    once (a k-d tree); the first of the vehicles' order is reported."""
+    from scipy.spatial import cKDTree
+
+    n = len(ids)
+    if n < 2:
+        return
+    points = np.vstack([np.asarray(firsts_m, dtype=float).reshape(n, 3), np.asarray(lasts_m, dtype=float).reshape(n, 3)])
+    metric = np.inf if boxes else 2.0
+    pairs = cKDTree(points).query_pairs(np.nextafter(separation_m, 0.0), p=metric, output_type="ndarray")
+    if len(pairs) == 0:
+        return
+    owner = np.concatenate([np.arange(n), np.arange(n)])
+    a, b = pairs[:, 0], pairs[:, 1]
+    pairs = pairs[owner[a] != owner[b]]
+    if len(pairs) == 0:
+        return
+    lo, hi = np.minimum(owner[pairs[:, 0]], owner[pairs[:, 1]]), np.maximum(owner[pairs[:, 0]], owner[pairs[:, 1]])
+    k = int(np.lexsort((hi, lo))[0])
+    pa, pb = (pairs[k] if owner[pairs[k, 0]] == lo[k] else pairs[k][::-1])
+    i, j = int(lo[k]), int(hi[k])
+    name = lambda index: "start" if index < n else "end"  # noqa: E731
+    gap = float(np.linalg.norm(points[pa] - points[pb], ord=metric))
+    how = "apart on every axis" if boxes else "apart"
+    raise FleetConflictError(
+        ids[i], ids[j], (points[pa] + points[pb]) / 2, None,
+        f"{ids[i]}'s {name(pa)} and {ids[j]}'s {name(pb)} are {gap:.2f} m {how}, less than "
+        f"separation_m = {separation_m} m, and a vehicle stands at both; move one",
+    )
 
 
 def _placeholder(start_m: np.ndarray, index: int) -> Pieces:
@@ -210,13 +226,14 @@ def _delay_search(
         kind, base = int(pieces.kind[qi]), int(pieces.base[qi])
         if not np.isfinite(checker.pieces.t1_s[fi]):
             return _Blocked(timed, pieces, hits, "the other vehicle stands there from then on", k)
-        if kind == PRE or (kind == HOLD and base == 0) or len(route_m) < 2:
+        first_hold = _first_hold_point(route_m, settings)
+        if kind == PRE or (kind == HOLD and base <= first_hold) or len(route_m) < 2:
             return _Blocked(timed, pieces, hits, "it comes too close while this vehicle is still at its start", k)
         if kind == HOLD:
             holds[base - 1] += holds[base]
             holds[base] = 0.0
             continue
-        target = base if kind == LEG else len(route_m) - 2  # POST: arrive later
+        target = max(base if kind == LEG else len(route_m) - 2, first_hold)  # POST: arrive later
         # every hit on the same leg (or the same arrival) is cleared by this one hold
         same = (pieces.kind[hits.query] == kind) & (pieces.base[hits.query] == base) & np.isfinite(checker.pieces.t1_s[hits.fixed])
         q_same, f_same = hits.query[same], hits.fixed[same]
@@ -231,6 +248,14 @@ def _delay_search(
     return _Blocked(timed, pieces, hits, f"no schedule found in {settings.max_rounds} rounds of holds", k)
 
 
+def _first_hold_point(route_m: np.ndarray, settings: FleetSettings) -> int:
+    """Where a wait before leaving is flown: at the start (a later launch), or with
+    hold_after_takeoff at the takeoff point when the route begins with a vertical climb."""
+    if settings.hold_after_takeoff and len(route_m) > 2 and np.hypot(*(route_m[1] - route_m[0])[:2]) <= 0.05 and route_m[1][2] > route_m[0][2]:
+        return 1
+    return 0
+
+
 def _hold_early(
     vehicle: FleetVehicle, index: int, route_m: np.ndarray, holds: np.ndarray, timed: TimedRoute,
     checker: FleetChecker, settings: FleetSettings,
@@ -238,9 +263,10 @@ def _hold_early(
     """Move each hold to the point before it while the schedule stays clear: waiting on the ground
     (a later start) rather than hovering saves battery and keeps the air free."""
     moved = True
+    first = _first_hold_point(route_m, settings)
     while moved:
         moved = False
-        for i in np.flatnonzero(holds[1:] > 0) + 1:
+        for i in np.flatnonzero(holds[first + 1:] > 0) + first + 1:
             trial = holds.copy()
             trial[i - 1] += trial[i]
             trial[i] = 0.0
@@ -311,16 +337,22 @@ def deconflict(
     routes_m: Sequence[np.ndarray],
     plan_route: RoutePlanner,
     settings: FleetSettings = FleetSettings(),
+    standing: Sequence[tuple[str, Sequence[float]]] = (),
 ) -> FleetPlan:
-    """Schedule (and where needed re-plan) the vehicles' routes so no two come closer than the separation."""
+    """Schedule (and where needed re-plan) the vehicles' routes so no two come closer than the separation.
+
+    `standing`: (id, point) of vehicles that do not fly (they failed to plan) and stand there for
+    the whole mission: the others keep the separation from them too."""
     if len(routes_m) != len(vehicles):
         raise ValueError("one route per vehicle")
     routes_m = [distinct_points(r) for r in routes_m]
-    check_endpoints([v.id for v in vehicles], [r[0] for r in routes_m], [r[-1] for r in routes_m], settings.separation_m)
+    still = [np.asarray(p, dtype=float).reshape(3) for _, p in standing]
+    check_endpoints([v.id for v in vehicles] + [i for i, _ in standing], [r[0] for r in routes_m] + still,
+                    [r[-1] for r in routes_m] + still, settings.separation_m, settings.volumes)
     order = priority_order(vehicles)
     for _ in range(settings.max_reorders + 1):
         try:
-            return _deconflict_in_order(world, vehicles, routes_m, plan_route, settings, order)
+            return _deconflict_in_order(world, vehicles, routes_m, plan_route, settings, order, standing)
         except FleetConflictError as exc:
             # among equal priorities the order is arbitrary: let the vehicle that could not be
             # kept apart go just before the one that blocked it, and start again
@@ -338,10 +370,11 @@ def deconflict(
 
 def _deconflict_in_order(
     world: World, vehicles: Sequence[FleetVehicle], routes_m: Sequence[np.ndarray], plan_route: RoutePlanner,
-    settings: FleetSettings, order: Sequence[int],
+    settings: FleetSettings, order: Sequence[int], standing: Sequence[tuple[str, Sequence[float]]] = (),
 ) -> FleetPlan:
-    ids = [v.id for v in vehicles]
-    fixed: dict[int, Pieces] = {i: _placeholder(routes_m[i][0], i) for i in range(len(vehicles))}
+    ids = [v.id for v in vehicles] + [i for i, _ in standing]
+    starts = [r[0] for r in routes_m] + [np.asarray(p, dtype=float) for _, p in standing]
+    fixed: dict[int, Pieces] = {i: _placeholder(start, i) for i, start in enumerate(starts)}
     outcomes: dict[int, VehicleOutcome] = {}
     for index in order:
         vehicle = vehicles[index]
@@ -383,7 +416,8 @@ def _deconflict_in_order(
         outcomes[index] = VehicleOutcome(vehicle.id, timed, independent, method, delay_s, conflicts, replans)
         fixed[index] = route_pieces(timed, index, settings.piece_m)
     final = [outcomes[i].route for i in range(len(vehicles))]
-    left = find_conflicts(final, settings.separation_m, settings.time_margin_s)
+    final_all = final + [TimedRoute(i, np.asarray(p, dtype=float).reshape(1, 3), np.zeros(1)) for i, p in standing]
+    left = find_conflicts(final_all, settings.separation_m, settings.time_margin_s)
     if left:  # the whole-fleet check disagrees with the per-vehicle one: a bug, never a result
         raise RuntimeError(f"fleet deconfliction left a conflict: {left[0].describe()}")
     if settings.volumes:
@@ -392,12 +426,12 @@ def _deconflict_in_order(
         overlaps = volume_overlaps(final, settings.separation_m, settings.time_margin_s, settings.piece_m)
         if overlaps:
             raise RuntimeError(f"fleet deconfliction left intersecting volumes of {overlaps[0][0]} and {overlaps[0][1]}")
-    return FleetPlan(tuple(outcomes[i] for i in range(len(vehicles))), settings, min_separation(final, settings.time_margin_s))
+    return FleetPlan(tuple(outcomes[i] for i in range(len(vehicles))), settings, min_separation(final_all, settings.time_margin_s))
 
 
 def plan_fleet(
     world: World, vehicles: Sequence[FleetVehicle], plan_route: RoutePlanner, settings: FleetSettings = FleetSettings()
 ) -> FleetPlan:
     """Plan each vehicle alone, then deconflict them."""
-    check_endpoints([v.id for v in vehicles], [v.start_m for v in vehicles], [v.goal_m for v in vehicles], settings.separation_m)
+    check_endpoints([v.id for v in vehicles], [v.start_m for v in vehicles], [v.goal_m for v in vehicles], settings.separation_m, settings.volumes)
     return deconflict(world, vehicles, independent_routes(world, vehicles, plan_route), plan_route, settings)
