@@ -317,14 +317,15 @@ def test_the_daemons_own_signed_frames_sent_back_are_dropped(signed):
         mav.signing.secret_key, mav.signing.sign_outgoing, mav.signing.link_id = KEY, True, 3
         mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
         sock.sendto(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(mav), ("127.0.0.1", d.gcs_port))
-        deadline = time.monotonic() + 10
-        while len(captured) < 10 and time.monotonic() < deadline:
+        deadline = time.monotonic() + 30  # until both kinds came: the daemon's own and the autopilot's
+        while time.monotonic() < deadline and not (len(captured) >= 10 and {(1, 1), (1, 191)} <= {
+                (raw[5], raw[6]) for raw in captured}):
             try:
                 captured.append(sock.recv(65535))
             except OSError:
                 continue
         assert captured and all(raw[0] == 0xFD and raw[2] & 1 for raw in captured)
-        assert {(raw[5], raw[6]) for raw in captured} >= {(1, 191)}
+        assert {(raw[5], raw[6]) for raw in captured} >= {(1, 1), (1, 191)}
 
         def send_back():
             for raw in captured:
