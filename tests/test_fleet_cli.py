@@ -30,6 +30,10 @@ def test_plan_json_keeps_the_separation_and_times_every_flown_point(capsys):
         assert len(v["times_s"]) == len(v["flown"]) and v["times_s"] == sorted(v["times_s"])
         assert v["flown"][0][2] == 0.0 and v["flown"][-1][2] == 0.0  # takeoff and landing included
     assert max(v["times_s"][-1] for v in out["vehicles"]) == pytest.approx(out["makespan_s"])
+    fleet = out["fleet"]
+    assert fleet["makespan_s"] == out["makespan_s"] >= fleet["makespan_bound_s"] > 0
+    assert fleet["arrivals_sum_s"] == pytest.approx(sum(v["times_s"][-1] for v in out["vehicles"]))
+    assert fleet["arrivals_sum_s"] >= fleet["arrivals_sum_bound_s"] > 0
     assert sum(f["delay_s"] for f in out["fleet"]["vehicles"].values()) > 0
 
 

@@ -61,10 +61,10 @@ def test_a_plaza_of_twelve_crossing_the_centre_is_deconflicted():
 def test_head_on_in_a_corridor_one_waits_or_goes_around():
     mission, settings, vehicles = _fleet("corridor-headon.yaml")
     plan = plan_fleet(mission.world, vehicles, registry_planner("visibility", PlannerSettings()), settings)
-    west, east = plan.outcomes
     assert _independent_conflicts(plan), "alone, they meet in the corridor"
-    assert west.method == "none"
-    assert east.method in ("delay", "replan") and (east.delay_s > 0 or east.replans > 0)
+    first, second = sorted(plan.outcomes, key=lambda o: o.method != "none")  # the planner picks who goes first
+    assert first.method == "none"
+    assert second.method in ("delay", "replan") and (second.delay_s > 0 or second.replans > 0)
     assert plan.min_separation_m >= settings.separation_m
 
 
@@ -82,9 +82,9 @@ def test_two_vehicles_sharing_a_goal_fail_naming_the_pair():
 
 
 def test_a_vehicle_hovering_for_ever_in_the_way_is_flown_around():
-    # a ends hovering at the centre; b's straight route crosses it just after: no wait can help
+    # a (first by priority) ends hovering at the centre; b's straight route crosses it just after: no wait can help
     vehicles = [
-        FleetVehicle("a", (10, 50, 10), (50, 50, 10)),
+        FleetVehicle("a", (10, 50, 10), (50, 50, 10), priority=1),
         FleetVehicle("b", (50, 5, 10), (50, 95, 10)),
     ]
     planner = registry_planner("visibility", PlannerSettings())

@@ -129,7 +129,7 @@ def _flown_min_separation_m(name: str, n: int, tube: bool, draws: int = 4) -> tu
     return plan.min_separation_m, worst
 
 
-@pytest.mark.parametrize("name, n", [("circle-50", 6), ("corridor-20", 10)])
+@pytest.mark.parametrize("name, n", [("circle-50", 10), ("corridor-20", 8)])
 def test_separation_holds_in_flight_with_the_timing_tube_and_not_without(name, n):
     planned, flown = _flown_min_separation_m(name, n, tube=True)
     assert planned >= 5.0 - 1e-9 and flown >= 5.0

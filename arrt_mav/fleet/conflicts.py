@@ -85,9 +85,11 @@ class FleetChecker:
         self.time_margin_s = float(time_margin_s)
         self.piece_m = piece_m
         self.grid = SpaceTimeGrid(grid_shape(pieces, separation_m, time_margin_s, piece_m), pieces)
+        self.pair_tests = 0  # exact tests made: the work a planner's budget counts
 
     def hits(self, q: Pieces) -> Hits:
         qi, fi = self.grid.query(q)
+        self.pair_tests += len(qi)
         dist, tq, tf = exact_pairs(q, qi, self.pieces, fi, self.time_margin_s)
         close = dist < self.separation_m
         return Hits(qi[close], fi[close], dist[close], tq[close], tf[close])

@@ -116,6 +116,18 @@ def fleet_vehicle_json(fleet: MissionFleet, vehicle_id: str) -> dict:
     }
 
 
+def _against_bound(plan: FleetPlan | None) -> dict:
+    """The schedule against the independent bound (each vehicle flying its own route at once)."""
+    if plan is None:
+        return {}
+    return {
+        "makespan_s": round(plan.makespan_s, 6),
+        "makespan_bound_s": round(plan.independent_makespan_s, 6),
+        "arrivals_sum_s": round(plan.arrivals_sum_s, 6),
+        "arrivals_sum_bound_s": round(plan.independent_arrivals_sum_s, 6),
+    }
+
+
 def fleet_json(fleet: MissionFleet) -> dict:
     """The fleet keys of the top level of --json: min_separation_m, makespan_s, and "fleet" with
     the settings and per vehicle the delay added and what resolved it."""
@@ -130,6 +142,7 @@ def fleet_json(fleet: MissionFleet) -> dict:
         "min_separation_m": None if closest is None else round(closest.distance_m, 6),
         "makespan_s": None if fleet.makespan_s is None else round(fleet.makespan_s, 6),
         "fleet": {
+            **_against_bound(fleet.deconflicted),
             "separation_m": fleet.settings.separation_m,
             "time_margin_s": fleet.settings.time_margin_s,
             "independent": fleet.deconflicted is None,

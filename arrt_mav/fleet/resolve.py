@@ -77,6 +77,10 @@ class FleetSettings:
     max_replans: int = 5
     max_rounds: int = 300  # delay rounds per route before giving up on holds
     max_reorders: int = 5  # times a blocked vehicle may go before its blocker (equal priorities only)
+    restarts: int = 4  # orders tried beyond the first (candidate_orders); the best makespan, then sum of arrivals, wins
+    detour_if_wait_s: float = 10.0  # a vehicle that must wait longer also tries a route around what it met
+    max_detour_boxes: int = 200
+    work_budget_pairs: int = 20_000_000  # no new order once this many exact pair tests were made (deterministic, unlike time)
     piece_m: float = DEFAULT_PIECE_M
     volumes: bool = False  # also keep the operational intents' 4D volumes apart (arrt_mav.fleet.intents)
     hold_after_takeoff: bool = False  # a wait before leaving is flown in the air above the start, not as a later launch
@@ -124,6 +128,19 @@ class FleetPlan:
     @property
     def independent_makespan_s(self) -> float:
         return max(o.independent.end_time_s for o in self.outcomes)
+
+    @property
+    def arrivals_sum_s(self) -> float:
+        return float(sum(o.route.end_time_s for o in self.outcomes))
+
+    @property
+    def independent_arrivals_sum_s(self) -> float:
+        return float(sum(o.independent.end_time_s for o in self.outcomes))
+
+    @property
+    def score(self) -> tuple[float, float]:
+        """What the planner minimises over the orders it tries: makespan, then the sum of arrivals."""
+        return (round(self.makespan_s, 6), round(self.arrivals_sum_s, 6))
 
     @property
     def total_delay_s(self) -> float:
@@ -349,10 +366,56 @@ def deconflict(
     still = [np.asarray(p, dtype=float).reshape(3) for _, p in standing]
     check_endpoints([v.id for v in vehicles] + [i for i, _ in standing], [r[0] for r in routes_m] + still,
                     [r[-1] for r in routes_m] + still, settings.separation_m, settings.volumes)
-    order = priority_order(vehicles)
+    work = [0]  # exact pair tests so far, over every order tried (the budget is work, not time)
+    best: FleetPlan | None = None
+    first_error: FleetConflictError | None = None
+    for order in candidate_orders(vehicles, routes_m, settings.restarts):
+        if best is not None and work[0] >= settings.work_budget_pairs:
+            break
+        try:
+            plan = _deconflict_reordering(world, vehicles, routes_m, plan_route, settings, order, standing, work)
+        except FleetConflictError as exc:
+            first_error = first_error or exc
+            continue
+        if best is None or plan.score < best.score:
+            best = plan
+    if best is None:
+        assert first_error is not None
+        raise first_error
+    return best
+
+
+def candidate_orders(vehicles: Sequence[FleetVehicle], routes_m: Sequence[np.ndarray], restarts: int) -> list[list[int]]:
+    """The orders to plan in, each keeping every higher `priority` before a lower one: the longest
+    flight first (it has the most to lose by waiting), the file's order, the shortest first, then
+    `restarts - 2` seeded shuffles within each priority."""
+    arrival = [v.start_time_s + float(v.speed.leg_durations_s(r).sum()) for v, r in zip(vehicles, routes_m)]
+    n = len(vehicles)
+    orders = [
+        sorted(range(n), key=lambda i: (-vehicles[i].priority, -arrival[i], i)),
+        priority_order(vehicles),
+        sorted(range(n), key=lambda i: (-vehicles[i].priority, arrival[i], i)),
+    ]
+    for k in range(max(restarts - 2, 0)):
+        tie = np.random.default_rng([n, k]).permutation(n)
+        orders.append(sorted(range(n), key=lambda i: (-vehicles[i].priority, tie[i])))
+    unique: list[list[int]] = []
+    for order in orders[: restarts + 1]:
+        if order not in unique:
+            unique.append(order)
+    return unique
+
+
+def _deconflict_reordering(
+    world: World, vehicles: Sequence[FleetVehicle], routes_m: Sequence[np.ndarray], plan_route: RoutePlanner,
+    settings: FleetSettings, order: list[int], standing: Sequence[tuple[str, Sequence[float]]], work: list[int],
+) -> FleetPlan:
+    """One order, and when a vehicle cannot be kept apart from one of the same priority planned
+    before it, that vehicle just before the other, up to max_reorders times."""
+    order = list(order)
     for _ in range(settings.max_reorders + 1):
         try:
-            return _deconflict_in_order(world, vehicles, routes_m, plan_route, settings, order, standing)
+            return _deconflict_in_order(world, vehicles, routes_m, plan_route, settings, order, standing, work)
         except FleetConflictError as exc:
             # among equal priorities the order is arbitrary: let the vehicle that could not be
             # kept apart go just before the one that blocked it, and start again
@@ -368,9 +431,31 @@ def deconflict(
     raise last
 
 
+def _detour(
+    vehicle: FleetVehicle, index: int, route: np.ndarray, first_hits: Hits, others: Pieces, checker: FleetChecker,
+    world: World, plan_route: RoutePlanner, settings: FleetSettings,
+) -> tuple[TimedRoute, float] | None:
+    """The route planned around the moving pieces its own schedule met, then delayed as needed;
+    None when there is no such route or no schedule on it. A wait is not always the cheapest way."""
+    met = np.unique(first_hits.fixed)
+    met = met[np.isfinite(others.t0_s[met]) & np.isfinite(others.t1_s[met])][: settings.max_detour_boxes]
+    ends = np.array([vehicle.start_m, vehicle.goal_m, route[0], route[-1]], dtype=float)
+    boxes = _free_boxes(others.take(met), world, settings.separation_m, ends, "detour")
+    if not boxes:
+        return None
+    try:
+        detour = distinct_points(plan_route(replace(world, boxes=world.boxes + tuple(boxes)),
+                                            np.asarray(vehicle.start_m, float), np.asarray(vehicle.goal_m, float)))
+    except NoRouteError:
+        return None
+    found = _delay_search(vehicle, index, detour, checker, settings)
+    return None if isinstance(found, _Blocked) else found
+
+
 def _deconflict_in_order(
     world: World, vehicles: Sequence[FleetVehicle], routes_m: Sequence[np.ndarray], plan_route: RoutePlanner,
     settings: FleetSettings, order: Sequence[int], standing: Sequence[tuple[str, Sequence[float]]] = (),
+    work: list[int] | None = None,
 ) -> FleetPlan:
     ids = [v.id for v in vehicles] + [i for i, _ in standing]
     starts = [r[0] for r in routes_m] + [np.asarray(p, dtype=float) for _, p in standing]
@@ -412,9 +497,15 @@ def _deconflict_in_order(
                 replan_world = replace(replan_world, boxes=replan_world.boxes + tuple(extra))
                 break
         timed, delay_s = found
+        if replans < settings.max_replans and delay_s > settings.detour_if_wait_s and len(first_hits):
+            detour = _detour(vehicle, index, route, first_hits, others, checker, world, plan_route, settings)
+            if detour is not None and detour[0].end_time_s < timed.end_time_s - 1e-6:
+                (timed, delay_s), replans = detour, replans + 1
         method: Method = "replan" if replans > 0 else ("delay" if conflicts else "none")
         outcomes[index] = VehicleOutcome(vehicle.id, timed, independent, method, delay_s, conflicts, replans)
         fixed[index] = route_pieces(timed, index, settings.piece_m)
+        if work is not None:
+            work[0] += checker.pair_tests
     final = [outcomes[i].route for i in range(len(vehicles))]
     final_all = final + [TimedRoute(i, np.asarray(p, dtype=float).reshape(1, 3), np.zeros(1)) for i, p in standing]
     left = find_conflicts(final_all, settings.separation_m, settings.time_margin_s)
