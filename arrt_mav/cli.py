@@ -11,6 +11,8 @@ import json
 import sys
 from pathlib import Path
 
+from arrt_mav.output_paths import writing
+
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_NO_PATH = 3
@@ -171,16 +173,22 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
 
 
 def _mission_path(path: Path) -> Path:
-    """The path itself, or a shipped map when a bare name like `paper-small` is no file here."""
-    if path.exists() or len(path.parts) != 1:
-        return path
-    from arrt_mav.resources import shipped_mission
+    from arrt_mav.resources import mission_path
 
-    shipped = shipped_mission(path.name)
-    return shipped if shipped.is_file() else path
+    return mission_path(path)
 
 
 def _run_plan(args: argparse.Namespace) -> int:
+    from arrt_mav.world import load_mission
+
+    # the input and the outputs are checked before the planners are even imported
+    _check_plan_outputs(args)
+    mission = load_mission(_mission_path(args.mission))
+    height_m = mission.world.bounds_max_m[2] - mission.world.bounds_min_m[2]
+    if args.takeoff_alt > height_m:
+        raise BadInput(f"--takeoff-alt: {args.takeoff_alt:g} m is above the map's height of {height_m:g} m "
+                       f"({mission.source}: bounds)")
+
     from rich.console import Console
 
     from arrt_mav.planners import registry
@@ -188,13 +196,7 @@ def _run_plan(args: argparse.Namespace) -> int:
     from arrt_mav.mission import EndAction
     from arrt_mav.planning import FlightOptions, plan_mission, with_clearance
     from arrt_mav.report import plan_json, print_plan_table
-    from arrt_mav.world import load_mission
 
-    mission = load_mission(_mission_path(args.mission))
-    height_m = mission.world.bounds_max_m[2] - mission.world.bounds_min_m[2]
-    if args.takeoff_alt > height_m:
-        raise BadInput(f"--takeoff-alt: {args.takeoff_alt:g} m is above the map's height of {height_m:g} m "
-                       f"({mission.source}: bounds)")
     if args.clearance is not None:
         mission = with_clearance(mission, args.clearance)
     algorithm = args.algorithm or mission.planner.algorithm
@@ -217,8 +219,6 @@ def _run_plan(args: argparse.Namespace) -> int:
     flight = FlightOptions(takeoff=False if args.airborne or rover else None, takeoff_alt_m=args.takeoff_alt,
                            end_action=EndAction(args.end or ("none" if rover else "land")),
                            planning_margin_m=args.margin)
-    if args.plan_out and not args.plan_out.absolute().parent.is_dir():  # before planning, in words
-        raise BadInput(f"--plan-out: folder {str(args.plan_out.parent)!r} does not exist")
     written: list[Path] = []
     fleet = None  # the vehicles flown together (arrt_mav.fleet.plan_command)
     if args.plan_in:
@@ -234,9 +234,10 @@ def _run_plan(args: argparse.Namespace) -> int:
         from arrt_mav.plan_export import export_plans
 
         # before printing: a .plan whose rounded items leave no room marks its vehicle as failed
-        plans, written = export_plans(args.plan_out, mission, plans, flight.end_action, _plan_style(args),
-                                      lambda vid, items: fleet_items(fleet, vid, items, mission),
-                                      lambda vid: vehicle_speed_mps(fleet, vid))
+        with writing("--plan-out", args.plan_out):
+            plans, written = export_plans(args.plan_out, mission, plans, flight.end_action, _plan_style(args),
+                                          lambda vid, items: fleet_items(fleet, vid, items, mission),
+                                          lambda vid: vehicle_speed_mps(fleet, vid))
     if args.json:
         from arrt_mav.fleet.plan_command import extend_json
 
@@ -261,7 +262,9 @@ def _run_plan(args: argparse.Namespace) -> int:
     if fleet and args.intents_out:
         from arrt_mav.fleet.plan_command import write_intents
 
-        for line in write_intents(args.intents_out, fleet, mission):
+        with writing("--intents-out", args.intents_out):
+            lines = write_intents(args.intents_out, fleet, mission)
+        for line in lines:
             print(line, file=sys.stderr)
     for path in written:
         print(f"wrote {path}", file=sys.stderr)
@@ -276,12 +279,26 @@ def _run_plan(args: argparse.Namespace) -> int:
         goals = {plan.vehicle.id: plan.vehicle.goal_m for plan in plans}
         from arrt_mav.fleet.plan_command import figure_panel
 
-        png = save_plan_figure(args.png, mission.world, results, f"{mission.name} — {algorithm}", starts, goals,
-                               routes, figure_panel(fleet) if fleet else None)
+        with writing("--png", args.png):
+            png = save_plan_figure(args.png, mission.world, results, f"{mission.name} — {algorithm}", starts, goals,
+                                   routes, figure_panel(fleet) if fleet else None)
         print(f"wrote {png}", file=sys.stderr)
     if fleet and fleet.conflict:
         return EXIT_NO_PATH
     return EXIT_OK if all(plan.ok for plan in plans) else EXIT_NO_PATH
+
+
+def _check_plan_outputs(args: argparse.Namespace) -> None:
+    """Every output of `plan` checked before anything is read or planned (arrt_mav.output_paths)."""
+    from arrt_mav.output_paths import check_output_file
+    from arrt_mav.plots import png_path
+
+    if args.plan_out:
+        check_output_file(args.plan_out, "--plan-out")
+    if args.png:
+        args.png = check_output_file(png_path(args.png), "--png")
+    if args.intents_out:
+        check_output_file(args.intents_out, "--intents-out")
 
 
 def _plan_drawn(args: argparse.Namespace, mission, algorithm: str, settings, flight) -> tuple[list, list[Path]]:
@@ -300,7 +317,8 @@ def _plan_drawn(args: argparse.Namespace, mission, algorithm: str, settings, fli
     plan, planned = plan_drawn_mission(mission, vehicle, drawn, algorithm, settings, args.seed, flight)
     written = []
     if planned is not None and args.plan_out:
-        write_plan(args.plan_out, restyle_drawn(planned.document, mission, _plan_style(args)))
+        with writing("--plan-out", args.plan_out):
+            write_plan(args.plan_out, restyle_drawn(planned.document, mission, _plan_style(args)))
         written.append(args.plan_out)
     return [plan], written
 
@@ -416,17 +434,20 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
 
 def _run_demo(args: argparse.Namespace) -> int:
     from arrt_mav.mavlink.demo import run_demo
+    from arrt_mav.output_paths import check_output_dir
 
-    return run_demo(args.out, autopilot=args.autopilot)
+    return run_demo(check_output_dir(args.out, "--out"), autopilot=args.autopilot)
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
     from arrt_mav.bench.cli import add_bench_arguments
 
+    from arrt_mav.bench.cli import EXIT_CODES_HELP as BENCH_EXIT_CODES
+
     p = sub.add_parser("bench", help="reproduce the paper's evaluation (tables, figures, CSV)",
                        description="Run maps x vehicles x algorithms x configurations x seeds in parallel and write "
                        "the tables, figures and raw CSV under --out; --paper plans with the paper's method alone, "
-                       "as its Tables 7-11 did.")
+                       "as its Tables 7-11 did.", epilog=BENCH_EXIT_CODES)
     add_bench_arguments(p)
     p.set_defaults(run=_run_bench)
 

@@ -176,9 +176,10 @@ def plot_convergence(
 
 
 def png_path(path_png: str | Path) -> Path:
-    """The file a PNG is written to: the path itself when it ends in .png, else with .png appended."""
+    """The file a PNG is written to: the path itself when it ends in .png or exists (e.g. a device,
+    which the output checks then refuse), else with .png appended."""
     path = Path(path_png)
-    return path if path.suffix.lower() == ".png" else path.with_name(path.name + ".png")
+    return path if path.suffix.lower() == ".png" or path.exists() else path.with_name(path.name + ".png")
 
 
 def save_figure(fig: Figure, path_png: str | Path, dpi: int = 110) -> Path:

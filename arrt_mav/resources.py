@@ -33,6 +33,14 @@ def shipped_mission(name: str) -> Path:
     return data_dir("missions") / f"{name.removesuffix('.yaml')}.yaml"
 
 
+def mission_path(path: Path) -> Path:
+    """The path itself, or a shipped map when a bare name like `paper-small` is no file here."""
+    if path.exists() or len(path.parts) != 1:
+        return path
+    shipped = shipped_mission(path.name)
+    return shipped if shipped.is_file() else path
+
+
 def shipped_missions() -> list[str]:
     """The names of the shipped mission maps, sorted."""
     return sorted(p.stem for p in data_dir("missions").glob("*.yaml"))

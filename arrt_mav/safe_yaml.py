@@ -141,12 +141,25 @@ def load_yaml_file(path: str | os.PathLike, limits: YamlLimits = YAML_LIMITS) ->
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise YamlInputError(f"{path}: malformed YAML{where}: {problem}") from None
     except _Refused as exc:
-        raise YamlInputError(f"{path}: line {exc.line}: {exc.what}") from None
+        field = f" ({exc.field})" if exc.field else ""
+        raise YamlInputError(f"{path}: line {exc.line}{field}: {exc.what}") from None
 
 
 class _Refused(Exception):
-    def __init__(self, line: int, what: str) -> None:
-        self.line, self.what = line, what
+    def __init__(self, line: int, what: str, field: str | None = None) -> None:
+        self.line, self.what, self.field = line, what, field
+
+
+def _field_path(stack: list[Any]) -> str:
+    """Where the parser is, as a field path (vehicles[0].goal), from the open lists and mappings."""
+    parts = []
+    for container in stack:
+        if type(container) is list:
+            parts.append(f"[{len(container)}]")
+        elif container.key is not _Mapping._NO_KEY and isinstance(container.key, (str, int, float)):
+            parts.append(f".{str(container.key)[:40]}")
+    path = "".join(parts).lstrip(".")
+    return path if len(path) <= 80 else path[:77] + "..."
 
 
 class _Mapping:
@@ -233,10 +246,16 @@ def _build(text: str, limits: YamlLimits) -> Any:
             if type(top) is list:
                 top.append(item)
                 if len(top) > limits.max_items:
-                    raise _Refused(_line(event), f"more than {limits.max_items:,} items in one list (the limit)")
+                    raise _Refused(_line(event), f"more than {limits.max_items:,} items in one list (the limit)",
+                                   _field_path(stack[:-1]))
             else:
                 top.add(item, event)
                 if len(top.value) > limits.max_items:
-                    raise _Refused(_line(event), f"more than {limits.max_items:,} keys in one mapping (the limit)")
+                    raise _Refused(_line(event), f"more than {limits.max_items:,} keys in one mapping (the limit)",
+                                   _field_path(stack[:-1]))
+    except _Refused as exc:
+        if exc.field is None:
+            exc.field = _field_path(stack)
+        raise
     finally:
         parser.dispose()

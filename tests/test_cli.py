@@ -253,7 +253,8 @@ def test_messages_name_the_real_culprit(tmp_path, capsys):
     assert "the file is empty" in err and "NoneType" not in err
     assert main(["plan", SMALL, "--vehicle", "uav1", "--plan-out", str(tmp_path / "no" / "x.plan")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.endswith(f"--plan-out: folder '{tmp_path / 'no'}' does not exist") and ".x.plan." not in err
+    assert err.endswith(f"--plan-out: {tmp_path / 'no' / 'x.plan'}: folder '{tmp_path / 'no'}' does not exist "
+                        "(it is not created)") and ".x.plan." not in err
 
 
 def test_plan_and_show_take_a_shipped_map_by_name(tmp_path, capsys, monkeypatch):

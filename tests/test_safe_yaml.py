@@ -33,11 +33,11 @@ def test_scalars_resolve_as_yaml_1_1_and_yaml_1_2_numbers_are_numbers(tmp_path):
 
 
 @pytest.mark.parametrize("text, fragment", [
-    ("a: &x [1, 2]\nb: *x\n", "line 1: anchors (&x) and aliases are not allowed"),
-    ("a: 1\nb: *x\n", "line 2: aliases (*x) are not allowed"),
+    ("a: &x [1, 2]\nb: *x\n", "line 1 (a): anchors (&x) and aliases are not allowed"),
+    ("a: 1\nb: *x\n", "line 2 (b): aliases (*x) are not allowed"),
     ("name: a\nid: 2\nname: b\n", "line 3: duplicate key 'name' (first at line 1)"),
     ("planner: {population: 4}\nx: 1\nplanner: {population: 5}\n", "line 3: duplicate key 'planner' (first at line 1)"),
-    ("a: !!python/object:os.system {}\n", "line 1: the tag 'tag:yaml.org,2002:python/object:os.system' is not allowed"),
+    ("a: !!python/object:os.system {}\n", "line 1 (a): the tag 'tag:yaml.org,2002:python/object:os.system' is not allowed"),
     ("a: !!binary aGk=\n", "is not allowed here"),
     ("a: 1\n---\nb: 2\n", "line 2: a second YAML document; one per file"),
     ("? [1, 2]\n: 3\n", "a list or mapping as a key is not allowed"),
@@ -53,11 +53,11 @@ def test_refused_constructs_name_the_file_and_line(tmp_path, text, fragment):
 def test_an_alias_bomb_is_refused_at_its_first_anchor_without_expanding(tmp_path):
     lines = ['a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
     lines += [f"{chr(98 + i)}: &{chr(98 + i)} [{', '.join(['*' + chr(97 + i)] * 9)}]" for i in range(8)]
-    with pytest.raises(YamlInputError, match="line 1: anchors"):
+    with pytest.raises(YamlInputError, match=r"line 1 \(a\): anchors"):
         load_yaml_file(write(tmp_path, "\n".join(lines) + "\ngoal: *i\n"))
 
 
-@pytest.mark.parametrize("depth, fragment", [(33, "line 1: nested more than 32 levels deep"),
+@pytest.mark.parametrize("depth, fragment", [(33, r"line 1 \(a(\[0\]){31}\): nested more than 32 levels deep"),
                                              (20_000, "exceeded maximum nesting depth")])  # libyaml's own stop
 def test_deep_nesting_is_refused_without_recursion(tmp_path, depth, fragment):
     with pytest.raises(YamlInputError, match=fragment):

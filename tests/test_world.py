@@ -153,7 +153,7 @@ def test_too_many_vehicles_and_boxes_are_refused_before_parsing_them(tmp_path):
     # in a file, the YAML reader stops at its own limit of items in one list, while reading
     text = "name: t\nbounds: {min: [0, 0, 0], max: [10, 10, 10]}\nobstacles: [" + ", ".join(["x"] * (LIMITS.boxes + 1)) \
         + "]\nvehicles: [{id: u, start: [0, 0, 0], goal: [9, 9, 9]}]\n"
-    with pytest.raises(MissionError, match=r"m.yaml: line 3: more than 100,000 items in one list \(the limit\)"):
+    with pytest.raises(MissionError, match=r"m.yaml: line 3 \(obstacles\): more than 100,000 items in one list \(the limit\)"):
         load_mission(write(tmp_path, text))
 
 

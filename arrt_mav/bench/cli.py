@@ -15,7 +15,12 @@ from arrt_mav.bench.runner import (
     parse_config,
     run_bench,
 )
+from arrt_mav.output_paths import OutputPathError, check_output_dir
+from arrt_mav.resources import mission_path
 from arrt_mav.world import Mission, MissionError, load_mission
+
+EXIT_CODES_HELP = ("exit codes: 0 the grid ran and its tables are written; 2 bad input (one line on stderr naming "
+                   "the option or file)")
 
 DEFAULT_CONFIGS = "25x40,50x100,100x100"
 REFERENCE_ONLY = ("visibility",)  # exact reference planners: not competitors, left out of 'all'
@@ -31,9 +36,10 @@ def paper_mission_paths() -> list[Path]:
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--maps", nargs="+", default=["paper"], metavar="paper|hard|hard-small|FILE",
-        help="mission files, 'paper' for the paper's four maps (default), 'hard' for the hard-map suite "
-        "(arrt_mav/maps/hard.py; the big cities are generated under OUT/maps), 'hard-small' for its small cases",
+        "--maps", nargs="+", default=["paper"], metavar="paper|hard|hard-small|NAME|FILE",
+        help="mission files or shipped map names (`arrt-mav maps`, e.g. paper-small), 'paper' for the paper's "
+        "four maps (default), 'hard' for the hard-map suite (the big cities are generated under OUT/maps), "
+        "'hard-small' for its small cases",
     )
     parser.add_argument(
         "--algorithms", default="paper", metavar="A,B,...",
@@ -47,7 +53,8 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--runs", type=int, default=10, help="runs per cell (default: 10, as the paper)")
     parser.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: CPU count)")
-    parser.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder (default: out/bench)")
+    parser.add_argument("--out", type=Path, default=Path("out/bench"),
+                        help="output folder, created if missing (its parent must exist; default: out/bench)")
     parser.add_argument("--paper", action="store_true", help="the paper's method alone: no post-optimisation")
     parser.add_argument(
         "--time-limit", type=float, default=None, metavar="S", dest="time_limit",
@@ -55,7 +62,8 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="base seed mixed into every run's seed (default: 0)")
     parser.add_argument("--no-figures", action="store_true", help="write tables and CSV only")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress (a bar on a terminal, else a line on stderr per map, vehicle and algorithm)")
     parser.add_argument(
         "--plugin", action="append", default=[], metavar="MODULE",
         help="import MODULE first (in every worker too): it registers more planners; repeatable",
@@ -104,7 +112,7 @@ def resolve_maps(items: list[str], out_dir: Path = Path("out/bench")) -> list[Mi
             names = [c.name for c in hard.hard_cases(small_only=True)] if item == "hard-small" else list(hard.CASE_NAMES)
             paths += hard.ensure_mission_files(names, Path(out_dir) / "maps")
         else:
-            paths.append(Path(item))
+            paths.append(mission_path(Path(item)))
     return [load_mission(p) for p in paths]
 
 
@@ -118,6 +126,7 @@ def resolve_configs(text: str) -> list[Config]:
 def bench_main(args: argparse.Namespace) -> int:
     """Run the grid from parsed arguments; 0 on success, 2 on bad input (message on stderr)."""
     try:
+        check_output_dir(args.out, "--out")  # before any run, not after all of them
         if args.runs < 1:
             raise BenchInputError(f"--runs must be >= 1, got {args.runs}")
         if args.jobs < 1:
@@ -134,7 +143,7 @@ def bench_main(args: argparse.Namespace) -> int:
             progress=not args.quiet, base_seed=args.seed, figures=not args.no_figures,
             planner_modules=args.plugin,
         )
-    except (BenchInputError, MissionError) as exc:
+    except (BenchInputError, MissionError, OutputPathError) as exc:
         print(f"arrt-mav bench: error: {exc}", file=sys.stderr)
         return 2
     n_valid = sum(r.valid for r in result.records)

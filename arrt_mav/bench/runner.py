@@ -24,6 +24,7 @@ import functools
 import importlib
 import math
 import os
+import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -292,14 +293,27 @@ def _check_inputs(missions: Sequence[Mission], algorithms: Sequence[str], config
             raise BenchInputError(f"mission {m.name!r} has no file ({m.source}); the workers load missions from files")
 
 
+def _task_label(args: tuple) -> str:
+    """What a task works on, for the progress lines: map, vehicle, algorithm and config of a run."""
+    task = args[0]
+    if isinstance(task, RunTask):
+        return f"{task.map_name} {task.vehicle_id} {task.algorithm} {task.population}x{task.iterations}"
+    return f"{Path(str(task)).stem} {args[1]}" if len(args) > 1 else str(task)
+
+
 class _Executor:
-    """A spawn process pool, or this process when jobs == 1, with a progress bar over all tasks."""
+    """A spawn process pool, or this process when jobs == 1, with a progress bar over all tasks.
+
+    On a terminal the bar shows; piped (a log, CI), plain lines go to stderr instead, one each time
+    the map, vehicle, algorithm or config of the finished tasks changes, with the count done."""
 
     def __init__(self, jobs: int, total: int, progress: bool) -> None:
         self.jobs = jobs
         self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) if jobs > 1 else None
-        self._progress = _make_progress(progress)
+        self._plain = progress and not sys.stderr.isatty()
+        self._progress = _make_progress(progress and not self._plain)
         self._bar = self._progress.add_task("bench", total=total)
+        self._total, self._done, self._last_line = total, 0, ""
 
     def __enter__(self) -> "_Executor":
         self._progress.start()
@@ -310,13 +324,21 @@ class _Executor:
         if self.pool is not None:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
+    def _advance(self, label: str, args: tuple) -> None:
+        self._progress.advance(self._bar)
+        self._done += 1
+        line = f"{label}: {_task_label(args)}"
+        if self._plain and (line != self._last_line or self._done == self._total):
+            print(f"bench [{self._done}/{self._total}] {line}", file=sys.stderr, flush=True)
+            self._last_line = line
+
     def map(self, fn: Callable[..., Any], arg_tuples: Sequence[tuple], label: str) -> list[Any]:
         self._progress.update(self._bar, description=label)
         if self.pool is None:
             results = []
             for args in arg_tuples:
                 results.append(fn(*args))
-                self._progress.advance(self._bar)
+                self._advance(label, args)
             return results
         futures: dict[Future, int] = {self.pool.submit(fn, *args): i for i, args in enumerate(arg_tuples)}
         results: list[Any] = [None] * len(arg_tuples)
@@ -325,7 +347,7 @@ class _Executor:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 results[futures[fut]] = fut.result()
-                self._progress.advance(self._bar)
+                self._advance(label, arg_tuples[futures[fut]])
         return results
 
 

@@ -511,6 +511,17 @@ def run_daemon(config: DaemonConfig) -> int:
     except MissionError as exc:  # one line, as for every bad input
         print(f"arrt-mav serve: {exc}", file=sys.stderr)
         return 2
+    state_dir = config.state_dir or os.environ.get("STATE_DIRECTORY", "").split(":")[0]
+    if state_dir:  # where last-mission.json/.plan go: checked before READY, not at the first request
+        import pathlib
+
+        from arrt_mav.output_paths import OutputPathError, check_output_dir
+
+        try:
+            check_output_dir(pathlib.Path(state_dir), "state_dir")
+        except OutputPathError as exc:
+            print(f"arrt-mav serve: {exc}", file=sys.stderr)
+            return 2
     from arrt_mav.planners import registry
 
     name = config.planner or mission.planner.algorithm

@@ -1,0 +1,82 @@
+"""Output paths checked before any work, and write failures named: one rule for every file and folder we write.
+
+Files (`plan --plan-out`, `--png`, `--intents-out`):
+- an existing folder, device or pipe where a file is meant is an error (nothing is written into it);
+- the parent folder must exist (it is never created) and be writable;
+- an existing regular file is replaced.
+
+Folders (`bench --out`, `demo --out`, the daemon's `state_dir`):
+- an existing file is an error; the folder itself is created if missing, its parent must exist.
+
+A write that fails later (disk full, removed folder) raises OutputPathError naming the option
+and the path, which the CLI prints as its one line with exit 2.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+
+class OutputPathError(ValueError):
+    """An output path that cannot be written; the message names the option and the path."""
+
+
+def _writable_folder(folder: Path, option: str, path: Path) -> None:
+    if not folder.is_dir():
+        what = "is not a folder" if folder.exists() else "does not exist"
+        raise OutputPathError(f"{option}: {path}: folder {str(folder)!r} {what} (it is not created)")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputPathError(f"{option}: {path}: folder {str(folder)!r} is not writable")
+
+
+def check_output_file(path: Path, option: str) -> Path:
+    """`path` as given, after the checks above; raises OutputPathError."""
+    path = Path(path)
+    try:
+        info = path.stat()
+    except FileNotFoundError:
+        info = None
+    except OSError as exc:
+        raise OutputPathError(f"{option}: {path}: {exc.strerror or exc}") from None
+    if info is not None:
+        if stat.S_ISDIR(info.st_mode):
+            raise OutputPathError(f"{option}: {path} is a folder; give a file name, e.g. {path / ('out' + _suffix(option))}")
+        if not stat.S_ISREG(info.st_mode):
+            raise OutputPathError(f"{option}: {path} is not a regular file (a device or pipe); give a file name")
+        if not os.access(path, os.W_OK):
+            raise OutputPathError(f"{option}: {path} is not writable")
+    _writable_folder(path.absolute().parent, option, path)
+    return path
+
+
+def check_output_dir(path: Path, option: str) -> Path:
+    """`path` as a folder, created if missing (its parent must exist); raises OutputPathError."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputPathError(f"{option}: {path} is a file; give a folder")
+    if not path.is_dir():
+        _writable_folder(path.absolute().parent, option, path)
+        try:
+            path.mkdir()
+        except OSError as exc:
+            raise OutputPathError(f"{option}: {path}: cannot create the folder: {exc.strerror or exc}") from None
+    elif not os.access(path, os.W_OK | os.X_OK):
+        raise OutputPathError(f"{option}: {path}: folder is not writable")
+    return path
+
+
+@contextmanager
+def writing(option: str, path: Path) -> Iterator[None]:
+    """Turn an OSError while writing `path` into OutputPathError naming the option and the path."""
+    try:
+        yield
+    except OSError as exc:
+        raise OutputPathError(f"{option}: {path}: cannot write: {exc.strerror or exc}") from None
+
+
+def _suffix(option: str) -> str:
+    return {"--plan-out": ".plan", "--png": ".png", "--intents-out": ".json"}.get(option, "")
