@@ -57,7 +57,7 @@ def test_an_alias_bomb_is_refused_at_its_first_anchor_without_expanding(tmp_path
         load_yaml_file(write(tmp_path, "\n".join(lines) + "\ngoal: *i\n"))
 
 
-@pytest.mark.parametrize("depth, fragment", [(33, r"line 1 \(a(\[0\]){31}\): nested more than 32 levels deep"),
+@pytest.mark.parametrize("depth, fragment", [(33, r"line 1 \(a(\[0\]){25}\[\.\.\.\): nested more than 32 levels deep"),
                                              (20_000, "exceeded maximum nesting depth")])  # libyaml's own stop
 def test_deep_nesting_is_refused_without_recursion(tmp_path, depth, fragment):
     with pytest.raises(YamlInputError, match=fragment):
