@@ -29,7 +29,8 @@ def test_plan_json_contract(capsys):
     # on the ground at the start: planned from 5 m above it; flown = start, stations..., landing
     assert uav1["takeoff_climb_m"] == 5.0 and uav1["stations"][0] == [0.0, 0.0, 5.0]
     assert uav1["stations"][-1] == [50.0, 50.0, 50.0]
-    assert uav1["flown"] == [[0.0, 0.0, 0.0], *uav1["stations"], [50.0, 50.0, 0.0]]
+    flown = [p for k, p in enumerate(uav1["flown"]) if k == 0 or p != uav1["flown"][k - 1]]  # a wait repeats a point
+    assert flown == [[0.0, 0.0, 0.0], *uav1["stations"], [50.0, 50.0, 0.0]]
 
 
 def test_airborne_plans_from_the_start_itself(capsys):
@@ -40,7 +41,7 @@ def test_airborne_plans_from_the_start_itself(capsys):
 
 
 def test_a_vehicle_plans_the_same_alone_or_with_the_others(capsys):
-    main(["plan", SMALL, "--json", "--paper", "--seed", "4"])
+    main(["plan", SMALL, "--json", "--paper", "--seed", "4", "--independent"])  # no re-plan around the others
     together = json.loads(capsys.readouterr().out)["vehicles"][1]
     main(["plan", SMALL, "--json", "--paper", "--seed", "4", "--vehicle", "uav2"])
     alone = json.loads(capsys.readouterr().out)["vehicles"][0]

@@ -80,7 +80,7 @@ def fleet_for_mission(
         closest = min_separation(list(timed.values()), settings.time_margin_s)
         return MissionFleet(settings, {v.id: v for v in vehicles}, timed, plans, closest, None)
 
-    replanned: dict[str, VehiclePlan] = {}
+    replanned: dict[str, list[VehiclePlan]] = {}  # every re-plan made (orders tried, detours not taken)
     mission_vehicle = {p.vehicle.id: p.vehicle for p in flying}
     by_start = {tuple(np.round(v.start_m, 6)): v.id for v in vehicles}
 
@@ -89,12 +89,25 @@ def fleet_for_mission(
         again = replan(replace(mission, world=world), mission_vehicle[vid])
         if not again.ok:
             raise NoRouteError(again.reason)
-        replanned[vid] = again
+        replanned.setdefault(vid, []).append(again)
         return again.flown.points_m
 
     fleet = deconflict(mission.world, vehicles, routes_m, plan_route, settings, standing)
     method = {o.vehicle_id: o.method for o in fleet.outcomes}
-    new_plans = [replanned[p.vehicle.id] if p.ok and method[p.vehicle.id] == "replan" else p for p in plans]
+    routes = {o.vehicle_id: distinct_points(o.route.points_m) for o in fleet.outcomes}
+
+    def flown(plan: VehiclePlan) -> VehiclePlan:
+        """The plan whose route the fleet flies (the original, or the re-plan it chose)."""
+        if not plan.ok or method[plan.vehicle.id] != "replan":
+            return plan
+        route = routes[plan.vehicle.id]
+        for again in reversed(replanned[plan.vehicle.id]):
+            points = distinct_points(again.flown.points_m)
+            if points.shape == route.shape and np.allclose(points, route):
+                return again
+        raise RuntimeError(f"{plan.vehicle.id}: the fleet flies a route no re-plan made")
+
+    new_plans = [flown(p) for p in plans]
     timed = {o.vehicle_id: o.route for o in fleet.outcomes}
     return MissionFleet(settings, {v.id: v for v in vehicles}, timed, new_plans, fleet.closest, fleet, tuple(i for i, _ in standing))
 
