@@ -178,7 +178,14 @@ def test_fuzzed_links_never_crash_nor_accept_a_mission_not_held(tmp_path):
     assert links["autopilot"]["frames_in"] >= 0.8 * hostile.valid, links
     # ... and every frame of the foreign sender was dropped by address, none believed.
     assert stopping[-1]["autopilot_frames_dropped"]["foreign_peer"] >= 0.8 * hostile.valid, stopping[-1]
+    # Replies and logs stay bounded: refusals are limited per sender and for all, repeats folded.
+    daemon_texts = [t for sysid, comp, t in gcs.statustexts if (sysid, comp) == (1, 191)]
+    assert len(daemon_texts) < 2000, len(daemon_texts)
+    assert stopping[-1]["replies_not_sent"] > 100, stopping[-1]
     text = log_path.read_text(errors="replace")
+    refusal_lines = [e for e in log_events(log_path) if e.get("event") in ("request_final", "reply_not_sent")
+                     and "job_id" not in e]
+    assert len(refusal_lines) < 100, len(refusal_lines)
     assert "Traceback" not in text and "message_error" not in text
     assert "\ufffd" not in text  # nothing undecodable reached the log (hostile STATUSTEXT)
     assert time.monotonic() - t_start < 60.0

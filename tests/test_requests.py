@@ -456,13 +456,16 @@ def test_remembered_finals_are_bounded_and_the_newest_still_replays(mission):
     # grow that memory without bound (it is pruned every tick), and recent retransmissions still replay.
     srv = server(mission)
     n = 3 * MAX_REMEMBERED_FINALS
-    for rid in range(1, n + 1):
-        out = feed(srv, cmd_int(mission, (500, 500, 500), request_id=rid))  # outside the map: refused
+    here = geo(mission, (0, 0, 0))
+    for rid in range(1, n + 1):  # paced under the reply limit (2 a second per sender)
+        srv.on_vehicle(VehicleState(*here, time_s=0.5 * rid))
+        out = feed(srv, cmd_int(mission, (500, 500, 500), request_id=rid), now=0.5 * rid)  # outside the map: refused
         assert not jobs(out) and acks(out)[-1].result != mavlink.MAV_RESULT_ACCEPTED
     assert len(srv._finals) == MAX_REMEMBERED_FINALS
-    newest = feed(srv, cmd_int(mission, (500, 500, 500), request_id=n))
+    srv.on_vehicle(VehicleState(*here, time_s=0.5 * n + 0.5))
+    newest = feed(srv, cmd_int(mission, (500, 500, 500), request_id=n), now=0.5 * n + 0.5)
     assert any(isinstance(a, Log) and a.event == "replayed_final" for a in newest), newest
-    oldest = feed(srv, cmd_int(mission, (500, 500, 500), request_id=1))
+    oldest = feed(srv, cmd_int(mission, (500, 500, 500), request_id=1), now=0.5 * n + 1.0)
     assert not any(isinstance(a, Log) and a.event == "replayed_final" for a in oldest)
     assert any(isinstance(a, Log) and a.event == "request_final" for a in oldest)
 
@@ -537,3 +540,46 @@ def test_the_fingerprint_covers_every_param(mission):
         assert not any(isinstance(a, Log) and a.event == "replayed_final" for a in out), name
         for started in jobs(out):
             srv.on_job_done(started.job_id, JobOutcome(Reason.OK, item_count=9), 1.6)
+
+
+# ------------------------------------------------------------------ bounded replies
+
+
+def test_a_flood_of_refused_requests_gets_a_bounded_number_of_replies(mission):
+    srv = server(mission)
+    sent_count = 0
+    for i in range(1000):  # 100 Hz for 10 s, all refused (outside the map)
+        srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=0.01 * i))
+        out = feed(srv, cmd_int(mission, (500, 500, 500), request_id=i), now=0.01 * i)
+        sent_count += len(sent(out))
+        assert not jobs(out)
+    # 5 at once, then 2 a second: about 25 refusals, each a COMMAND_ACK and 1-3 STATUSTEXTs.
+    assert sent_count <= 4 * (5 + 2 * 10 + 1), sent_count
+    assert srv.replies_not_sent >= 1000 - 26
+    # The next refusal that passes says how many were left out; a valid request is served at once.
+    srv.on_vehicle(VehicleState(*geo(mission, (0, 0, 0)), time_s=20.0))
+    later = feed(srv, cmd_int(mission, (500, 500, 500), request_id=5000), now=20.0)
+    assert "similar replies not sent" in texts(later)
+    assert jobs(feed(srv, cmd_int(mission, (46, 10, 10), request_id=5001), now=20.1))
+
+
+def test_forged_mission_counts_from_rotating_ids_are_bounded_for_everyone(mission):
+    srv = server(mission)
+    (job,) = jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=1)))  # busy: every upload is refused
+    denied = 0
+    for i in range(100):  # one second at 100 Hz, a new forged sender each time
+        count = mavlink.MAVLink_mission_count_message(SYS, COMP, 3, 0)
+        out = feed(srv, count, now=1.0 + 0.01 * i, src=(10 + i, 190))
+        denied += len(sent(out, "MISSION_ACK"))
+    assert denied <= 20 + 10 + 1, denied  # the shared bucket: 20 at once, 10 a second
+
+
+def test_repeated_log_lines_are_folded_with_a_count():
+    from arrt_mav.mavlink.reply_limits import LogCoalescer
+
+    logs = LogCoalescer(interval_s=5.0)
+    lines = [line for t in range(100) for line in logs.offer(("request_final", "OUT_OF_BOUNDS"), "warning",
+                                                             "request_final", {"n": t}, now_s=0.1 * t)]
+    assert lines == [("warning", "request_final", {"n": 0}), ("warning", "request_final", {"n": 50, "repeated": 49})]
+    assert logs.flush(10.0) == [("warning", "request_final", {"n": 99, "repeated": 49})]
+    assert logs.flush(20.0) == []

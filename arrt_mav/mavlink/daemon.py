@@ -80,6 +80,7 @@ from arrt_mav.mavlink.requests import (
 )
 from arrt_mav.mavlink.signing import Signer, load_key
 from arrt_mav.mavlink.mavsdk_session import MavsdkSession
+from arrt_mav.mavlink.reply_limits import LogCoalescer
 from arrt_mav.world import Mission, MissionError, load_mission
 
 _TICK_S = 0.1
@@ -99,6 +100,9 @@ _CONFIGURES_MAVSDK = frozenset({"HEARTBEAT", "AUTOPILOT_VERSION", "PROTOCOL_VERS
 __all__ = ["COMPONENT_ID", "Daemon", "DaemonConfig", "DaemonConfigError", "SdNotify", "add_arguments", "close_pool",
            "config_from_args", "load_daemon_config", "main", "run_daemon"]
 
+
+#: Log events of refusals, folded into one line per interval and reason (a flood of them is one line).
+_FOLDED_EVENTS = frozenset({"request_final", "reply_not_sent", "duplicate_request", "replayed_final"})
 
 #: GCS messages that start changing the vehicle's mission.
 _MISSION_WRITES = frozenset({"MISSION_COUNT", "MISSION_CLEAR_ALL", "MISSION_WRITE_PARTIAL_LIST"})
@@ -154,6 +158,7 @@ class Daemon:
             self.signer = Signer(load_key(config.signing_key_path), link_id=COMPONENT_ID,
                                  own_ids=(config.system_id, COMPONENT_ID))
         self.dropped: collections.Counter[str] = collections.Counter()  # GCS-link frames not taken, by why
+        self._log_folds = LogCoalescer(_DROP_LOG_INTERVAL_S)
         self._gcs_drops = DropReport("gcs_frames_dropped", self.dropped, _DROP_LOG_INTERVAL_S)
         self.pin = AutopilotPin(config.system_id, PeerAddress.parse(config.autopilot_peer) if config.autopilot_peer
                                 else None, repin_after_s=config.link_timeout_s)
@@ -174,7 +179,19 @@ class Daemon:
                 if self._job_task is not None and self._job_id == action.job_id:
                     self._job_task.cancel()
             elif isinstance(action, Log):
-                event(action.level, action.event, **action.fields)
+                self._log(action)
+
+    def _log(self, action: Log) -> None:
+        """A log line of the state machine; refusals (a flood of them) are folded, one line per
+        event and reason each interval, with the count of those folded in (``repeated``). Job
+        outcomes (one job at a time) are never folded."""
+        if action.event in _FOLDED_EVENTS and action.fields.get("reason") != "OK" and "job_id" not in action.fields:
+            lines = self._log_folds.offer((action.event, action.fields.get("reason")), action.level, action.event,
+                                          action.fields, self.now())
+        else:
+            lines = [(action.level, action.event, action.fields)]
+        for level, name, fields in lines:
+            event(level, name, **fields)
 
     @property
     def request_link(self) -> Link | None:
@@ -346,6 +363,8 @@ class Daemon:
                     self.apply(self.state.on_vehicle_link(False, now))
                     self.notify.notify("STATUS=autopilot link lost; waiting for autopilot")
             self._gcs_drops.maybe_log(now)
+            for level, name, fields in self._log_folds.flush(now):
+                event(level, name, **fields)
             self._autopilot_drops.maybe_log(now)
             self.apply(self.state.tick(now))
 
@@ -447,6 +466,7 @@ class Daemon:
             await self._stop.wait()
             event("info", "stopping", requests_served=self.requests_served, gcs_frames_dropped=dict(self.dropped),
                   autopilot_frames_dropped=dict(self.pin.dropped),
+                  replies_not_sent=self.state.replies_not_sent,
                   links={link.name: dataclasses.asdict(link.stats) for link in
                          (self.autopilot_link, self.gcs_link, self.mavsdk.link) if link is not None},
                   mavsdk_rebuilds=self.mavsdk.rebuilds)

@@ -53,6 +53,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from arrt_mav.frames import geodetic_to_enu, ned_to_enu
 from arrt_mav.home_placement import HomeImplausible, HomePlacement, pad_under, place_home
 from arrt_mav.mavlink.flight_mode import FlightMode
+from arrt_mav.mavlink.reply_limits import ReplyLimiter
 from arrt_mav.mavlink.mission_protocol import MISSION, MissionItemInt, MissionProtocol, MissionProtocolConfig
 from arrt_mav.world import Mission, Origin, World
 
@@ -388,6 +389,7 @@ class RequestServer:
         self._next_job_id = 1
         self._text_id = 0
         self._shutting_down = False
+        self._limiter = ReplyLimiter()
 
     # ---------------------------------------------------------------- state
 
@@ -398,6 +400,11 @@ class RequestServer:
     @property
     def mission(self) -> Mission:
         return self._mission
+
+    @property
+    def replies_not_sent(self) -> int:
+        """Refusal replies left out because their sender (or all senders) was over the limit."""
+        return self._limiter.suppressed_total
 
     @property
     def busy(self) -> bool:
@@ -520,7 +527,8 @@ class RequestServer:
             return []
         if command != MAV_CMD_USER_1:
             if where == "yes":
-                return [Send(mavlink.MAVLink_command_ack_message(command, mavlink.MAV_RESULT_UNSUPPORTED, 0, 0, *src))]
+                ack = mavlink.MAVLink_command_ack_message(command, mavlink.MAV_RESULT_UNSUPPORTED, 0, 0, *src)
+                return [Send(ack)] if self._limiter.allow(src, now_s)[0] else []
             return []
         request_id = _request_id(getattr(msg, "param1", 0.0))
         fingerprint = _fingerprint(msg, kind)
@@ -537,9 +545,13 @@ class RequestServer:
             key = (src[0], src[1], request_id)
             if (run is not None and run.job.kind == "command" and run.job.requester == src
                     and run.job.request_id == request_id and run.fingerprint == fingerprint):
+                if not self._limiter.allow(src, now_s)[0]:
+                    return []
                 return [self._progress_ack(run, now_s), Log("debug", "duplicate_request", log_fields)]
             replay = self._finals.get(key)
             if replay is not None and replay.fingerprint == fingerprint:  # its final ACK was lost
+                if not self._limiter.allow(src, now_s)[0]:
+                    return []
                 return [Send(_final_ack(src, replay.reason)),
                         Log("debug", "replayed_final", {**log_fields, "reason": replay.reason.name})]
         try:
@@ -659,8 +671,16 @@ class RequestServer:
         return Send(command_ack(run.job.requester, mavlink.MAV_RESULT_IN_PROGRESS, run.progress, Reason.OK))
 
     def _refuse(self, src: tuple[int, int], request_id: int, reason: Reason, text: str, now_s: float,
-                fingerprint: tuple | None = None) -> list[Action]:
-        return self._final(src, request_id, reason, f"req {request_id}: {text}", now_s, fingerprint=fingerprint)
+                fingerprint: tuple | None = None, mission_ack: Any = None) -> list[Action]:
+        """The refusal's replies (`mission_ack` first, for a sparse upload), unless the sender is over
+        its reply limit: then nothing but a log line, which the daemon folds into one per interval."""
+        allowed, left_out = self._limiter.allow(src, now_s)
+        if not allowed:
+            return [Log("warning", "reply_not_sent", {"src": list(src), "reason": reason.name})]
+        if left_out:
+            text += f" ({left_out} similar repl{'ies' if left_out > 1 else 'y'} not sent)"
+        first = [Send(mission_ack)] if mission_ack is not None else []
+        return first + self._final(src, request_id, reason, f"req {request_id}: {text}", now_s, fingerprint=fingerprint)
 
     def _final(self, src: tuple[int, int], request_id: int, reason: Reason, text: str, now_s: float,
                fingerprint: tuple | None = None, **fields: Any) -> list[Action]:
@@ -698,13 +718,13 @@ class RequestServer:
             if kind != "MISSION_COUNT":
                 return []
             ack = mavlink.MAVLink_mission_ack_message(src[0], src[1], mavlink.MAV_MISSION_DENIED, MISSION)
-            return [Send(ack), *self._refuse(src, 0, Reason.SENDER_NOT_ALLOWED, refused, now_s)]
+            return self._refuse(src, 0, Reason.SENDER_NOT_ALLOWED, refused, now_s, mission_ack=ack)
         if kind == "MISSION_COUNT" and int(getattr(msg, "mission_type", MISSION)) == MISSION and int(msg.count) > 0:
             try:
                 self._check_available()
             except RequestRefused as exc:
                 ack = mavlink.MAVLink_mission_ack_message(src[0], src[1], REASON_MISSION_RESULT.get(exc.reason, mavlink.MAV_MISSION_DENIED), MISSION)
-                return [Send(ack), *self._refuse(src, 0, exc.reason, exc.text, now_s)]
+                return self._refuse(src, 0, exc.reason, exc.text, now_s, mission_ack=ack)
         accepted_before = self._sparse.stats.uploads_accepted
         previous = self._sparse.stored_items(MISSION)
         replies = self._sparse.handle(msg, now_s, src_system=src[0], src_component=src[1])
