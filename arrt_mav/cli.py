@@ -224,8 +224,9 @@ def _run_plan(args: argparse.Namespace) -> int:
     if args.plan_in:
         plans, written = _plan_drawn(args, mission, algorithm, settings, flight)
     else:
-        from arrt_mav.fleet.plan_command import run_fleet
+        from arrt_mav.fleet.plan_command import check_intents_options, run_fleet
 
+        check_intents_options(args)  # before planning: a missing option is said at once
         plans = plan_mission(mission, algorithm, settings, args.seed, args.vehicle, flight)
         fleet = run_fleet(args, mission, algorithm, settings, flight, plans)
         plans = fleet.fleet.plans if fleet.fleet else plans
@@ -263,7 +264,7 @@ def _run_plan(args: argparse.Namespace) -> int:
         from arrt_mav.fleet.plan_command import write_intents
 
         with writing("--intents-out", args.intents_out):
-            lines = write_intents(args.intents_out, fleet, mission)
+            lines = write_intents(args.intents_out, fleet, mission, args)
         for line in lines:
             print(line, file=sys.stderr)
     for path in written:

@@ -93,10 +93,25 @@ def test_independent_plan_out_is_todays_mission(tmp_path, capsys):
 
 def test_intents_out_writes_volumes_that_do_not_intersect_when_planned_strategically(tmp_path, capsys):
     target = tmp_path / "intents.json"
-    assert main(["plan", SMALL, "--strategic", "--intents-out", str(target)]) == 0
+    assert main(["plan", SMALL, "--strategic", "--intents-out", str(target), "--launch-time", "2026-12-18T17:00:00+01:00",
+                 "--geoid-height-m", "47.4"]) == 0
     doc = json.loads(target.read_text())
-    assert [v["id"] for v in doc["vehicles"]] == ["uav1", "uav2", "uav3"]
-    assert all(v["volumes"] for v in doc["vehicles"]) and intersecting_volumes(doc) == []
+    assert [v["id"] for v in doc["vehicles"]] == ["uav1", "uav2", "uav3"] and doc["launch_time"] == "2026-12-18T16:00:00.000Z"
+    assert all(v["operational_intent"]["volumes"] for v in doc["vehicles"]) and intersecting_volumes(doc) == []
+
+
+@pytest.mark.parametrize("extra, message", [
+    ((), "give --launch-time"),
+    (("--launch-time", "2026-12-18T16:00:00Z"), "give --geoid-height-m"),
+    (("--launch-time", "2026-12-18 16:00"), "give the time zone"),
+])
+def test_intents_out_needs_the_launch_time_and_the_geoid_height_said_before_planning(tmp_path, capsys, extra, message):
+    try:
+        code = main(["plan", SMALL, "--intents-out", str(tmp_path / "i.json"), *extra])
+    except SystemExit as exc:  # argparse refuses a malformed option value itself
+        code = exc.code
+    assert code == 2
+    assert message in capsys.readouterr().err and not (tmp_path / "i.json").exists()
 
 
 def test_png_has_the_separation_panel(tmp_path, capsys):

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+from datetime import datetime
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -32,7 +34,23 @@ def add_fleet_options(parser: argparse.ArgumentParser) -> None:
                         help="fly a vehicle's wait before leaving as a timed loiter above its start, after the takeoff, "
                              "instead of a later launch time (an armed vehicle may not wait on the ground)")
     parser.add_argument("--intents-out", type=Path, metavar="FILE.json",
-                        help="write each vehicle's operational intent as 4D volumes (docs/fleet.md)")
+                        help="write each vehicle's ASTM F3548-21 operational intent (4D volumes, W84 altitudes, RFC 3339 "
+                             "times; needs --launch-time and --geoid-height-m; docs/fleet.md)")
+    parser.add_argument("--launch-time", type=_rfc3339, metavar="RFC3339",
+                        help="when the mission starts (t = 0), e.g. 2026-12-18T16:00:00Z: the intents' absolute times")
+    parser.add_argument("--geoid-height-m", type=float, metavar="N",
+                        help="geoid height (EGM96 undulation) at the map origin, metres: the intents' W84 altitude "
+                             "= AMSL + N (e.g. 47.4 at the PX4 SITL home in Zurich; GeographicLib's GeoidEval gives it)")
+
+
+def _rfc3339(text: str) -> datetime:
+    try:
+        moment = datetime.fromisoformat(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an RFC 3339 time such as 2026-12-18T16:00:00Z, got {text!r}") from None
+    if moment.tzinfo is None:
+        raise argparse.ArgumentTypeError(f"give the time zone (Z for UTC or +HH:MM), got {text!r}")
+    return moment
 
 
 @dataclass(frozen=True)
@@ -46,11 +64,25 @@ class FleetRun:
         return self.fleet is not None and self.fleet.deconflicted is not None
 
 
+def check_intents_options(args: argparse.Namespace) -> None:
+    """--intents-out needs a folder that exists, the launch time and the geoid height (before planning)."""
+    if args.intents_out is None:
+        return
+    if args.intents_out.is_dir():
+        raise ValueError(f"--intents-out: {str(args.intents_out)!r} is a folder; give a file name")
+    if args.intents_out.parent and not args.intents_out.parent.is_dir():
+        raise ValueError(f"--intents-out: folder {str(args.intents_out.parent)!r} does not exist")
+    if args.launch_time is None:
+        raise ValueError("--intents-out: F3548 intents carry absolute times: give --launch-time (e.g. 2026-12-18T16:00:00Z)")
+    if args.geoid_height_m is None or not math.isfinite(args.geoid_height_m) or abs(args.geoid_height_m) > 150:
+        raise ValueError("--intents-out: F3548 altitudes are W84 (ellipsoidal) heights: give --geoid-height-m N, the geoid "
+                         "height at the map origin in metres (|N| < 150; EGM96 from GeographicLib's GeoidEval)")
+
+
 def run_fleet(args: argparse.Namespace, mission: Mission, algorithm: str, settings: PlannerSettings,
               flight: FlightOptions, plans: list[VehiclePlan]) -> FleetRun:
     """Time the planned vehicles and, unless --independent, deconflict them (re-planning as `plan` planned)."""
-    if args.intents_out is not None and args.intents_out.parent and not args.intents_out.parent.is_dir():
-        raise ValueError(f"--intents-out: folder {str(args.intents_out.parent)!r} does not exist")
+    check_intents_options(args)
     try:
         fleet = fleet_for_mission(mission, plans, replanner(mission, algorithm, settings, args.seed, flight),
                                   independent=args.independent, volumes=args.strategic,
@@ -90,14 +122,15 @@ def vehicle_speed_mps(run: FleetRun, vehicle_id: str) -> float | None:
     return None if vehicle is None else vehicle.speed.speed_mps
 
 
-def write_intents(path: Path, run: FleetRun, mission: Mission) -> list[str]:
+def write_intents(path: Path, run: FleetRun, mission: Mission, args: argparse.Namespace) -> list[str]:
     """Write --intents-out; returns the lines to print (what was written, and any volumes that meet)."""
     from arrt_mav.fleet.intents import intersecting_volumes, operational_intents
 
     if run.fleet is None or not run.fleet.routes:
         return []
     s = run.fleet.settings
-    document = operational_intents(list(run.fleet.routes.values()), mission.origin, s.separation_m, s.time_margin_s, mission.name)
+    document = operational_intents(list(run.fleet.routes.values()), mission.origin, s.separation_m, s.time_margin_s, mission.name,
+                                   launch_time=args.launch_time, geoid_height_m=args.geoid_height_m)
     path.write_text(json.dumps(document, indent=1) + "\n")
     lines = [f"wrote {path}"]
     meeting = intersecting_volumes(document)
