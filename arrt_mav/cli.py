@@ -335,16 +335,16 @@ def _plan_style(args: argparse.Namespace):
 
 def _add_show(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("show", help="summarise a mission YAML or a .plan file",
-                       description="Print a mission file's bounds, boxes and vehicles, or a QGroundControl .plan's "
-                       "items (command, frame, position) as this tool reads them.")
-    p.add_argument("file", type=Path, help="mission .yaml or QGroundControl .plan")
+                       description="Print a mission file's origin, bounds, boxes, planner settings and vehicles, or a "
+                       "QGroundControl .plan's items (command, frame, position) as this tool reads them; nothing is "
+                       "planned or written.", epilog="exit codes: 0 shown; 2 bad input (one line on stderr naming the "
+                       "file and field, or every item of a .plan this tool cannot read)")
+    p.add_argument("file", type=Path, help="mission .yaml (or a shipped map's name, see `arrt-mav maps`) or "
+                   "QGroundControl .plan")
     p.set_defaults(run=_run_show)
 
 
 def _run_show(args: argparse.Namespace) -> int:
-    from rich.console import Console
-
-    console = Console()
     if args.file.suffix == ".plan":
         from arrt_mav.qgc_plan import read_drawn_plan
 
@@ -355,14 +355,11 @@ def _run_show(args: argparse.Namespace) -> int:
         for item in drawn.items:
             print(item.describe())
         return EXIT_OK
+    from arrt_mav.report import mission_summary_lines
     from arrt_mav.world import load_mission
 
-    mission = load_mission(_mission_path(args.file))
-    world = mission.world
-    console.print(f"{mission.name}: bounds {list(world.bounds_min_m)}..{list(world.bounds_max_m)} m, "
-                  f"{len(world.boxes)} boxes, clearance {world.clearance_m} m, origin {mission.origin}")
-    for v in mission.vehicles:
-        console.print(f"  {v.id}: {list(v.start_m)} -> {list(v.goal_m)}")
+    for line in mission_summary_lines(load_mission(_mission_path(args.file))):
+        print(line)
     return EXIT_OK
 
 
@@ -378,19 +375,32 @@ def _probability(text: str) -> float:
 
 def _add_mock_vehicle(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("mock-vehicle", help="run the SITL-free mock autopilot on loopback",
-                       description="A mock PX4/ArduPilot autopilot: heartbeats, telemetry and the mission protocol.")
+                       description="A mock PX4/ArduPilot autopilot for tests and demos: heartbeats, telemetry, the "
+                       "mission protocol and a simple flight model, on one UDP link; runs until Ctrl-C or SIGTERM.",
+                       epilog="exit codes: 0 stopped cleanly; 1 the link cannot be opened or the vehicle failed; "
+                       "2 bad input (one line on stderr)")
     p.add_argument("--connect", default="udpout://127.0.0.1:14540", metavar="URL",
-                   help="udpout://127.0.0.1:PORT (send to a listener) or udpin://127.0.0.1:PORT (listen)")
-    p.add_argument("--autopilot", choices=["px4", "ardupilot"], default="px4")
-    p.add_argument("--home", metavar="LAT,LON,ALT", help="home position, degrees and m AMSL (default PX4 SITL's)")
-    p.add_argument("--sysid", type=_positive_int, default=1)
-    p.add_argument("--drop-in", type=_probability, default=0.0, metavar="P", help="drop received packets with probability P")
-    p.add_argument("--drop-out", type=_probability, default=0.0, metavar="P", help="drop sent packets with probability P")
-    p.add_argument("--capacity", type=_positive_int, default=1000, help="most mission items the vehicle stores")
-    p.add_argument("--seed", type=int, default=0, help="seed of the fault injection")
+                   help="udpout://127.0.0.1:PORT (send to a listener, e.g. the daemon's --autopilot udpin) or "
+                   "udpin://127.0.0.1:PORT (listen) (default udpout://127.0.0.1:14540)")
+    p.add_argument("--autopilot", choices=["px4", "ardupilot"], default="px4",
+                   help="which firmware to mimic: heartbeat, modes, mission storage (default px4)")
+    p.add_argument("--home", metavar="LAT,LON,ALT", help="home position, degrees and m AMSL (default PX4 SITL's, "
+                   "47.3977419,8.5455938,488)")
+    p.add_argument("--sysid", type=_bounded_int("sysid", 1, 255), default=1, metavar="N",
+                   help="the vehicle's MAVLink system id, 1..255 (default 1)")
+    p.add_argument("--drop-in", type=_probability, default=0.0, metavar="P",
+                   help="drop received packets with probability P, 0..1 (default 0)")
+    p.add_argument("--drop-out", type=_probability, default=0.0, metavar="P",
+                   help="drop sent packets with probability P, 0..1 (default 0)")
+    p.add_argument("--capacity", type=_positive_int, default=1000, metavar="N",
+                   help="most mission items the vehicle stores; a longer upload is refused with "
+                   "MAV_MISSION_NO_SPACE (default 1000)")
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="seed of the packet drops, >= 0 (default 0)")
     p.add_argument("--storage", choices=["firmware", "echo"], default="firmware",
-                   help="store and report missions as the --autopilot firmware does (default), or echo every field")
-    p.add_argument("--speed", type=_positive_float, default=5.0, metavar="M_S", help="flight speed in a mission")
+                   help="store and report missions as the --autopilot firmware does, or echo every field "
+                   "(default firmware)")
+    p.add_argument("--speed", type=_positive_float, default=5.0, metavar="M_S",
+                   help="the speed it flies a mission at, m/s (default 5)")
     p.set_defaults(run=_run_mock_vehicle)
 
 
@@ -412,7 +422,12 @@ def _add_serve(sub: argparse._SubParsersAction) -> None:
     from arrt_mav.mavlink.daemon import add_arguments
 
     p = sub.add_parser("serve", help="run the planning daemon beside an autopilot",
-                       description="Companion-computer daemon: plans MAVLink requests and uploads verified missions.")
+                       description="Companion-computer daemon: plans MAVLink requests and uploads verified missions; "
+                       "runs until SIGTERM or Ctrl-C (SIGHUP reloads the map). Options win over --config; every "
+                       "setting and its default: `arrt-mav systemd-unit --config`.",
+                       epilog="exit codes: 0 stopped cleanly; 1 an internal task failed (systemd restarts it); "
+                       "2 bad input: a setting, the map, a link URL or device, the state folder (one line on stderr, "
+                       "before READY)")
     add_arguments(p)
     p.set_defaults(run=_run_serve)
 
@@ -427,9 +442,13 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="mock vehicle + daemon + one request end to end on loopback",
                        description="Start the mock autopilot and the daemon on 127.0.0.1, send one planning request "
                        "as a GCS would, wait for the verified upload and write the downloaded mission as a .plan "
-                       "(and the daemon's log) into --out. Exit 0 when the mission was accepted.")
-    p.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder (default demo-out)")
-    p.add_argument("--autopilot", choices=["px4", "ardupilot"], default="px4")
+                       "(and the daemon's log) into --out.",
+                       epilog="exit codes: 0 the mission was accepted, read back and its legs are free; 1 it was not; "
+                       "2 bad input (one line on stderr)")
+    p.add_argument("--out", type=Path, default=Path("demo-out"),
+                   help="output folder, created if missing (its parent must exist; default demo-out)")
+    p.add_argument("--autopilot", choices=["px4", "ardupilot"], default="px4",
+                   help="the mock vehicle's firmware (default px4)")
     p.set_defaults(run=_run_demo)
 
 
@@ -468,7 +487,7 @@ def _add_systemd_unit(sub: argparse._SubParsersAction) -> None:
                        "arrt-mav, or with --config the example settings, e.g.\n"
                        "  arrt-mav systemd-unit | sudo tee /etc/systemd/system/arrt-mav.service\n"
                        "  arrt-mav systemd-unit --config | sudo tee /etc/arrt-mav/arrt-mav.yaml",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                       epilog="exit codes: 0 printed", formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", action="store_true", help="print the example /etc/arrt-mav/arrt-mav.yaml instead")
     p.add_argument("--exec", dest="executable", type=Path, metavar="PATH",
                    help="the arrt-mav executable for ExecStart (default: the one beside this Python)")
@@ -487,8 +506,8 @@ def _run_systemd_unit(args: argparse.Namespace) -> int:
 
 def _add_maps(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("maps", help="list the mission maps shipped with arrt-mav",
-                       description="The shipped mission maps; `plan` and `show` take their names, e.g. "
-                       "`arrt-mav plan paper-small`.")
+                       description="The shipped mission maps; `plan`, `show` and `bench --maps` take their names, e.g. "
+                       "`arrt-mav plan paper-small`.", epilog="exit codes: 0 listed")
     p.set_defaults(run=_run_maps)
 
 

@@ -62,3 +62,31 @@ def print_plan_table(console: Console, mission_name: str, algorithm: str, plans:
             f"{plan.result.time_s * 1e3:.1f}",
         )
     console.print(table)
+
+
+def mission_summary_lines(mission, max_boxes: int = 10) -> list[str]:
+    """What `arrt-mav show MAP` prints: the map in words (origin, bounds, obstacles, planner, vehicles)."""
+    world, origin, planner = mission.world, mission.origin, mission.planner
+    lo, hi = world.bounds_min_m, world.bounds_max_m
+    lat = f"{abs(origin.lat_deg):.7f}° {'N' if origin.lat_deg >= 0 else 'S'}"
+    lon = f"{abs(origin.lon_deg):.7f}° {'E' if origin.lon_deg >= 0 else 'W'}"
+    lines = [
+        f"{mission.name}  ({mission.source})",
+        f"  origin     {lat}, {lon}, {origin.alt_amsl_m:g} m AMSL (map (0, 0, 0); x east, y north, z up, metres)",
+        f"  bounds     x {lo[0]:g}..{hi[0]:g} m, y {lo[1]:g}..{hi[1]:g} m, z {lo[2]:g}..{hi[2]:g} m",
+        f"  obstacles  {len(world.boxes)} box{'es' if len(world.boxes) != 1 else ''}, clearance {world.clearance_m:g} m",
+    ]
+    for box in world.boxes[:max_boxes]:
+        size = " x ".join(f"{b - a:g}" for a, b in zip(box.min_m, box.max_m))
+        corner = ", ".join(f"{a:g}" for a in box.min_m)
+        lines.append(f"    {box.name:<12} {size} m from ({corner})")
+    if len(world.boxes) > max_boxes:
+        lines.append(f"    ... and {len(world.boxes) - max_boxes} more")
+    lines.append(f"  planner    {planner.algorithm}, population {planner.population}, iterations {planner.iterations}, "
+                 f"stations {planner.stations}")
+    lines.append(f"  vehicles   {len(mission.vehicles)}")
+    for v in mission.vehicles:
+        start = ", ".join(f"{c:g}" for c in v.start_m)
+        goal = ", ".join(f"{c:g}" for c in v.goal_m)
+        lines.append(f"    {v.id:<12} ({start}) -> ({goal}), straight {math.dist(v.start_m, v.goal_m):.1f} m")
+    return lines

@@ -35,7 +35,7 @@ def add_fleet_options(parser: argparse.ArgumentParser) -> None:
                              "instead of a later launch time (an armed vehicle may not wait on the ground)")
     parser.add_argument("--intents-out", type=Path, metavar="FILE.json",
                         help="write each vehicle's ASTM F3548-21 operational intent (4D volumes, W84 altitudes, RFC 3339 "
-                             "times; needs --launch-time and --geoid-height-m; docs/fleet.md)")
+                             "times; needs --launch-time and --geoid-height-m)")
     parser.add_argument("--launch-time", type=_rfc3339, metavar="RFC3339",
                         help="when the mission starts (t = 0), e.g. 2026-12-18T16:00:00Z: the intents' absolute times")
     parser.add_argument("--geoid-height-m", type=float, metavar="N",

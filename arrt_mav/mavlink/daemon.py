@@ -558,14 +558,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--autopilot", metavar="URL", help="autopilot link, MAVSDK form, e.g. udpin://127.0.0.1:14540")
     parser.add_argument("--gcs", metavar="URL", help="GCS link, MAVSDK form, e.g. udpin://127.0.0.1:14550; without "
                         "it requests are taken on the autopilot link (a router such as mavlink-router serves the GCS)")
-    parser.add_argument("--map", metavar="MISSION.yaml", help="mission/map file whose world and origin are used")
-    parser.add_argument("--config", metavar="FILE", help="daemon settings YAML (see systemd/arrt-mav.yaml)")
+    parser.add_argument("--map", metavar="MISSION.yaml", help="mission/map file whose world and origin are used "
+                        "(config map_path; required in one of the two)")
+    parser.add_argument("--config", metavar="FILE", help="daemon settings YAML; `arrt-mav systemd-unit --config` "
+                        "prints an example with every setting and its default")
     parser.add_argument("--planner", metavar="NAME", help="planner name (default: the map file's planner.algorithm)")
-    parser.add_argument("--system-id", type=int, help="the vehicle's MAVLink system id (default 1)")
+    parser.add_argument("--system-id", type=int, metavar="N", help="the vehicle's MAVLink system id, 1..255 (default 1)")
     parser.add_argument("--log-format", choices=("json", "text"), help="log line format (default json)")
     parser.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key for the GCS link: 64 hex "
-                        "characters on one line, file mode 0600 (see docs/daemon.md)")
-    parser.add_argument("--allow-gcs", metavar="SYSID[,SYSID...]", help="serve requests only from these GCS system ids")
+                        "characters on one line, file mode 0600 (default: unsigned)")
+    parser.add_argument("--allow-gcs", metavar="SYSID[,SYSID...]", help="serve requests only from these GCS system "
+                        "ids (default: any but the vehicle's own)")
 
 
 def config_from_args(args: argparse.Namespace) -> DaemonConfig:
