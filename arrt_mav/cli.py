@@ -339,13 +339,13 @@ def _add_show(sub: argparse._SubParsersAction) -> None:
                        "QGroundControl .plan's items (command, frame, position) as this tool reads them; nothing is "
                        "planned or written.", epilog="exit codes: 0 shown; 2 bad input (one line on stderr naming the "
                        "file and field, or every item of a .plan this tool cannot read)")
-    p.add_argument("file", type=Path, help="mission .yaml (or a shipped map's name, see `arrt-mav maps`) or "
-                   "QGroundControl .plan")
+    p.add_argument("file", type=Path, help="mission .yaml (or a shipped map's name, see `arrt-mav maps`), or a "
+                   "QGroundControl .plan (or older .mission) in any item layout QGC writes or loads")
     p.set_defaults(run=_run_show)
 
 
 def _run_show(args: argparse.Namespace) -> int:
-    if args.file.suffix == ".plan":
+    if args.file.suffix in (".plan", ".mission"):
         from arrt_mav.qgc_plan import read_drawn_plan
 
         drawn = read_drawn_plan(args.file)

@@ -650,17 +650,26 @@ def read_plan(path: str | os.PathLike, *, ardupilot_home: bool | None = None) ->
     return parse_plan(load_plan_json(path), str(path), ardupilot_home=ardupilot_home)
 
 
+PLAN_FILE_MAX_BYTES = 8 * 1024 * 1024  # as for YAML files (arrt_mav.safe_yaml); a 1,000-item plan is ~0.5 MB
+
+
 def load_plan_json(path: str | os.PathLike) -> dict:
     """A `.plan` file's JSON document, or PlanFileError saying in one line why it cannot be read."""
     path = Path(path)
     if path.is_dir():
         raise PlanFileError(f"{path}: is a folder, not a .plan file")
     try:
+        size = path.stat().st_size
+        if size > PLAN_FILE_MAX_BYTES:
+            raise PlanFileError(f"{path}: {size:,} bytes is above the limit of {PLAN_FILE_MAX_BYTES:,} bytes for a "
+                                ".plan file")
         return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise PlanFileError(f"{path}: file not found") from None
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+    except RecursionError:
+        raise PlanFileError(f"{path}: JSON nested too deep to be a .plan file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise PlanFileError(f"{path}: cannot read: {exc}") from None
 

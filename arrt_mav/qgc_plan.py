@@ -54,6 +54,7 @@ from arrt_mav.mission import (
     load_plan_json,
     plan_mission_section,
 )
+from arrt_mav.safe_yaml import excerpt
 from arrt_mav.world import Mission, MissionError, Origin, Vehicle, check_free_endpoint
 
 _MAV = mavutil.mavlink
@@ -166,43 +167,150 @@ class DrawnPlan:
     document: dict
 
 
+MAX_LISTED_PROBLEMS = 8  # in one error line; the count says how many more
+
+
+def refused_items_error(source: str, problems: list[str], what: str) -> str:
+    """One line naming every refused item (the first MAX_LISTED_PROBLEMS, then how many more)."""
+    shown = "; ".join(problems[:MAX_LISTED_PROBLEMS])
+    more = f"; and {len(problems) - MAX_LISTED_PROBLEMS} more" if len(problems) > MAX_LISTED_PROBLEMS else ""
+    return f"{source}: {len(problems)} item{'s' if len(problems) != 1 else ''} {what}: {shown}{more}"
+
+
+def _coordinate(value: Any) -> list | None:
+    """[lat, lon, alt] of QGC's older layouts (alt required, as QGC's loader requires it)."""
+    return list(value) if isinstance(value, list) and len(value) == 3 else None
+
+
+def _simple_params(raw: dict) -> tuple[list | None, str | None]:
+    """The 7 params of a simple item in each layout QGroundControl writes or still loads.
+
+    - today's: `params` of 7 (5-7 = latitude, longitude, altitude);
+    - QGC's earlier .plan layout (its own test plans, e.g. SectionTest.plan): `params` of 4 and
+      `coordinate` [lat, lon, alt];
+    - the first .mission layout (type "missionItem"): `param1`..`param4` and `coordinate`.
+    Returns (params, None) or (None, what is wrong).
+    """
+    params, coordinate = raw.get("params"), raw.get("coordinate")
+    if coordinate is None:
+        if isinstance(params, list) and len(params) == 7:
+            return params, None
+        return None, f"params: expected 7 values (or 4 with a coordinate), got {excerpt(params)}"
+    position = _coordinate(coordinate)
+    if position is None:
+        return None, f"coordinate: expected [latitude, longitude, altitude], got {excerpt(coordinate)}"
+    if params is None:
+        first = [raw.get(f"param{k}") for k in range(1, 5)]
+        missing = [f"param{k}" for k, v in zip(range(1, 5), first) if v is None and f"param{k}" not in raw]
+        if missing:
+            return None, f"{', '.join(missing)}: missing (an item with a coordinate has params or param1..param4)"
+        return first + position, None
+    if isinstance(params, list) and len(params) == 4:
+        return list(params) + position, None
+    return None, f"params: expected 4 values beside a coordinate, got {excerpt(params)}"
+
+
+def _planned_home(mission: dict) -> list | None:
+    """plannedHomePosition: [lat, lon, alt] today; an item with a coordinate in QGC's first layout."""
+    home = mission.get("plannedHomePosition")
+    if isinstance(home, dict):
+        return _coordinate(home.get("coordinate"))
+    return home if isinstance(home, list) and len(home) == 3 else None
+
+
+def _mission_section(document: Any, source: str) -> dict:
+    """The mission of a .plan, or the whole document of a .mission file (QGC's first file layout)."""
+    if isinstance(document, dict) and "items" in document and (
+            document.get("fileType") == "Mission" or ("fileType" not in document and "plannedHomePosition" in document)):
+        return document  # QGC reads a file without fileType as a .mission too
+    return plan_mission_section(document, source)
+
+
 def parse_drawn_plan(document: Any, source: str = "<plan>") -> DrawnPlan:
-    """Every item of a `.plan` document, none refused; PlanFileError only when the file is not a plan."""
+    """Every item of a `.plan` (or `.mission`) document in any layout QGroundControl writes or still
+    loads; PlanFileError when the file is not a plan, or naming every item that cannot be read."""
 
     def fail(field_name: str, what: str) -> PlanFileError:
         return PlanFileError(f"{source}: {field_name}: {what}")
 
-    mission = plan_mission_section(document, source)
-    home = mission.get("plannedHomePosition")
-    values = [_number_or_none(v) for v in home] if isinstance(home, list) and len(home) == 3 else []
+    mission = _mission_section(document, source)
+    home = _planned_home(mission)
+    values = [_number_or_none(v) for v in home] if home is not None else []
     if len(values) != 3 or None in values or abs(values[0]) > 90 or abs(values[1]) > 180:
-        raise fail("mission.plannedHomePosition", f"expected [lat, lon, alt AMSL] in range, got {home!r}")
+        raise fail("mission.plannedHomePosition", f"expected [lat, lon, alt AMSL] in range, got "
+                   f"{excerpt(mission.get('plannedHomePosition'))}")
     raw_items = mission.get("items")
     if not isinstance(raw_items, list):
         raise fail("mission.items", "missing or not a list")
-    items = []
+    complex_items = mission.get("complexItems")  # the first layout kept them apart
+    if isinstance(complex_items, list):
+        raw_items = raw_items + complex_items
+    items, problems = [], []
     for i, raw in enumerate(raw_items):
         where = f"mission.items[{i}]"
+
+        def refuse(field_name: str, what: str) -> None:
+            problems.append(f"item {i + 1} ({where}{field_name}): {what}")
+
         if not isinstance(raw, dict):
-            raise fail(where, "expected an object")
-        if raw.get("type") == "ComplexItem":
+            refuse("", "expected an object")
+            continue
+        kind = raw.get("type")
+        if kind == "ComplexItem" or (kind is None and "complexItemType" in raw):
             items.append(DrawnItem(i + 1, raw, "complex", complex_type=str(raw.get("complexItemType"))))
             continue
-        if raw.get("type") != "SimpleItem":
-            raise fail(f"{where}.type", f"expected SimpleItem or ComplexItem, got {raw.get('type')!r}")
-        command, frame, params = raw.get("command"), raw.get("frame"), raw.get("params")
+        if kind not in ("SimpleItem", "missionItem"):
+            refuse(".type", f"expected SimpleItem or ComplexItem, got {excerpt(kind)}")
+            continue
+        command, frame = raw.get("command"), raw.get("frame")
+        params, problem = _simple_params(raw)
         if not isinstance(command, int) or isinstance(command, bool):
-            raise fail(f"{where}.command", f"expected a MAV_CMD number, got {command!r}")
-        if not isinstance(frame, int) or isinstance(frame, bool):
-            raise fail(f"{where}.frame", f"expected a MAV_FRAME number, got {frame!r}")
-        if not isinstance(params, list) or len(params) != 7:
-            raise fail(f"{where}.params", f"expected 7 values, got {params!r}")
-        mode = raw.get("AltitudeMode")
-        items.append(DrawnItem(i + 1, raw, "simple", command, frame, tuple(_number_or_none(p) for p in params),
-                               mode if isinstance(mode, int) else None))
-    firmware, vehicle = mission.get("firmwareType"), mission.get("vehicleType")
-    return DrawnPlan(source, Origin(*values), firmware if isinstance(firmware, int) else None,
-                     vehicle if isinstance(vehicle, int) else None, tuple(items), document)
+            refuse(".command", f"expected a MAV_CMD number, got {excerpt(command)}")
+        elif not isinstance(frame, int) or isinstance(frame, bool):
+            refuse(".frame", f"expected a MAV_FRAME number, got {excerpt(frame)}")
+        elif problem:
+            refuse("." + problem.split(":", 1)[0].split(",", 1)[0], problem.split(": ", 1)[1])
+        else:
+            mode = raw.get("AltitudeMode")
+            items.append(DrawnItem(i + 1, _today_item(raw, params), "simple", command, frame,
+                                   tuple(_number_or_none(p) for p in params), mode if isinstance(mode, int) else None))
+    if problems:
+        raise PlanFileError(refused_items_error(source, problems, "cannot be read"))
+    firmware = mission.get("firmwareType", mission.get("MAV_AUTOPILOT"))
+    vehicle = mission.get("vehicleType")
+    firmware = firmware if isinstance(firmware, int) else None
+    vehicle = vehicle if isinstance(vehicle, int) else None
+    return DrawnPlan(source, Origin(*values), firmware, vehicle, tuple(items),
+                     _today_document(document, mission, values, [item.raw for item in items], firmware, vehicle))
+
+
+def _today_item(raw: dict, params: list) -> dict:
+    """A simple item in today's layout (params of 7, no coordinate), as the planned .plan is written."""
+    item = {k: v for k, v in raw.items() if k not in ("coordinate", "param1", "param2", "param3", "param4", "id")}
+    item["type"] = "SimpleItem"
+    item["params"] = list(params)
+    item.setdefault("autoContinue", True)
+    return item
+
+
+def _today_document(document: dict, mission: dict, home: list, items: list[dict], firmware: int | None,
+                    vehicle: int | None) -> dict:
+    """The drawn document in today's .plan layout: a .mission file becomes a .plan; the mission section
+    version 2, plannedHomePosition [lat, lon, alt], the items as read."""
+    if document is mission:  # a .mission file
+        plan = {"fileType": "Plan", "version": 1, "groundStation": document.get("groundStation") or "QGroundControl",
+                "geoFence": {"version": 2, "polygons": [], "circles": []}, "rallyPoints": {"version": 2, "points": []}}
+    else:
+        plan = {k: v for k, v in document.items() if k != "mission"}
+    section = {k: v for k, v in mission.items()
+               if k not in ("items", "complexItems", "plannedHomePosition", "MAV_AUTOPILOT", "fileType", "groundStation")}
+    section.update({"version": 2, "plannedHomePosition": list(home), "items": items})
+    if firmware is not None:
+        section["firmwareType"] = firmware
+    if vehicle is not None:
+        section["vehicleType"] = vehicle
+    plan["mission"] = section
+    return json.loads(json.dumps(plan))  # a deep copy
 
 
 def read_drawn_plan(path: str | os.PathLike) -> DrawnPlan:
@@ -269,10 +377,10 @@ def plan_drawn(
     Raises MissionError for an item the map cannot place, NoRoomError when there is no route.
     """
     origin, home, world = mission.origin, drawn.home, mission.world
-    for item in drawn.items:
-        problem = item.placement_problem()
-        if problem:
-            raise MissionError(f"{drawn.source}: item {item.number} ({item.name}): {problem}")
+    problems = [f"item {item.number} ({item.name}): {problem}" for item in drawn.items
+                if (problem := item.placement_problem())]
+    if problems:
+        raise MissionError(refused_items_error(drawn.source, problems, "cannot be placed on the map"))
     positional = [item for item in drawn.items if item.positional]
     if not positional:
         raise MissionError(f"{drawn.source}: the plan has no item with a position to fly to")

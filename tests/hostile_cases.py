@@ -164,6 +164,20 @@ def hostile_cases(seed: int = 19) -> list[HostileCase]:
                              tuple(a if a != "{dir}/bench" else "{dir}/m.yaml" for a in BENCH), ("--out", "is a file")))
     cases.append(HostileCase("bench: --out in a missing folder", {"m.yaml": mission()},
                              tuple(a if a != "{dir}/bench" else "{dir}/no/bench" for a in BENCH), ("--out", "does not exist")))
+    depth = int(rng.choice([10_000, 100_000]))
+    plans = [
+        ("a .plan nested deep", {"p.plan": "[" * depth + "]" * depth}, ("{dir}/p.plan", "nested too deep")),
+        ("a .plan that is no plan", {"p.plan": '{"fileType": "Mission"}'}, ("{dir}/p.plan", "fileType")),
+        ("a .plan with bad items", {"p.plan": '{"fileType": "Plan", "mission": {"plannedHomePosition": [47, 8, 400], '
+                                    '"items": [{"type": "SimpleItem", "command": 16, "frame": 3, "params": []}, 7]}}'},
+         ("{dir}/p.plan", "2 items cannot be read", "item 1 (mission.items[0].params)", "item 2 (mission.items[1])")),
+    ]
+    for name, files, expect in plans:
+        cases.append(HostileCase(f"show: {name}", files, ("show", "{dir}/p.plan"), expect))
+        cases.append(HostileCase(f"plan --plan-in: {name}", {**files, "m.yaml": mission()},
+                                 (*PLAN, "--plan-in", "{dir}/p.plan"), expect))
+    cases.append(HostileCase("show: a .plan over 8 MiB", {}, ("show", "{dir}/p.plan"), ("{dir}/p.plan", "bytes is above"),
+                             ("p.plan", 9 * 1024 * 1024)))
     for name, files, expect in daemon_cases(rng):
         big = ("d.yaml", 9 * 1024 * 1024) if "d.yaml" not in files else None
         cases.append(HostileCase(f"serve: {name}", files, SERVE, expect, big))
