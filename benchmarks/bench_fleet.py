@@ -1,26 +1,27 @@
-"""Fleet benchmark: many vehicles of one mission deconflicted in space and time.
+"""Fleet benchmark: crowded missions deconflicted, then flown with acceleration limits and speed error.
 
-    python benchmarks/bench_fleet.py                          # 3, 12, 50, 100 vehicles x small, city, plaza
-    python benchmarks/bench_fleet.py --sizes 100 --maps city  # one case
-    python benchmarks/bench_fleet.py --volumes                # keep the 4D volumes apart too
+    python benchmarks/bench_fleet.py                                  # the four scenarios and the 1,000-vehicle city
+    python benchmarks/bench_fleet.py --scenarios corridor-20,circle-50 --draws 2
+    python benchmarks/bench_fleet.py --scenarios city-1000 --restarts 0
 
-Maps: the paper's small map (50 m cube), the 1 km x 1 km city of 100 buildings from the hard-map
-suite (`hard-city-100`), and a plaza (N vehicles on a circle, each flying to just past the point
-opposite, halfway between two starts, so every route crosses the centre; radius 40 m, or wider so 2N endpoints keep 7.5 m).
-With 3 vehicles the small map and the city fly their mission's own vehicles; otherwise starts and
-goals are drawn from a seeded generator, every endpoint at least 1.5 x separation from every other
-and outside every box: on the city's streets (on the ground), and anywhere in the small map's
-free space (its ground holds only ~30 such points, so most of its vehicles start in the air, and
-they hold at their goal instead of landing, since the ground below a goal may be a box).
+Scenarios (arrt_mav/fleet/scenarios.py, seeded): corridor-20 (two groups swap ends through a 10 m
+corridor), circle-50 (each to the far side of a 100 m radius circle), city-100 and city-1000
+(random street pairs in the 1,000-building city), mixed-speed-40 (2-15 m/s, starts 0-60 s apart).
+Every vehicle takes off and lands; mission defaults: separation_m 5, time_margin_s 2, accel_mps2
+2.5, speed_error 0.1 (the timing tube, docs/fleet.md).
 
-Every vehicle flies its flown route (arrt_mav.flown_route: takeoff above a start on the ground, the
-legs planned with the planner, the landing below the goal).
-Per case: the time to plan every vehicle alone (the route planner), the time to deconflict those
-routes (delays, re-plans and the final whole-fleet check), the makespan and total delay against
-independent planning, the minimum separation before and after (exact, margin applied), and the
-conflicts resolved per method. Results go to out/bench-fleet/ (results.json, results.md).
-Target: 100 vehicles on the 1 km^2 city deconflicted in under 10 s, separation never below
-separation_m.
+Per scenario: the time to plan every vehicle alone and to deconflict them; makespan and sum of
+arrival times against the independent bound (every vehicle flying its own route at once); the
+planned minimum separation (exact, tubes applied); and the separation flown: the exported mission
+items flown by arrt_mav.fleet.simulate at a = 2 and 3 m/s^2, each vehicle's speeds off by a draw
+within +-10 % (half of them at the bound) and its launch off by a draw within +-time_margin_s,
+the worst of --draws seeded draws. Vehicles the deconfliction could not keep apart stay on the
+ground and are named (ground_unresolved).
+
+Beside them, when `pymapf` is installed (pip install pymapf), its prioritised planner and LaCAM on
+the same two crowded scenarios on a 5 m grid (one vehicle per cell, 4-connected, 1 s steps, no
+timing margin): makespan and sum of costs against their own independent bound.
+Results go to out/bench-fleet/ (results.json, results.md).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ import os
 import platform
 import sys
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -42,168 +43,196 @@ if str(REPO) not in sys.path:  # run from a checkout without installing
     sys.path.insert(0, str(REPO))
 
 from arrt_mav.fleet.conflicts import min_separation  # noqa: E402
-from arrt_mav.fleet.resolve import FleetConflictError, FleetSettings, FleetVehicle, deconflict, independent_routes  # noqa: E402
+from arrt_mav.fleet.resolve import FleetSettings, deconflict, independent_routes  # noqa: E402
 from arrt_mav.fleet.route_planners import flown_route_planner, registry_planner  # noqa: E402
-from arrt_mav.fleet.timing import schedule  # noqa: E402
-from arrt_mav.maps.hard import hard_case  # noqa: E402
-from arrt_mav.mission import EndAction  # noqa: E402
+from arrt_mav.fleet.scenarios import Scenario, scenario  # noqa: E402
+from arrt_mav.fleet.simulate import fly_fleet, speed_factors  # noqa: E402
+from arrt_mav.fleet.timing import TimedRoute  # noqa: E402
 from arrt_mav.planners.base import PlannerSettings  # noqa: E402
-from arrt_mav.world import Box, World, load_mission  # noqa: E402
+from arrt_mav.world import PX4_SITL_HOME, World  # noqa: E402
 
-MAPS = ("small", "city", "plaza")
-SIZES = (3, 12, 50, 100)
-TARGET_S = 10.0
+SCENARIOS = ("corridor-20", "circle-50", "city-100", "mixed-speed-40", "city-1000")
+ACCELERATIONS = (2.0, 3.0)
+GRID_SCENARIOS = ("corridor-20", "circle-50")
 
 
 @dataclass(frozen=True)
 class CaseResult:
-    map: str
+    scenario: str
     vehicles: int
     plan_s: float  # every vehicle planned alone
     deconflict_s: float
-    makespan_s: float
-    independent_makespan_s: float
-    total_delay_s: float
-    min_separation_m: float
-    independent_min_separation_m: float
-    resolved_by_delay: int
-    resolved_by_replan: int
-    replanned_vehicles: int
+    deconflicted: int  # vehicles that fly
+    grounded: list[str]  # the rest, kept on the ground
+    makespan_ratio: float
+    arrivals_ratio: float
+    planned_min_separation_m: float
+    flown_min_separation_m: dict[str, float]  # per acceleration, the worst of the draws
+    flight_problems: int
+    replanned: int
     separation_m: float
-    failed: str = ""  # the pair that could not be kept apart, when deconfliction failed
+    grounded_why: list[str] = field(default_factory=list)
 
 
-def _free_points(world: World, rng: np.random.Generator, count: int, z_range: tuple[float, float], taken: list[np.ndarray], spacing_m: float) -> list[np.ndarray]:
-    lo, hi = np.array(world.bounds_min_m, float), np.array(world.bounds_max_m, float)
-    out: list[np.ndarray] = []
-    for _ in range(200_000):
-        if len(out) == count:
-            return out
-        p = rng.uniform(lo, hi)
-        p[2] = rng.uniform(*z_range)
-        if world.boxes_containing(p) or any(np.linalg.norm(p - q) < spacing_m for q in taken + out):
-            continue
-        out.append(p)
-    raise RuntimeError(f"could not place {count} free endpoints {spacing_m} m apart")
-
-
-def _random_vehicles(world: World, rng: np.random.Generator, n: int, z_range: tuple[float, float], spacing_m: float) -> list[FleetVehicle]:
-    starts = _free_points(world, rng, n, z_range, [], spacing_m)
-    goals = _free_points(world, rng, n, z_range, starts, spacing_m)
-    return [FleetVehicle(f"v{i:03d}", tuple(s.tolist()), tuple(g.tolist())) for i, (s, g) in enumerate(zip(starts, goals))]
-
-
-def _plaza(n: int) -> tuple[World, list[FleetVehicle]]:
-    radius_m = max(40.0, 2 * n * 7.5 / (2 * math.pi))
-    centre = radius_m + 10.0
-    world = World((0, 0, 0), (2 * centre, 2 * centre, 30), (Box("fountain", (centre - 3, centre - 3, 0), (centre + 3, centre + 3, 3)),), 0.5)
-    vehicles = []
-    for k in range(n):
-        a = 2 * math.pi * k / n
-        b = a + math.pi + (math.pi / n if n % 2 == 0 else 0.0)  # halfway between the starts across the centre
-        start = (centre + radius_m * math.cos(a), centre + radius_m * math.sin(a), 0.0)
-        goal = (centre + radius_m * math.cos(b), centre + radius_m * math.sin(b), 0.0)
-        vehicles.append(FleetVehicle(f"p{k:03d}", start, goal))
-    return world, vehicles
-
-
-def build_case(map_name: str, n: int, seed: int, spacing_m: float) -> tuple[World, list[FleetVehicle]]:
-    rng = np.random.default_rng([seed, MAPS.index(map_name), n])
-    if map_name == "plaza":
-        return _plaza(n)
-    if map_name == "small":
-        mission = load_mission(REPO / "missions" / "paper-small.yaml")
-        world, own, z_range = mission.world, mission.vehicles, (0.0, 50.0)
-    else:
-        case = hard_case("hard-city-100")
-        world, own, z_range = World(case.bounds_min_m, case.bounds_max_m, case.boxes, case.clearance_m), case.vehicles, (0.0, 0.0)
-    if n == len(own):
-        return world, [FleetVehicle(v.id, v.start_m, v.goal_m) for v in own]
-    return world, _random_vehicles(world, rng, n, z_range, spacing_m)
-
-
-def run_case(map_name: str, n: int, algorithm: str, settings: FleetSettings, seed: int) -> CaseResult:
-    world, vehicles = build_case(map_name, n, seed, 1.5 * settings.separation_m)
-    # the small map's random goals float above its boxes: there the vehicles hold at the goal
-    end = EndAction.NONE if map_name == "small" and n != 3 else EndAction.LAND
-    plan_route = flown_route_planner(algorithm, PlannerSettings(), seed, end_action=end)
-    registry_planner(algorithm, PlannerSettings(), seed)(World((0, 0, 0), (10, 10, 10)), np.array([1.0, 1, 1]), np.array([9.0, 9, 9]))  # load compiled kernels, untimed
+def run_case(name: str, settings: FleetSettings, algorithm: str, seed: int, draws: int) -> CaseResult:
+    sc = scenario(name, seed)
+    plan_route = flown_route_planner(algorithm, PlannerSettings(), seed)
     t0 = time.perf_counter()
-    routes = independent_routes(world, vehicles, plan_route)
+    routes = independent_routes(sc.world, sc.vehicles, plan_route)
     t1 = time.perf_counter()
-    alone = [schedule(v.id, r, v.speed, v.start_time_s) for v, r in zip(vehicles, routes)]
-    closest_alone = min_separation(alone, settings.time_margin_s)
-    try:
-        plan = deconflict(world, vehicles, routes, plan_route, settings)
-    except FleetConflictError as exc:
-        nan = math.nan
-        return CaseResult(map_name, n, t1 - t0, time.perf_counter() - t1, nan, max(r.end_time_s for r in alone), nan, nan,
-                          closest_alone.distance_m if closest_alone else math.inf, 0, 0, 0, settings.separation_m, str(exc))
+    plan = deconflict(sc.world, sc.vehicles, routes, plan_route, settings)
     t2 = time.perf_counter()
-    by = plan.resolved_by()
+    flying = {o.vehicle_id for o in plan.outcomes}
+    speeds = {v.id: v.speed for v in sc.vehicles}
+    timed = [o.route for o in plan.outcomes]
+    grounded = [np.asarray(v.start_m, float) for v in sc.vehicles if v.id not in flying]
+    flown: dict[str, float] = {}
+    problems = 0
+    for accel in ACCELERATIONS:
+        worst = math.inf
+        for draw in range(draws):
+            rng = np.random.default_rng([seed, draw, int(accel * 10)])
+            factors = speed_factors(rng, len(timed), 0.1)
+            late_s = rng.uniform(-settings.time_margin_s, settings.time_margin_s, len(timed))
+            flights = fly_fleet(timed, [speeds[r.vehicle_id].speed_mps for r in timed], [speeds[r.vehicle_id].climb_mps for r in timed],
+                                PX4_SITL_HOME, speed_factor=factors, accel_mps2=accel, launch_offsets_s=late_s)
+            problems += sum(len(f.problems) for f in flights)
+            stands = [TimedRoute(f"grounded{k}", p.reshape(1, 3), np.zeros(1)) for k, p in enumerate(grounded)]
+            closest = min_separation([f.route for f in flights] + stands, 0.0)
+            worst = min(worst, closest.distance_m if closest else math.inf)
+        flown[f"{accel:g}"] = worst
     return CaseResult(
-        map_name, n, t1 - t0, t2 - t1, plan.makespan_s, plan.independent_makespan_s, plan.total_delay_s,
-        plan.min_separation_m, closest_alone.distance_m if closest_alone else math.inf,
-        by["delay"], by["replan"], sum(o.method == "replan" for o in plan.outcomes), settings.separation_m,
+        name, len(sc.vehicles), t1 - t0, t2 - t1, len(plan.outcomes), [g for g, _ in plan.grounded],
+        plan.makespan_s / plan.independent_makespan_s, plan.arrivals_sum_s / plan.independent_arrivals_sum_s,
+        plan.min_separation_m, flown, problems, sum(o.method == "replan" for o in plan.outcomes), settings.separation_m,
+        [why for _, why in plan.grounded],
     )
 
 
+# ------------------------------------------------------------------ the grid peer
+
+
+def _grid_case(sc: Scenario, cell_m: float) -> tuple[list[list[int]], list[tuple[str, tuple[int, int], tuple[int, int]]]]:
+    lo, hi = np.array(sc.world.bounds_min_m[:2], float), np.array(sc.world.bounds_max_m[:2], float)
+    shape = np.ceil((hi - lo) / cell_m).astype(int)
+    grid = [[0] * int(shape[0]) for _ in range(int(shape[1]))]  # rows = y, cols = x
+    for box in sc.world.boxes:
+        x0, y0 = np.floor((np.array(box.min_m[:2]) - lo) / cell_m).astype(int)
+        x1, y1 = np.ceil((np.array(box.max_m[:2]) - lo) / cell_m).astype(int)
+        for row in range(max(y0, 0), min(y1, shape[1])):
+            for col in range(max(x0, 0), min(x1, shape[0])):
+                grid[row][col] = 1
+    taken: set[tuple[int, int]] = set()
+
+    def cell(p: tuple[float, ...]) -> tuple[int, int]:
+        col, row = np.clip(np.floor((np.array(p[:2]) - lo) / cell_m).astype(int), 0, shape - 1)
+        for ring in range(4):  # the nearest free cell when rounding put two endpoints in one
+            for dr in range(-ring, ring + 1):
+                for dc in range(-ring, ring + 1):
+                    r, c = int(row + dr), int(col + dc)
+                    if 0 <= r < shape[1] and 0 <= c < shape[0] and not grid[r][c] and (r, c) not in taken:
+                        taken.add((r, c))
+                        return r, c
+        raise RuntimeError("no free grid cell near an endpoint")
+
+    starts = [cell(v.start_m) for v in sc.vehicles]
+    goals = [cell(v.goal_m) for v in sc.vehicles]
+    return grid, [(v.id, s, g) for v, s, g in zip(sc.vehicles, starts, goals)]
+
+
+def run_grid_peer(name: str, solver: str, seed: int, cell_m: float = 5.0) -> dict:
+    import pymapf
+
+    sc = scenario(name, seed)
+    grid, agents = _grid_case(sc, cell_m)
+    gmap = pymapf.GridMap(grid)
+    problem = pymapf.MAPFProblem(gmap, [pymapf.Agent(i, start=s, goal=g) for i, s, g in agents])
+    alone = []
+    for i, s, g in agents:
+        single = pymapf.solve(pymapf.MAPFProblem(gmap, [pymapf.Agent(i, start=s, goal=g)]), "prioritized")
+        alone.append(len(single.paths[i]) - 1)
+    t0 = time.perf_counter()
+    solution = pymapf.solve(problem, solver)
+    elapsed = time.perf_counter() - t0
+    if solution is None:
+        return {"scenario": name, "solver": solver, "solved": False, "time_s": elapsed}
+    return {
+        "scenario": name, "solver": solver, "solved": bool(solution.is_valid()), "time_s": elapsed,
+        "makespan_ratio": solution.makespan / max(alone), "sum_ratio": solution.sum_of_costs / sum(alone),
+    }
+
+
+# ------------------------------------------------------------------ output
+
 HEADER = (
-    "| map | vehicles | plan alone s | deconflict s | makespan s (alone) | total delay s | min sep m (alone) | resolved: delay / replan | re-planned vehicles |\n"
-    "|---|---:|---:|---:|---:|---:|---:|---:|---:|"
+    "| scenario | vehicles | plan alone s | deconflict s | flying (grounded) | makespan / bound | arrivals / bound | "
+    "planned min sep m | flown min sep m, a = 2 / 3 m/s^2, +-10 % | re-planned |\n"
+    "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
 )
 
 
 def row(r: CaseResult) -> str:
-    if r.failed:
-        return f"| {r.map} | {r.vehicles} | {r.plan_s:.2f} | {r.deconflict_s:.2f} | FAILED: {r.failed} | | | | |"
-    return (
-        f"| {r.map} | {r.vehicles} | {r.plan_s:.2f} | {r.deconflict_s:.2f} | {r.makespan_s:.1f} ({r.independent_makespan_s:.1f}) | "
-        f"{r.total_delay_s:.1f} | {r.min_separation_m:.2f} ({r.independent_min_separation_m:.2f}) | "
-        f"{r.resolved_by_delay} / {r.resolved_by_replan} | {r.replanned_vehicles} |"
-    )
+    flown = " / ".join(f"{r.flown_min_separation_m[f'{a:g}']:.2f}" for a in ACCELERATIONS)
+    grounded = f" ({len(r.grounded)}: {', '.join(r.grounded[:5])}{'...' if len(r.grounded) > 5 else ''})" if r.grounded else ""
+    return (f"| {r.scenario} | {r.vehicles} | {r.plan_s:.2f} | {r.deconflict_s:.2f} | {r.deconflicted}{grounded} | "
+            f"{r.makespan_ratio:.2f} | {r.arrivals_ratio:.2f} | {r.planned_min_separation_m:.2f} | {flown} | {r.replanned} |")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--maps", default=",".join(MAPS), help=f"comma-separated, of {', '.join(MAPS)}")
-    parser.add_argument("--sizes", default=",".join(map(str, SIZES)), help="vehicle counts, comma-separated")
+    parser.add_argument("--scenarios", default=",".join(SCENARIOS), help=f"comma-separated, of {', '.join(SCENARIOS)}")
     parser.add_argument("--algorithm", default="adapted-rrt-exgwo", help="route planner for every vehicle")
-    parser.add_argument("--separation", type=float, default=5.0, help="separation_m")
-    parser.add_argument("--margin", type=float, default=2.0, help="time_margin_s")
-    parser.add_argument("--volumes", action="store_true", help="deconflict on the 4D volumes too")
+    parser.add_argument("--restarts", type=int, default=FleetSettings().restarts, help="orders tried beyond the first")
+    parser.add_argument("--draws", type=int, default=3, help="seeded flights per acceleration (the worst is reported)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-grid-peer", action="store_true", help="skip pymapf even when it is installed")
     parser.add_argument("--out", type=Path, default=REPO / "out" / "bench-fleet")
     args = parser.parse_args(argv)
-    maps = [m.strip() for m in args.maps.split(",") if m.strip()]
-    bad = [m for m in maps if m not in MAPS]
+    names = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    bad = [s for s in names if s not in SCENARIOS]
     if bad:
-        parser.error(f"--maps: unknown {bad[0]!r}; choose from {', '.join(MAPS)}")
-    sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
-    settings = FleetSettings(separation_m=args.separation, time_margin_s=args.margin, volumes=args.volumes)
-    print(f"separation_m {settings.separation_m}, time_margin_s {settings.time_margin_s}, volumes {settings.volumes}, "
-          f"planner {args.algorithm}, seed {args.seed}; {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"load {os.getloadavg()[0]:.2f}")
+        parser.error(f"--scenarios: unknown {bad[0]!r}; choose from {', '.join(SCENARIOS)}")
+    settings = FleetSettings(restarts=args.restarts, ground_unresolved=True)
+    print(f"separation_m {settings.separation_m}, time_margin_s {settings.time_margin_s}, restarts {settings.restarts}, "
+          f"planner {args.algorithm}, seed {args.seed}, {args.draws} draws; {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
+    registry_planner(args.algorithm, PlannerSettings(), 0)(World((0, 0, 0), (10, 10, 10)), np.array([1.0, 1, 1]), np.array([9.0, 9, 9]))  # compile, untimed
     print(HEADER)
     results = []
-    for map_name in maps:
-        for n in sizes:
-            result = run_case(map_name, n, args.algorithm, settings, args.seed)
-            results.append(result)
-            print(row(result), flush=True)
-    done = [r for r in results if not r.failed]
-    worst = min((r.min_separation_m - r.separation_m for r in done), default=math.inf)
-    city = [r for r in results if r.map == "city" and r.vehicles == 100]
-    summary = [f"separation kept in every case deconflicted: {'yes' if worst >= 0 else 'NO'} (smallest margin over separation_m: {worst:.4f} m); "
-               f"{len(results) - len(done)} of {len(results)} cases failed to deconflict"]
-    if city and not city[0].failed:
-        verdict = "met" if city[0].deconflict_s < TARGET_S else "MISSED"
-        summary.append(f"target: 100 vehicles on the 1 km^2 city deconflicted in {city[0].deconflict_s:.2f} s (< {TARGET_S:.0f} s: {verdict}); "
-                       f"planning them alone took {city[0].plan_s:.2f} s more")
+    for name in names:
+        big = name == "city-1000"
+        case_settings = replace(settings, restarts=0) if big else settings  # one order: the longest flight first
+        result = run_case(name, case_settings, args.algorithm, args.seed, 1 if big else args.draws)
+        results.append(result)
+        print(row(result), flush=True)
+    peers = []
+    try:
+        import pymapf  # noqa: F401
+
+        have_peer = not args.no_grid_peer
+    except ImportError:
+        have_peer = False
+        print("pymapf is not installed (pip install pymapf): no grid peer")
+    if have_peer:
+        print("| grid peer (pymapf, 5 m cells) | solver | solved | time s | makespan / bound | sum of costs / bound |\n|---|---|---|---:|---:|---:|")
+        for name in GRID_SCENARIOS:
+            for solver in ("prioritized", "lacam"):
+                peer = run_grid_peer(name, solver, args.seed)
+                peers.append(peer)
+                print(f"| {name} | {solver} | {peer['solved']} | {peer['time_s']:.2f} | {peer.get('makespan_ratio', math.nan):.2f} | "
+                      f"{peer.get('sum_ratio', math.nan):.2f} |", flush=True)
+    kept = all(min(r.flown_min_separation_m.values()) >= r.separation_m for r in results)
+    summary = [f"separation flown >= separation_m in every case: {'yes' if kept else 'NO'}"]
+    for r in results:
+        if r.scenario in ("city-100", "city-1000"):
+            share = r.deconflicted / r.vehicles
+            summary.append(f"{r.scenario}: planned alone {r.plan_s:.1f} s + deconflicted {r.deconflict_s:.1f} s = "
+                           f"{r.plan_s + r.deconflict_s:.1f} s; {100 * share:.1f} % fly")
     for line in summary:
         print(line)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "results.json").write_text(json.dumps({"settings": asdict(settings), "algorithm": args.algorithm, "seed": args.seed, "cases": [asdict(r) for r in results]}, indent=1))
+    (args.out / "results.json").write_text(json.dumps({"settings": asdict(settings), "algorithm": args.algorithm, "seed": args.seed,
+                                                        "cases": [asdict(r) for r in results], "grid_peer": peers}, indent=1))
     (args.out / "results.md").write_text("\n".join([HEADER, *map(row, results), "", *summary, ""]))
     print(f"wrote {args.out / 'results.md'}")
     return 0

@@ -140,3 +140,13 @@ def test_endpoints_in_the_volumes_geometry_are_apart_on_every_axis():
     check_endpoints(["a", "b"], [(0, 0, 0), (4, 4, 0)], [(50, 0, 0), (50, 20, 0)], 5.0)
     with pytest.raises(FleetConflictError, match="a's start and b's start are 4.00 m apart on every axis"):
         check_endpoints(["a", "b"], [(0, 0, 0), (4, 4, 0)], [(50, 0, 0), (50, 20, 0)], 5.0, boxes=True)
+
+
+def test_ground_unresolved_keeps_a_vehicle_that_cannot_be_kept_apart_at_its_start_and_names_it():
+    vehicles = [FleetVehicle("a", (10, 50, 10), (50, 50, 10), priority=1), FleetVehicle("b", (50, 5, 10), (50, 95, 10)),
+                FleetVehicle("c", (90, 90, 10), (90, 10, 10))]
+    plan = plan_fleet(World((0, 0, 0), (100, 100, 40)), vehicles, _straight, FleetSettings(max_replans=0, ground_unresolved=True))
+    assert [o.vehicle_id for o in plan.outcomes] == ["a", "c"]
+    [(vid, why)] = plan.grounded
+    assert vid == "b" and "b and a cannot be kept apart" in why
+    assert plan.min_separation_m >= 5.0  # b standing at its start counts too

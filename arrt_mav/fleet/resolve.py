@@ -84,6 +84,7 @@ class FleetSettings:
     piece_m: float = DEFAULT_PIECE_M
     volumes: bool = False  # also keep the operational intents' 4D volumes apart (arrt_mav.fleet.intents)
     hold_after_takeoff: bool = False  # a wait before leaving is flown in the air above the start, not as a later launch
+    ground_unresolved: bool = False  # a vehicle that cannot be kept apart stays at its start (named) instead of failing all
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.separation_m) and self.separation_m > 0):
@@ -113,9 +114,10 @@ class VehicleOutcome:
 
 @dataclass(frozen=True)
 class FleetPlan:
-    outcomes: tuple[VehicleOutcome, ...]  # in the order of the vehicles given
+    outcomes: tuple[VehicleOutcome, ...]  # in the order of the vehicles given (those that fly)
     settings: FleetSettings
     closest: Approach | None  # the closest approach of any two vehicles, margin applied
+    grounded: tuple[tuple[str, str], ...] = ()  # (id, why) of vehicles kept on the ground (ground_unresolved)
 
     @property
     def min_separation_m(self) -> float:
@@ -138,9 +140,9 @@ class FleetPlan:
         return float(sum(o.independent.end_time_s for o in self.outcomes))
 
     @property
-    def score(self) -> tuple[float, float]:
-        """What the planner minimises over the orders it tries: makespan, then the sum of arrivals."""
-        return (round(self.makespan_s, 6), round(self.arrivals_sum_s, 6))
+    def score(self) -> tuple[int, float, float]:
+        """What the planner minimises over the orders it tries: vehicles grounded, makespan, then the sum of arrivals."""
+        return (len(self.grounded), round(self.makespan_s, 6), round(self.arrivals_sum_s, 6))
 
     @property
     def total_delay_s(self) -> float:
@@ -461,53 +463,20 @@ def _deconflict_in_order(
     starts = [r[0] for r in routes_m] + [np.asarray(p, dtype=float) for _, p in standing]
     fixed: dict[int, Pieces] = {i: _placeholder(start, i) for i, start in enumerate(starts)}
     outcomes: dict[int, VehicleOutcome] = {}
+    grounded: list[tuple[str, str]] = []
     for index in order:
-        vehicle = vehicles[index]
         others = concat([p for i, p in fixed.items() if i != index])
-        checker = FleetChecker(others, settings.separation_m, settings.time_margin_s, settings.piece_m)
-        route = distinct_points(routes_m[index])
-        independent = schedule(vehicle.id, route, vehicle.speed, vehicle.start_time_s)
-        first_hits = checker.hits(route_pieces(independent, index, settings.piece_m))
-        conflicts = len(np.unique(others.vehicle[first_hits.fixed]))
-        replan_world = world
-        for replans in range(settings.max_replans + 1):
-            found = _delay_search(vehicle, index, route, checker, settings)
-            if not isinstance(found, _Blocked):
-                break
-            if replans == settings.max_replans:
-                raise _error(found, checker, ids, vehicle.id, f"{found.why}, and {settings.max_replans} re-plans around the others did not help")
-            ends = np.array([vehicle.start_m, vehicle.goal_m, route[0], route[-1]], dtype=float)
-            blocking = _free_boxes(others.take(_blocking_pieces(found, checker)), world, settings.separation_m, ends, f"fleet{replans}")
-            if not blocking:
-                raise _error(found, checker, ids, vehicle.id, f"{found.why}, and the other's space covers this vehicle's start or goal")
-            # with them the stands that never leave (others' goals, starts not planned yet)
-            # near this route; without them when that leaves no way through
-            stands = np.flatnonzero(~np.isfinite(others.t1_s))
-            near = stands[_distance_to_route_m(others.p0_m[stands], route) < 3 * settings.separation_m]
-            nearby = _free_boxes(others.take(near), world, settings.separation_m, ends, f"stand{replans}")
-            start_m, goal_m = np.asarray(vehicle.start_m, float), np.asarray(vehicle.goal_m, float)
-            attempts = [blocking + nearby, blocking] if nearby else [blocking]
-            for k, extra in enumerate(attempts):
-                try:
-                    route = distinct_points(plan_route(replace(replan_world, boxes=replan_world.boxes + tuple(extra)), start_m, goal_m))
-                except NoRouteError as exc:
-                    if k == len(attempts) - 1:
-                        raise _error(found, checker, ids, vehicle.id, f"{found.why}, and no route around the other: {exc}") from None
-                    continue
-                replan_world = replace(replan_world, boxes=replan_world.boxes + tuple(extra))
-                break
-        timed, delay_s = found
-        if replans < settings.max_replans and delay_s > settings.detour_if_wait_s and len(first_hits):
-            detour = _detour(vehicle, index, route, first_hits, others, checker, world, plan_route, settings)
-            if detour is not None and detour[0].end_time_s < timed.end_time_s - 1e-6:
-                (timed, delay_s), replans = detour, replans + 1
-        method: Method = "replan" if replans > 0 else ("delay" if conflicts else "none")
-        outcomes[index] = VehicleOutcome(vehicle.id, timed, independent, method, delay_s, conflicts, replans)
-        fixed[index] = route_pieces(timed, index, settings.piece_m)
-        if work is not None:
-            work[0] += checker.pair_tests
-    final = [outcomes[i].route for i in range(len(vehicles))]
-    final_all = final + [TimedRoute(i, np.asarray(p, dtype=float).reshape(1, 3), np.zeros(1)) for i, p in standing]
+        try:
+            outcomes[index] = _plan_vehicle(index, vehicles, routes_m, others, ids, world, plan_route, settings, work)
+        except FleetConflictError as exc:
+            if not settings.ground_unresolved:
+                raise
+            grounded.append((vehicles[index].id, str(exc)))  # it stays at its start, where the others took it to be
+            continue
+        fixed[index] = route_pieces(outcomes[index].route, index, settings.piece_m)
+    final = [outcomes[i].route for i in range(len(vehicles)) if i in outcomes]
+    still = [(i, p) for i, p in standing] + [(v.id, routes_m[k][0]) for k, v in enumerate(vehicles) if k not in outcomes]
+    final_all = final + [TimedRoute(i, np.asarray(p, dtype=float).reshape(1, 3), np.zeros(1)) for i, p in still]
     left = find_conflicts(final_all, settings.separation_m, settings.time_margin_s)
     if left:  # the whole-fleet check disagrees with the per-vehicle one: a bug, never a result
         raise RuntimeError(f"fleet deconfliction left a conflict: {left[0].describe()}")
@@ -517,7 +486,57 @@ def _deconflict_in_order(
         overlaps = volume_overlaps(final, settings.separation_m, settings.time_margin_s, settings.piece_m)
         if overlaps:
             raise RuntimeError(f"fleet deconfliction left intersecting volumes of {overlaps[0][0]} and {overlaps[0][1]}")
-    return FleetPlan(tuple(outcomes[i] for i in range(len(vehicles))), settings, min_separation(final_all, settings.time_margin_s))
+    return FleetPlan(tuple(outcomes[i] for i in range(len(vehicles)) if i in outcomes), settings,
+                     min_separation(final_all, settings.time_margin_s), tuple(grounded))
+
+
+def _plan_vehicle(
+    index: int, vehicles: Sequence[FleetVehicle], routes_m: Sequence[np.ndarray], others: Pieces, ids: Sequence[str],
+    world: World, plan_route: RoutePlanner, settings: FleetSettings, work: list[int] | None,
+) -> VehicleOutcome:
+    """One vehicle made conflict-free against `others` (delays, re-plans, a detour); raises FleetConflictError."""
+    vehicle = vehicles[index]
+    checker = FleetChecker(others, settings.separation_m, settings.time_margin_s, settings.piece_m)
+    route = distinct_points(routes_m[index])
+    independent = schedule(vehicle.id, route, vehicle.speed, vehicle.start_time_s)
+    first_hits = checker.hits(route_pieces(independent, index, settings.piece_m))
+    conflicts = len(np.unique(others.vehicle[first_hits.fixed]))
+    replan_world = world
+    for replans in range(settings.max_replans + 1):
+        found = _delay_search(vehicle, index, route, checker, settings)
+        if not isinstance(found, _Blocked):
+            break
+        if replans == settings.max_replans:
+            raise _error(found, checker, ids, vehicle.id, f"{found.why}, and {settings.max_replans} re-plans around the others did not help")
+        ends = np.array([vehicle.start_m, vehicle.goal_m, route[0], route[-1]], dtype=float)
+        blocking = _free_boxes(others.take(_blocking_pieces(found, checker)), world, settings.separation_m, ends, f"fleet{replans}")
+        if not blocking:
+            raise _error(found, checker, ids, vehicle.id, f"{found.why}, and the other's space covers this vehicle's start or goal")
+        # with them the stands that never leave (others' goals, starts not planned yet)
+        # near this route; without them when that leaves no way through
+        stands = np.flatnonzero(~np.isfinite(others.t1_s))
+        near = stands[_distance_to_route_m(others.p0_m[stands], route) < 3 * settings.separation_m]
+        nearby = _free_boxes(others.take(near), world, settings.separation_m, ends, f"stand{replans}")
+        start_m, goal_m = np.asarray(vehicle.start_m, float), np.asarray(vehicle.goal_m, float)
+        attempts = [blocking + nearby, blocking] if nearby else [blocking]
+        for k, extra in enumerate(attempts):
+            try:
+                route = distinct_points(plan_route(replace(replan_world, boxes=replan_world.boxes + tuple(extra)), start_m, goal_m))
+            except NoRouteError as exc:
+                if k == len(attempts) - 1:
+                    raise _error(found, checker, ids, vehicle.id, f"{found.why}, and no route around the other: {exc}") from None
+                continue
+            replan_world = replace(replan_world, boxes=replan_world.boxes + tuple(extra))
+            break
+    timed, delay_s = found
+    if replans < settings.max_replans and delay_s > settings.detour_if_wait_s and len(first_hits):
+        detour = _detour(vehicle, index, route, first_hits, others, checker, world, plan_route, settings)
+        if detour is not None and detour[0].end_time_s < timed.end_time_s - 1e-6:
+            (timed, delay_s), replans = detour, replans + 1
+    method: Method = "replan" if replans > 0 else ("delay" if conflicts else "none")
+    if work is not None:
+        work[0] += checker.pair_tests
+    return VehicleOutcome(vehicle.id, timed, independent, method, delay_s, conflicts, replans)
 
 
 def plan_fleet(
