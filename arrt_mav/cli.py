@@ -194,7 +194,7 @@ def _run_plan(args: argparse.Namespace) -> int:
     from arrt_mav.planners import registry
     from arrt_mav.planners.base import PlannerSettings
     from arrt_mav.mission import EndAction
-    from arrt_mav.planning import FlightOptions, plan_mission, with_clearance
+    from arrt_mav.planning import FlightOptions, with_clearance
     from arrt_mav.report import plan_json, print_plan_table
 
     if args.clearance is not None:
@@ -224,10 +224,10 @@ def _run_plan(args: argparse.Namespace) -> int:
     if args.plan_in:
         plans, written = _plan_drawn(args, mission, algorithm, settings, flight)
     else:
-        from arrt_mav.fleet.plan_command import check_intents_options, run_fleet
+        from arrt_mav.fleet.plan_command import check_intents_options, plan_vehicles, run_fleet
 
         check_intents_options(args)  # before planning: a missing option is said at once
-        plans = plan_mission(mission, algorithm, settings, args.seed, args.vehicle, flight)
+        plans = plan_vehicles(args, mission, algorithm, settings, flight)  # here, or on a Dask cluster
         fleet = run_fleet(args, mission, algorithm, settings, flight, plans)
         plans = fleet.fleet.plans if fleet.fleet else plans
     if args.plan_out and not args.plan_in and not fleet.conflict:

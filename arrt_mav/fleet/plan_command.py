@@ -41,6 +41,31 @@ def add_fleet_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--geoid-height-m", type=float, metavar="N",
                         help="geoid height (EGM96 undulation) at the map origin, metres: the intents' W84 altitude "
                              "= AMSL + N (e.g. 47.4 at the PX4 SITL home in Zurich; GeographicLib's GeoidEval gives it)")
+    parser.add_argument("--jobs", type=_jobs, default=1, metavar="N",
+                        help="plan the vehicles on a local Dask cluster of N worker processes (127.0.0.1 only); the plans "
+                             "are the serial ones (default 1: here)")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        help="plan the vehicles on a running Dask cluster instead (every worker with this arrt-mav "
+                             "installed; docs/fleet.md)")
+
+
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of worker processes, got {text!r}") from None
+    if not 1 <= value <= 256:
+        raise argparse.ArgumentTypeError(f"must be within [1, 256], got {value}")
+    return value
+
+
+def plan_vehicles(args: argparse.Namespace, mission: Mission, algorithm: str, settings: PlannerSettings,
+                  flight: FlightOptions) -> list[VehiclePlan]:
+    """Every vehicle planned alone: here, or one task per vehicle on a Dask cluster (--jobs, --scheduler)."""
+    from arrt_mav.fleet.distributed import cluster, plan_vehicles as on_cluster
+
+    with cluster(args.jobs, args.scheduler) as client:
+        return on_cluster(client, mission, algorithm, settings, args.seed, args.vehicle, flight)
 
 
 def _rfc3339(text: str) -> datetime:
