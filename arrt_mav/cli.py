@@ -281,8 +281,11 @@ def _run_plan(args: argparse.Namespace) -> int:
         from arrt_mav.fleet.plan_command import figure_panel
 
         with writing("--png", args.png):
+            # a curve one longer than the iterations ends with the post-optimised cost (planners/adapted_rrt.py)
+            post = {plan.vehicle.id: settings.refine and len(plan.result.convergence) == settings.iterations + 1
+                    for plan in plans}
             png = save_plan_figure(args.png, mission.world, results, f"{mission.name} — {algorithm}", starts, goals,
-                                   routes, figure_panel(fleet) if fleet else None)
+                                   routes, figure_panel(fleet) if fleet else None, post)
         print(f"wrote {png}", file=sys.stderr)
     if fleet and fleet.conflict:
         return EXIT_NO_PATH

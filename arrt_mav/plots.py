@@ -3,7 +3,11 @@
 `plot_paths_3d` draws the paper's Fig. 9 view: boxes as translucent cuboids (zero-thickness
 plates as flat rectangles), each path as a line through its stations, starts as balls and
 goals as stars. `plot_convergence` draws best-cost-per-iteration curves (Figs. 11-13).
-`save_plan_figure` puts both side by side in one PNG, for `arrt-mav plan --png`.
+`plot_world_top` draws the map from above (boxes shaded by height, routes as lines), which
+shows what hides behind buildings in the 3D view. `save_plan_figure` puts them in one PNG for
+`arrt-mav plan --png`: the 3D view, the top-down view when the map has more than
+TOP_VIEW_MIN_BOXES boxes, the convergence curves (the post-optimisation step marked) and an
+optional extra panel (the fleet's separation).
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from arrt_mav.world import Box, World  # noqa: E402
 OBSTACLE_FACE_RGBA = (0.45, 0.50, 0.58, 0.16)
 OBSTACLE_EDGE_RGBA = (0.25, 0.28, 0.35, 0.55)
 PATH_LINE_WIDTH = 1.8
+TOP_VIEW_MIN_BOXES = 20  # above this many boxes the routes hide behind buildings in 3D: add a top-down view
+MIN_VERTICAL_SHARE = 0.35  # a flat map's z axis drawn at least this share of its widest side (readable ticks)
 
 PointsLike = Mapping[str, Sequence[float] | np.ndarray] | Sequence[Sequence[float] | np.ndarray] | None
 
@@ -81,10 +87,11 @@ def plot_world_3d(world: World, ax: Axes) -> Axes:
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
-    ax.set_box_aspect(tuple(hi - lo))
+    extent = hi - lo
+    ax.set_box_aspect((extent[0], extent[1], max(extent[2], MIN_VERTICAL_SHARE * max(extent[0], extent[1]))))
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
-    ax.set_zlabel("z up (m)")
+    ax.set_zlabel("z up (m)", labelpad=2)
     ax.view_init(elev=22, azim=-58)
     return ax
 
@@ -136,6 +143,58 @@ def plot_paths_3d(
     return ax
 
 
+def plot_world_top(
+    world: World,
+    paths: Mapping[str, np.ndarray | None],
+    starts: PointsLike = None,
+    goals: PointsLike = None,
+    ax: Axes | None = None,
+    colors: Mapping[str, Any] | None = None,
+    title: str = "from above",
+) -> Axes:
+    """The map seen from above: boxes as rectangles shaded by their top (darker = taller, lower ones
+    drawn first), each path as a line, starts as balls and goals as stars."""
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Rectangle
+
+    ax = ax if ax is not None else plt.figure(figsize=(7, 7)).add_subplot(1, 1, 1)
+    lo, hi = np.asarray(world.bounds_min_m, dtype=float), np.asarray(world.bounds_max_m, dtype=float)
+    boxes = sorted(world.boxes, key=lambda b: b.max_m[2])
+    if boxes:
+        rects = [Rectangle((b.min_m[0], b.min_m[1]), b.max_m[0] - b.min_m[0], b.max_m[1] - b.min_m[1]) for b in boxes]
+        tops = np.array([b.max_m[2] for b in boxes])
+        patches = PatchCollection(rects, cmap="Greys", edgecolor=OBSTACLE_EDGE_RGBA, linewidth=0.5, alpha=0.75)
+        patches.set_array(tops)
+        patches.set_clim(lo[2], max(hi[2], lo[2] + 1e-9))
+        ax.add_collection(patches)
+        ax.figure.colorbar(patches, ax=ax, shrink=0.8, pad=0.02, label="box top, z up (m)")
+    names = list(paths)
+    palette = dict(zip(names, series_colors(len(names))))
+    if colors:
+        palette.update(colors)
+    for name, start, goal in zip(names, _as_point_list(starts, names), _as_point_list(goals, names)):
+        path = paths[name]
+        path = np.zeros((0, 3)) if path is None else np.asarray(path, dtype=float).reshape(-1, 3)
+        if len(path):
+            ax.plot(path[:, 0], path[:, 1], color=palette[name], lw=PATH_LINE_WIDTH, label=name)
+        start = start if start is not None else (path[0] if len(path) else None)
+        goal = goal if goal is not None else (path[-1] if len(path) else None)
+        if start is not None:
+            ax.scatter(start[0], start[1], color=palette[name], s=60, marker="o", edgecolors="black", zorder=3)
+        if goal is not None:
+            ax.scatter(goal[0], goal[1], color=palette[name], s=130, marker="*", edgecolors="black", linewidths=0.6,
+                       zorder=3)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    ax.grid(True, alpha=0.25)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
 def _finite_or_nan(values: Sequence[float]) -> np.ndarray:
     arr = np.asarray(list(values), dtype=float)
     return np.where(np.isfinite(arr), arr, np.nan)
@@ -148,24 +207,40 @@ def plot_convergence(
     title: str = "",
     colors: Mapping[str, Any] | None = None,
     linestyles: Mapping[str, str] | None = None,
+    post_optimised: Mapping[str, bool] | None = None,
 ) -> Axes:
-    """Best cost per iteration for each named curve; iterations without a feasible path are gaps."""
+    """Best cost per iteration for each named curve; iterations without a feasible path are gaps.
+
+    A curve named in `post_optimised` ends with the cost after post-optimisation (refine and the
+    global stage, not an iteration): that last step is drawn dotted, ringed and labelled."""
     if ax is None:
         ax = plt.figure(figsize=(7, 4.5)).add_subplot(1, 1, 1)
     names = list(curves)
     palette = dict(zip(names, series_colors(len(names))))
     if colors:
         palette.update(colors)
+    marked_at = None
     for name in names:
         y = _finite_or_nan(curves[name])
         if len(y) == 0:
             continue
         x = np.arange(1, len(y) + 1)
         style = (linestyles or {}).get(name, "-")
-        ax.plot(x, y, color=palette[name], lw=1.6, ls=style, label=name, marker="." if len(y) == 1 else None)
+        if (post_optimised or {}).get(name) and len(y) >= 2:
+            ax.plot(x[:-1], y[:-1], color=palette[name], lw=1.6, ls=style, label=name,
+                    marker="." if len(y) == 2 else None)
+            ax.plot(x[-2:], y[-2:], color=palette[name], lw=1.4, ls=":")
+            ax.scatter(x[-1:], y[-1:], s=40, facecolors="none", edgecolors=palette[name], linewidths=1.4, zorder=3)
+            marked_at = len(y)
+        else:
+            ax.plot(x, y, color=palette[name], lw=1.6, ls=style, label=name, marker="." if len(y) == 1 else None)
     if optimum_m is not None and np.isfinite(optimum_m):
         ax.axhline(optimum_m, color="black", ls="--", lw=1.0, label=f"reference optimum {optimum_m:.2f} m")
-    ax.set_xlabel("iteration")
+    if marked_at is not None:
+        ax.axvline(marked_at - 0.5, color="0.55", ls="--", lw=0.9)
+        ax.text(marked_at - 0.5, 1.0, "post-optimisation ", transform=ax.get_xaxis_transform(), ha="right",
+                va="top", fontsize="small", color="0.35")
+    ax.set_xlabel("iteration (the last step: post-optimisation, ringed)" if marked_at is not None else "iteration")
     ax.set_ylabel("best cost (m)")
     ax.grid(True, alpha=0.3)
     if title:
@@ -200,8 +275,10 @@ def save_plan_figure(
     goals: PointsLike = None,
     routes: Mapping[str, np.ndarray] | None = None,
     extra_panel: Callable[[Axes, Axes], None] | None = None,
+    post_optimised: Mapping[str, bool] | None = None,
 ) -> Path:
-    """One PNG: the 3D view of every vehicle's path beside their convergence curves.
+    """One PNG: the 3D view of every vehicle's path, from above too on a map of many boxes, and their
+    convergence curves (`post_optimised` per vehicle id: the curve's last point is post-optimisation).
 
     `results_by_vehicle` maps a vehicle id to its PlanResult (anything with `path_m`,
     `cost_m`, `status` and `convergence`). Starts/goals default to each path's ends; give
@@ -209,11 +286,22 @@ def save_plan_figure(
     replaces the drawn path, e.g. by the flown route with its takeoff and landing.
     `extra_panel(ax3d, ax)` draws into the 3D view and a third panel (the fleet's separation).
     """
-    panels = 3 if extra_panel is not None else 2
-    fig = plt.figure(figsize=(7.5 * panels, 6.2))
-    ax3d = fig.add_subplot(1, panels, 1, projection="3d")
-    ax_conv = fig.add_subplot(1, panels, 2)
+    top_view = len(world.boxes) > TOP_VIEW_MIN_BOXES
+    if top_view:  # two rows: the views above, the curves below
+        fig = plt.figure(figsize=(15.0, 12.4))
+        grid = fig.add_gridspec(2, 2, hspace=0.22, wspace=0.22)
+        ax3d, ax_top = fig.add_subplot(grid[0, 0], projection="3d"), fig.add_subplot(grid[0, 1])
+        ax_conv = fig.add_subplot(grid[1, 0])
+        ax_extra = fig.add_subplot(grid[1, 1]) if extra_panel is not None else None
+    else:
+        panels = 3 if extra_panel is not None else 2
+        fig = plt.figure(figsize=(7.5 * panels, 6.2))
+        grid = fig.add_gridspec(1, panels, wspace=0.32)  # room for the 3D view's z label
+        ax3d, ax_top = fig.add_subplot(grid[0, 0], projection="3d"), None
+        ax_conv = fig.add_subplot(grid[0, 1])
+        ax_extra = fig.add_subplot(grid[0, 2]) if extra_panel is not None else None
     names = list(results_by_vehicle)
+    post = {}
     colors = dict(zip(names, series_colors(len(names))))
     paths: dict[str, np.ndarray | None] = {}
     curves: dict[str, Sequence[float]] = {}
@@ -225,6 +313,7 @@ def save_plan_figure(
         drawn = routes.get(vid) if routes is not None else result.path_m
         paths[label] = np.asarray(drawn) if ok and drawn is not None else None
         curves[label] = tuple(getattr(result, "convergence", ()) or ())
+        post[label] = bool((post_optimised or {}).get(vid)) and ok
         colors[label] = colors.pop(vid)
     starts_l = _as_point_list(starts, names)
     goals_l = _as_point_list(goals, names)
@@ -238,9 +327,11 @@ def save_plan_figure(
         ax=ax3d,
         colors=colors,
     )
-    plot_convergence(curves, ax=ax_conv, title="convergence", colors=colors)
+    if ax_top is not None:
+        plot_world_top(world, paths, dict(zip(labels, starts_l)), dict(zip(labels, goals_l)), ax=ax_top, colors=colors)
+    plot_convergence(curves, ax=ax_conv, title="convergence", colors=colors, post_optimised=post)
     if extra_panel is not None:
-        extra_panel(ax3d, fig.add_subplot(1, panels, 3))
+        extra_panel(ax3d, ax_extra)
     if title:
         fig.suptitle(title)
     return save_figure(fig, path_png)

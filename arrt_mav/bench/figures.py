@@ -60,16 +60,17 @@ def convergence_figure(result: BenchResult, map_name: str, config: Config, path_
     fig, axes = plt.subplots(1, len(vehicles), figsize=(5.6 * len(vehicles), 4.6), squeeze=False)
     drawn = False
     for ax, v in zip(axes[0], vehicles):
-        curves = {}
+        curves, post = {}, {}
         for a in result.algorithms:
             runs = [r.convergence for r in result.records if r.case == (map_name, v) and r.algorithm == a and r.config == config and r.valid]
             curve = median_convergence(runs)
             if len(curve) > 1:
                 curves[label(a)] = curve
+                post[label(a)] = len(curve) == config[1] + 1  # one past the iterations: the post-optimised cost
         drawn |= bool(curves)
         plots.plot_convergence(
             curves, ax=ax, optimum_m=result.optima_m.get((map_name, v)), title=f"{v}", colors=colors,
-            linestyles={label(a): algorithm_linestyle(a) for a in result.algorithms},
+            linestyles={label(a): algorithm_linestyle(a) for a in result.algorithms}, post_optimised=post,
         )
         if math.isfinite(result.optima_m.get((map_name, v), math.nan)):
             ax.set_title(f"{v} (optimum {result.optima_m[(map_name, v)]:.2f} m)")
