@@ -46,7 +46,7 @@ def add_fleet_options(parser: argparse.ArgumentParser) -> None:
                              "are the serial ones (default 1: here)")
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                         help="plan the vehicles on a running Dask cluster instead (every worker with this arrt-mav "
-                             "installed; docs/fleet.md)")
+                             "installed)")
 
 
 def _jobs(text: str) -> int:
