@@ -11,6 +11,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test,bench]'
+	$(BIN)/arrt-mav warm  # compile the planner kernels into numba's cache once (about a minute of CPU)
 	touch $(STAMP)
 
 # The main job on its embedded default: mock vehicle + daemon on loopback, a planning request,

@@ -288,19 +288,19 @@ def _visit_segment(a, b, g, mode, out):
     return best if mode == 2 else count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def seg_free(a, b, g) -> bool:
     """True if the closed segment a-b meets no box."""
     return _visit_segment(a, b, g, 0, g.stamp) == 0  # `out` is unused in this mode
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def first_blocking_box(a, b, g) -> int:
     """The box nearest to a among those the leg a-b hits (sorting phase of Algorithm 2), or -1."""
     return _visit_segment(a, b, g, 2, g.stamp)  # `out` is unused in this mode
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def point_box(p, g) -> int:
     """The lowest index of a box containing p (closed), or -1. Every box containing p is
     registered in p's cell, and a cell lists its boxes in ascending order."""

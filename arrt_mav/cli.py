@@ -481,6 +481,31 @@ def _run_bench(args: argparse.Namespace) -> int:
     return bench_main(args)
 
 
+def _add_warm(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("warm", help="compile every planner kernel into numba's cache (run once after install)",
+                       description="Compile (or load from numba's cache) every kernel the planners use, so no plan, "
+                       "request or timed search pays a compile. `make` runs it after install; the daemon runs its "
+                       "planner's part before READY=1. The cache is NUMBA_CACHE_DIR, else __pycache__ beside the "
+                       "installed sources.")
+    p.add_argument("--planner", action="append", metavar="NAME",
+                   help="only what this planner needs (repeatable; default: every planner)")
+    p.set_defaults(run=_run_warm)
+
+
+def _run_warm(args: argparse.Namespace) -> int:
+    import time
+
+    from arrt_mav.planners import registry
+    from arrt_mav.planners.warm_up import warm
+
+    for name in args.planner or []:
+        registry.get(name)  # an unknown name: exit 2 with the known ones
+    t0 = time.process_time()
+    seconds = warm(args.planner, lambda k, n, name: print(f"warm-up {k}/{n}: {name}", flush=True))
+    print(f"planner kernels ready: {seconds:.1f} s ({time.process_time() - t0:.1f} s CPU)")
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------------------- main
 
 
@@ -547,6 +572,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_demo(sub)
     _add_bench(sub)
     _add_systemd_unit(sub)
+    _add_warm(sub)
     return parser
 
 

@@ -221,3 +221,40 @@ def test_the_planner_gets_the_daemons_budget_as_its_deadline(mission):
     assert given.settings(mission).time_limit_s == 5.0
     with pytest.raises(DaemonConfigError, match="planner_time_limit_s: must be below plan_timeout_s"):
         config(plan_timeout_s=30.0, planner_time_limit_s=30.0)
+
+
+def test_warm_up_tells_each_step_and_a_leg_waits_for_it(mission, monkeypatch):
+    """The warm-up's steps are told in turn, then None; a leg asked meanwhile is planned only once
+    the warm-up is done, so its time counts from when planning starts."""
+    import threading
+
+    from arrt_mav.planners import warm_up
+
+    release = threading.Event()
+    order: list[str] = []
+    steps = (warm_up.WarmStep("first", lambda: order.append("first"), frozenset({"*"})),
+             warm_up.WarmStep("second", lambda: (release.wait(30), order.append("second")), frozenset({"*"})))
+    monkeypatch.setattr(warm_up, "STEPS", steps)
+    notes: list[str | None] = []
+
+    async def go():
+        pipeline = JobPipeline(config(), "visibility")
+        pipeline.on_warming = notes.append
+        warm = pipeline.open()
+        try:
+            await asyncio.sleep(0.2)
+            leg = asyncio.ensure_future(pipeline.plan(mission.world, np.array([1.0, 1.0, 1.0]),
+                                                      np.array([46.0, 10.0, 10.0]), 0, mission))
+            await asyncio.sleep(0.2)
+            assert not leg.done() and notes[-1] == "step 2 of 2, second"
+            release.set()
+            result = await leg
+            order.append("leg")
+            return await warm, result
+        finally:
+            pipeline.close()
+
+    seconds, leg = asyncio.run(go())
+    assert leg.ok and seconds > 0
+    assert notes == ["starting", "step 1 of 2, first", "step 2 of 2, second", None]
+    assert order == ["first", "second", "leg"]

@@ -155,6 +155,26 @@ def test_busy_then_serves_next(mission):
     assert jobs(feed(srv, cmd_int(mission, (46, 10, 10), request_id=2), now=2.5))
 
 
+def test_warming_up_refuses_with_its_step_then_the_same_request_id_is_served(mission):
+    srv = server(mission)
+    srv.warming_up = "step 1 of 2, the global stage"
+    out = feed(srv, cmd_int(mission, (50, 50, 50), request_id=4))
+    (ack,) = acks(out)
+    assert ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and ack.result_param2 == Reason.WARMING_UP == 21
+    assert "warming up (step 1 of 2, the global stage)" in texts(out) and not jobs(out)
+    srv.warming_up = None
+    # not remembered as a final: the retry with the same id plans instead of replaying the refusal
+    assert jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=4), now=1.0))
+
+
+def test_warming_up_refuses_a_sparse_mission_upload(mission):
+    srv = server(mission)
+    srv.warming_up = "starting"
+    out = feed(srv, mavlink.MAVLink_mission_count_message(SYS, COMP, 2, 0))
+    (mission_ack,) = sent(out, "MISSION_ACK")
+    assert mission_ack.type == mavlink.MAV_MISSION_DENIED and acks(out)[0].result_param2 == Reason.WARMING_UP
+
+
 def test_retransmitted_request_is_not_busy_and_final_is_replayed(mission):
     srv = server(mission)
     (job,) = jobs(feed(srv, cmd_int(mission, (50, 50, 50), request_id=3)))

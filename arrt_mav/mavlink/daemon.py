@@ -29,8 +29,9 @@ and the command line. One request at a time; the state machine refuses others wi
 Signals: SIGTERM / SIGINT stop cleanly (a running request gets FAILED SHUTTING_DOWN, MAVSDK is
 destroyed, exit 0); SIGHUP reloads the map file (a bad file is logged and the old map kept).
 systemd (Type=notify): READY=1 once the links are open, the map loaded and the planner
-warmed up; STATUS= says "waiting for autopilot" until the first autopilot heartbeat; WATCHDOG=1
-from the loop while it is healthy (loop lag below half the watchdog interval and no job stuck
+warmed up (`arrt_mav.planners.warm_up`; until then requests get WARMING_UP, and STATUS= and a
+STATUSTEXT say which step it is at); STATUS= says "waiting for autopilot" until the first
+autopilot heartbeat; WATCHDOG=1 from the loop while it is healthy (loop lag below half the watchdog interval and no job stuck
 past its time budget); STOPPING=1.
 
 Logs are one JSON object a line on stderr (``log_format: text`` for humans), with an
@@ -77,6 +78,7 @@ from arrt_mav.mavlink.requests import (
     Send,
     StartJob,
     VehicleState,
+    statustext,
 )
 from arrt_mav.mavlink.signing import Signer, load_key
 from arrt_mav.mavlink.mavsdk_session import MavsdkSession
@@ -146,6 +148,9 @@ class Daemon:
         self._tasks: list[asyncio.Task] = []
         self.planner_name = config.planner or mission.planner.algorithm
         self.pipeline = JobPipeline(config, self.planner_name)
+        self.pipeline.on_warming = self._on_warming
+        self._ready = False
+        self._warm_texts = 0
         self.requests_served = 0
         # links
         self.autopilot_link: Link | None = None
@@ -408,6 +413,21 @@ class Daemon:
         self.requests_served += 1
         self.apply(self.state.on_job_done(job.job_id, outcome, self.now()))
 
+    def _on_warming(self, note: str | None) -> None:
+        """The planner's warm-up moved on (`note` says to what) or ended (None). Meanwhile requests
+        get TEMPORARILY_REJECTED / WARMING_UP, and the GCS a STATUSTEXT per step."""
+        self.state.warming_up = note
+        if note is None:
+            if self._ready:  # a restarted worker is warm again
+                self.notify.notify("STATUS=serving")
+            return
+        self.notify.notify(f"STATUS=warming up the planner: {note}")
+        event("info", "planner_warming_up", step=note)
+        self._warm_texts += 1
+        for msg in statustext(mavlink.MAV_SEVERITY_INFO, f"arrt: warming up the planner: {note}",
+                              0xF000 + self._warm_texts % 0x0FFF):
+            self.send_to_gcs(msg)
+
     def _progress(self, job: PlanJob, percent: float, note: str = "") -> None:
         self.apply(self.state.on_job_progress(job.job_id, percent, self.now(), note))
 
@@ -461,6 +481,7 @@ class Daemon:
                   component_id=COMPONENT_ID, worker=self.config.worker, signing=self.signer is not None,
                   allowed_gcs_system_ids=list(self.config.allowed_gcs_system_ids or []), pid=os.getpid())
             status = "serving" if self._last_hb_s is not None else "waiting for autopilot"
+            self._ready = True
             self.notify.notify("READY=1", f"STATUS={status}")
             event("info", "ready", status=status)
             await self._stop.wait()
@@ -493,7 +514,6 @@ class Daemon:
     async def _wait_warm_up(self, warm: asyncio.Future) -> bool:
         """The planner imported and compiled before READY=1, so the first request pays no compile.
         False when a stop came first."""
-        self.notify.notify("STATUS=loading the planner")
         stop = asyncio.ensure_future(self._stop.wait())
         try:
             await asyncio.wait({warm, stop}, return_when=asyncio.FIRST_COMPLETED)
@@ -503,7 +523,7 @@ class Daemon:
             return False
         if warm.cancelled() or warm.exception() is not None:
             error = "cancelled" if warm.cancelled() else str(warm.exception())
-            event("error", "planner_warmup_failed", error=error)  # the first request will try again
+            event("error", "planner_warmup_failed", error=error)  # requests are served; they compile what they need
             return not self._stop.is_set()
         event("info", "planner_ready", planner=self.planner_name, compile_s=round(warm.result(), 3))
         return not self._stop.is_set()

@@ -12,10 +12,13 @@ mission from the autopilot through the daemon, prints it, writes OUT_DIR/demo-mi
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +27,8 @@ from arrt_mav.resources import shipped_mission
 ROOT = Path(__file__).resolve().parents[2]
 MAP = shipped_mission("paper-small")  # the checkout's missions/ or, installed, the wheel's copy
 GOAL_ENU_M = (50.0, 50.0, 50.0)
+#: How long the demo waits for the daemon's planner to warm up (a first start compiles it).
+WARM_UP_WAIT_S = 900.0
 
 
 def stop_daemon(proc: subprocess.Popen, timeout_s: float = 20.0) -> int:
@@ -35,6 +40,26 @@ def stop_daemon(proc: subprocess.Popen, timeout_s: float = 20.0) -> int:
         except subprocess.TimeoutExpired:
             proc.kill()
     return proc.wait()
+
+
+def request_when_ready(gcs: Any, goal: tuple[float, float, float], **request_kw: Any) -> Any:
+    """The request, asked again while the daemon warms its planner up (WARMING_UP: a first start
+    compiles it; its steps are printed) or has not heard the vehicle yet, for up to
+    WARM_UP_WAIT_S; the answer."""
+    from arrt_mav.mavlink.requests import Reason
+
+    deadline = time.monotonic() + WARM_UP_WAIT_S
+    said = ""
+    while True:
+        result = gcs.request_plan(goal, timeout_s=120, **request_kw)
+        waiting = result.reason in (Reason.WARMING_UP, Reason.NO_VEHICLE, Reason.NO_POSITION)
+        if not waiting or time.monotonic() > deadline:
+            return result
+        text = re.sub(r"^(arrt: )?req \d+: ", "", result.texts[-1] if result.texts else result.reason_name())
+        if text != said:
+            print(f"  daemon: {text}", flush=True)
+            said = text
+        time.sleep(0.5)
 
 
 def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike = MAP, autopilot: str = "px4") -> int:
@@ -73,8 +98,7 @@ def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike 
                     shown.append(percent)
                     print(f"  progress {percent:3d} %", flush=True)
 
-            result = gcs.request_plan_when_vehicle_known((lat, lon, alt), wait_s=60, pause_s=0.3, timeout_s=120,
-                                                         on_progress=show)
+            result = request_when_ready(gcs, (lat, lon, alt), on_progress=show)
             for text in result.texts:
                 print(f"  STATUSTEXT {text}")
             print(f"final: {result.result_name} (reason {result.reason} {result.reason_name()}) "

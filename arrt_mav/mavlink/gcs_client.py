@@ -274,13 +274,15 @@ class GcsClient:
     def request_plan_when_vehicle_known(self, goal: Sequence[float], *, wait_s: float = 60.0, pause_s: float = 0.2,
                                         **request_kw: Any) -> RequestResult:
         """:meth:`request_plan`, asked again while the daemon answers NO_VEHICLE or NO_POSITION (it
-        has not yet heard the vehicle or its position), for up to `wait_s`; the last answer."""
+        has not yet heard the vehicle or its position) or WARMING_UP (its planner is still being
+        compiled), for up to `wait_s`; the last answer."""
         from arrt_mav.mavlink.requests import Reason
 
         deadline = time.monotonic() + wait_s
         while True:
             result = self.request_plan(goal, **request_kw)
-            if result.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE) or time.monotonic() > deadline:
+            if (result.reason not in (Reason.NO_POSITION, Reason.NO_VEHICLE, Reason.WARMING_UP)
+                    or time.monotonic() > deadline):
                 return result
             time.sleep(pause_s)
 

@@ -86,18 +86,13 @@ def plan_leg(world: World, start_m: tuple, goal_m: tuple, planner_name: str, set
     return LegResult(True, path.tolist(), float(result.cost_m), time.perf_counter() - t0)
 
 
-def warm_up(planner_name: str) -> float:
-    """Import the planner and solve one tiny leg around one box in the worker, so numba compiles
-    (or loads from its cache) every kernel before the first request; the seconds it took."""
-    from arrt_mav.planners import registry
-    from arrt_mav.planners.base import PlannerSettings, Problem
-    from arrt_mav.world import Box
-
-    t0 = time.perf_counter()
-    world = World((0.0, 0.0, 0.0), (10.0, 10.0, 10.0), (Box("warm-up", (4.0, 4.0, 0.0), (6.0, 6.0, 6.0)),), 0.0)
-    settings = PlannerSettings(population=4, iterations=2, stations=2)
-    registry.get(planner_name).solve(Problem(world, (1.0, 1.0, 1.0), (9.0, 9.0, 1.0)), settings, np.random.default_rng(0))
-    return time.perf_counter() - t0
+def _log_warm_up(warm: asyncio.Future) -> None:
+    if warm.cancelled():
+        return
+    if warm.exception() is not None:
+        event("error", "planner_warmup_failed", error=str(warm.exception()))
+    else:
+        event("info", "planner_ready", compile_s=round(warm.result(), 3))
 
 
 class JobFailed(Exception):
@@ -202,13 +197,41 @@ class JobPipeline:
         self.planner_name = planner_name
         self._pool: concurrent.futures.Executor | None = None
         self.airframe = Airframe(config.vehicle_radius_m, config.position_uncertainty_m)
+        self.warm: asyncio.Future | None = None  # the worker's warm-up (arrt_mav.planners.warm_up)
+        #: Told what the warm-up is doing, in words, before each step, and None once it ended.
+        self.on_warming: Callable[[str | None], None] = lambda note: None
 
     # ------------------------------------------------------------ pool
 
     def open(self) -> asyncio.Future:
-        """Start the worker; returns the warm-up's future (imports and compiles the planner)."""
+        """Start the worker; returns the warm-up's future (imports and compiles the planner; the
+        seconds it took)."""
         self._pool = make_pool(self.config.worker)
-        return asyncio.get_running_loop().run_in_executor(self._pool, warm_up, self.planner_name)
+        return self._start_warm_up()
+
+    def _start_warm_up(self) -> asyncio.Future:
+        if self.warm is not None:
+            self.warm.cancel()
+        self.warm = asyncio.ensure_future(self._warm_up(self._pool))
+        self.on_warming("starting")
+        return self.warm
+
+    async def _warm_up(self, pool: concurrent.futures.Executor) -> float:
+        """The warm-up steps of the planner, one worker call each (so progress can be told). No
+        request runs meanwhile (they get WARMING_UP), so no request's deadline can stop it."""
+        from arrt_mav.planners import warm_up
+
+        loop = asyncio.get_running_loop()
+        steps = warm_up.steps_for([self.planner_name])
+        t0 = time.monotonic()
+        try:
+            for k, step in enumerate(steps):
+                self.on_warming(f"step {k + 1} of {len(steps)}, {step.name}")
+                await loop.run_in_executor(pool, warm_up.run_step, warm_up.STEPS.index(step))
+        finally:
+            if asyncio.current_task() is self.warm:  # not one cancelled by a newer warm-up
+                self.on_warming(None)
+        return time.monotonic() - t0
 
     def close(self) -> None:
         close_pool(self._pool)  # a leg still being planned must not hold up the exit
@@ -218,7 +241,8 @@ class JobPipeline:
         pool = self._pool
         self._pool = make_pool(self.config.worker)
         close_pool(pool)
-        self._pool.submit(warm_up, self.planner_name)  # the next request need not import and compile
+        self._start_warm_up()  # the next request need not import and compile (it gets WARMING_UP meanwhile)
+        self.warm.add_done_callback(_log_warm_up)
         event("warning", "planner_worker_restarted")
 
     def budget_s(self, job: PlanJob) -> float:
@@ -489,6 +513,8 @@ class JobPipeline:
     async def plan(self, world: World, a: np.ndarray, b: np.ndarray, seed: int, mission: Mission) -> LegResult:
         if self._pool is None:
             self._pool = make_pool(self.config.worker)
+        if self.warm is not None and not self.warm.done():
+            await asyncio.wait({self.warm})  # the leg's time starts when the worker is free to plan it
         loop = asyncio.get_running_loop()
         fut = loop.run_in_executor(self._pool, plan_leg, world, tuple(map(float, a)), tuple(map(float, b)),
                                    self.planner_name, self.settings(mission), seed)

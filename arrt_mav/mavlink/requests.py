@@ -89,6 +89,7 @@ class Reason(IntEnum):
     EMPTY_MISSION = 18  # a sparse mission without any waypoint
     MISSION_RUNNING = 19  # the vehicle is flying a mission; replacing it needs param2 = 1 (see replace_in_flight)
     SENDER_NOT_ALLOWED = 20  # the sender's system id is the vehicle's own, or not in allowed_gcs_system_ids
+    WARMING_UP = 21  # the planner is still being loaded and compiled (before READY=1); retry in a few seconds
 
 
 #: MAV_RESULT of the final COMMAND_ACK for each reason.
@@ -114,6 +115,7 @@ REASON_RESULT: dict[Reason, int] = {
     Reason.EMPTY_MISSION: mavlink.MAV_RESULT_DENIED,
     Reason.MISSION_RUNNING: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
     Reason.SENDER_NOT_ALLOWED: mavlink.MAV_RESULT_DENIED,
+    Reason.WARMING_UP: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
 }
 
 #: MAV_MISSION_RESULT put in the final MISSION_ACK of a sparse upload that is refused.
@@ -131,6 +133,7 @@ REASON_MISSION_RESULT: dict[Reason, int] = {
     Reason.SHUTTING_DOWN: mavlink.MAV_MISSION_DENIED,
     Reason.MISSION_RUNNING: mavlink.MAV_MISSION_DENIED,
     Reason.SENDER_NOT_ALLOWED: mavlink.MAV_MISSION_DENIED,
+    Reason.WARMING_UP: mavlink.MAV_MISSION_DENIED,
 }
 
 RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_RESULT"].items()}
@@ -141,7 +144,7 @@ RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_RESULT"].items()}
 TRANSIENT_REASONS = frozenset({
     Reason.BUSY, Reason.NO_VEHICLE, Reason.NO_POSITION, Reason.MISSION_RUNNING, Reason.SHUTTING_DOWN,
     Reason.START_INVALID, Reason.UPLOAD_FAILED, Reason.UPLOAD_TIMEOUT, Reason.VERIFY_MISMATCH,
-    Reason.INTERNAL_ERROR, *([Reason.WARMING_UP] if hasattr(Reason, "WARMING_UP") else []),
+    Reason.INTERNAL_ERROR, Reason.WARMING_UP,
 })
 
 _GLOBAL_REL_FRAMES = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT)
@@ -390,6 +393,8 @@ class RequestServer:
         self._text_id = 0
         self._shutting_down = False
         self._limiter = ReplyLimiter()
+        #: While the planner warms up: what it is doing, in words (the daemon sets it; None = warm).
+        self.warming_up: str | None = None
 
     # ---------------------------------------------------------------- state
 
@@ -585,6 +590,8 @@ class RequestServer:
             raise RequestRefused(Reason.SHUTTING_DOWN, "daemon stopping")
         if self._running is not None:
             raise RequestRefused(Reason.BUSY, f"busy with request {self._running.job.request_id}; retry later")
+        if self.warming_up is not None:
+            raise RequestRefused(Reason.WARMING_UP, f"planner warming up ({self.warming_up}); retry in a few s")
         if not self._link_up:
             raise RequestRefused(Reason.NO_VEHICLE, "no autopilot heartbeat; retry later")
 

@@ -146,24 +146,30 @@ def detour_leg(a, b, g, blo, bhi, margin):
 
 
 @njit(cache=True)
+def relocate_point(point, g, blo, bhi, margin):
+    """Algorithm 1 in place for one point (3,): inside a box it moves to the nearest pushed-out corner."""
+    for _ in range(MAX_RELOCATIONS):
+        box = point_box(point, g)
+        if box < 0:
+            break
+        corners, n = detour_corners(box, point, point, g, blo, bhi, margin)
+        if n == 0:
+            break
+        best = 0
+        best_distance = np.inf
+        for i in range(n):
+            distance = _distance(point, corners[i])
+            if distance < best_distance:
+                best_distance = distance
+                best = i
+        point[:] = corners[best]
+
+
+@njit(cache=True)
 def relocate(points, g, blo, bhi, margin):
-    """Algorithm 1 in place: a point inside a box moves to the nearest pushed-out corner."""
+    """Algorithm 1 in place on every row of points (n, 3)."""
     for row in range(points.shape[0]):
-        for _ in range(MAX_RELOCATIONS):
-            box = point_box(points[row], g)
-            if box < 0:
-                break
-            corners, n = detour_corners(box, points[row], points[row], g, blo, bhi, margin)
-            if n == 0:
-                break
-            best = 0
-            best_distance = np.inf
-            for i in range(n):
-                distance = _distance(points[row], corners[i])
-                if distance < best_distance:
-                    best_distance = distance
-                    best = i
-            points[row] = corners[best]
+        relocate_point(points[row], g, blo, bhi, margin)
 
 
 @njit(cache=True)
@@ -230,7 +236,7 @@ def grow_stations(start, goal, steps, azimuth_noise, elevation_noise, keep_heigh
             current[2] = current[2] + step * np.sin(elevation)
             for axis in range(3):
                 current[axis] = min(max(current[axis], blo[axis]), bhi[axis])
-            relocate(current.reshape(1, 3), g, blo, bhi, margin)
+            relocate_point(current, g, blo, bhi, margin)
             out[wolf, k + 1] = current
         out[wolf, dim + 1] = goal
     return out
