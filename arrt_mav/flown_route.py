@@ -45,7 +45,7 @@ from arrt_mav.mission import (
     MissionItem,
     items_to_stations,
 )
-from arrt_mav.planners.base import PlanResult
+from arrt_mav.planners.base import PlanResult, no_path_words
 from arrt_mav.world import Origin, World
 
 DEFAULT_TAKEOFF_ALT_M = 5.0
@@ -249,7 +249,9 @@ def build_flown_route(
         result = plan_leg(planning_world(world, a, b, planning_margin_m), a, b, k)
         legs.append(result)
         if result.status != "ok" or len(result.path_m) < 2:
-            raise NoRoomError(f"no collision-free path for leg {k + 1} from {_format(a)} to {_format(b)}", "leg", k)
+            why = no_path_words(result)
+            raise NoRoomError(f"no collision-free path for leg {k + 1} from {_format(a)} to {_format(b)}"
+                              + (f": {why}" if why else ""), "leg", k)
         route.append(np.asarray(result.path_m, dtype=float)[1:])
     planned = np.vstack(route)
     landing = landing_point(world, goals[-1]) if EndAction(end_action) is EndAction.LAND else None

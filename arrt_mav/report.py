@@ -32,6 +32,7 @@ def vehicle_json(plan: VehiclePlan) -> dict:
         "flown": _points(plan.flown.points_m) if ok else [],
         "takeoff_climb_m": plan.flown.takeoff.climb_m if ok and plan.flown.takeoff else None,
         "reason": None if ok else plan.reason,
+        "no_path_reason": None if ok else plan.result.stats.get("no_path_reason"),  # disconnected | deadline | budget
         "time_s": float(plan.result.time_s),
         "convergence": [_finite(c) for c in plan.result.convergence],
         "winner": plan.result.stats.get("winner_source"),  # which candidate won: adapted-rrt | global | None

@@ -22,7 +22,9 @@ def test_plan_json_contract(capsys):
     for v in out["vehicles"]:
         assert v["status"] == "ok"
         assert set(v) == {"id", "status", "cost", "stations", "flown", "takeoff_climb_m", "reason", "time_s",
-                          "convergence", "winner", "times_s", "launch_time_s", "early_s", "late_s"}
+                          "convergence", "winner", "times_s", "launch_time_s", "early_s", "late_s",
+                          "no_path_reason"}
+        assert v["no_path_reason"] is None
         assert len(v["convergence"]) == 40 and v["cost"] > 0 and v["reason"] is None
         assert all(len(s) == 3 for s in v["stations"])
     uav1 = out["vehicles"][0]
@@ -170,8 +172,11 @@ def test_no_path_exit_3(tmp_path, capsys):
     mission.write_text(f"name: sealed\nbounds: {{min: [0, 0, 0], max: [10, 10, 10]}}\nobstacles: [{boxes}]\n"
                        "vehicles: [{id: u, start: [1, 1, 1], goal: [5, 5, 5]}]\n")
     assert main(["plan", str(mission), "--json", "--iterations", "3"]) == 3
-    out = json.loads(capsys.readouterr().out)
-    assert out["vehicles"][0]["status"] == "no_path" and out["vehicles"][0]["cost"] is None
+    captured = capsys.readouterr()
+    vehicle = json.loads(captured.out)["vehicles"][0]
+    assert vehicle["status"] == "no_path" and vehicle["cost"] is None
+    # the global stage proves the goal sealed off, and the message says so in words
+    assert vehicle["no_path_reason"] == "disconnected" and "not connected in the planning world" in captured.err
 
 
 def test_show_mission_and_plan(tmp_path, capsys):

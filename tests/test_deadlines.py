@@ -34,7 +34,7 @@ def test_population_planners_return_their_best_so_far(algorithm: str, refine: bo
         assert result.cost_m >= full.cost_m - 1e-9
         assert result.stats.get("refined_candidates", 0) == 0  # no time left to refine
     else:
-        assert result.status == "no_path"
+        assert result.status == "no_path" and result.stats["no_path_reason"] == "deadline"
     assert "timed_out" not in full.stats
 
 
@@ -54,6 +54,7 @@ def test_a_problem_without_a_path_found_in_time_is_no_path() -> None:
     problem = Problem(world, np.array([0.0, 0.0, 0.0]), np.array([100.0, 100.0, 0.0]))
     result = registry.get("rrt-star").solve(problem, PlannerSettings(time_limit_s=TINY_S), np.random.default_rng(0))
     assert result.status == "no_path" and np.isinf(result.cost_m) and len(result.path_m) == 0
+    assert result.stats["no_path_reason"] == "deadline"
 
 
 def _city_100_problem() -> Problem:
@@ -71,6 +72,7 @@ def test_the_visibility_planner_stops_at_its_deadline() -> None:
     settings = PlannerSettings(time_limit_s=TINY_S, options={"edge_spacing_m": 5.0})
     result = registry.get("visibility").solve(_city_100_problem(), settings, np.random.default_rng(0))
     assert result.status == "no_path" and result.stats["reason"] == "time limit reached"
+    assert result.stats["no_path_reason"] == "deadline"
 
 
 def test_the_visibility_planner_within_its_deadline_finds_the_graphs_shortest_path() -> None:
@@ -82,3 +84,18 @@ def test_the_visibility_planner_within_its_deadline_finds_the_graphs_shortest_pa
     assert path_collision_free(problem.world, bounded.path_m)
     # one slid edge sequence against several: never shorter, and the same graph path underneath
     assert unbounded.cost_m - 1e-9 <= bounded.cost_m <= unbounded.cost_m * 1.01
+
+
+def test_adapted_rrt_cut_by_the_deadline_in_its_global_stage_says_deadline(monkeypatch) -> None:
+    """No candidate of the method and the global stage stopped by the user's clock: 'deadline'.
+    Without a deadline the same problem is solved: no clock of its own decides it."""
+    from arrt_mav.planners import adapted_rrt
+
+    problem = _city_100_problem()
+    settings = PlannerSettings(population=4, iterations=1, time_limit_s=TINY_S)
+    monkeypatch.setattr(adapted_rrt._Archive, "offer", lambda self, cost, path: None)  # the method finds nothing
+    result = registry.get("adapted-rrt-exgwo").solve(problem, settings, np.random.default_rng(0))
+    assert result.status == "no_path" and result.stats["no_path_reason"] == "deadline"
+    untimed = registry.get("adapted-rrt-exgwo").solve(problem, PlannerSettings(population=4, iterations=1),
+                                                      np.random.default_rng(0))
+    assert untimed.status == "ok" and untimed.stats["winner_source"] == "global"

@@ -111,3 +111,18 @@ def test_coarse_pairs_are_shorter_on_denser_maps_and_capped():
     lengths = [coarse_pair_length_m(world, n) for n in (10, 10_000, 100_000, 1_000_000)]
     assert lengths[0] == cap
     assert lengths[1] > lengths[2] > lengths[3] > 0
+
+
+def test_the_whole_world_search_stops_on_its_pop_budget_with_the_reason():
+    """A work budget, not a clock: too few pops end it with stopped = "budget", whatever the machine."""
+    from arrt_mav.planners import global_stage
+
+    case = hard.hard_case("hard-city-100")
+    v = case.vehicles[0]
+    world = World(case.bounds_min_m, case.bounds_max_m, case.boxes, case.clearance_m)
+    start, goal = np.array(v.start_m, float), np.array(v.goal_m, float)
+    found = global_stage.whole_world_search(world, start, goal)
+    assert found.path_m is not None and found.stopped is None and 0 < found.pops <= global_stage.coarse_pop_budget(
+        global_stage.coarse_nodes(world))
+    starved = global_stage.whole_world_search(world, start, goal, max_pops=10)
+    assert starved.path_m is None and starved.stopped == "budget" and starved.pops == 10

@@ -87,7 +87,7 @@ def compute_reference(map_name: str, vehicle_id: str, cache_root: Path) -> Refer
         spacing = default_edge_spacing_m(mission.world)
         path = whole_world_path(
             mission.world, start, goal, spacing_m=spacing, max_pair_length_m=COARSE_PAIR_SPACINGS * spacing,
-            weight=1.0, deadline_s=t0 + GLOBAL_TIME_S,
+            weight=1.0, deadline_s=t0 + GLOBAL_TIME_S, max_pops=sys.maxsize,  # a reference: only its own clock
         )
         if path is not None:
             refined = refine_path(path, mission.world)

@@ -65,13 +65,14 @@ class LegResult:
     cost_m: float
     time_s: float
     error: str = ""
+    why: str = ""  # no path: why, in words (planners.base.NO_PATH_WORDS)
 
 
 def plan_leg(world: World, start_m: tuple, goal_m: tuple, planner_name: str, settings: Any, seed: int) -> LegResult:
     """One leg with a registered planner. A top-level function: it runs in a worker process."""
     from arrt_mav.collision import path_collision_free
     from arrt_mav.planners import registry
-    from arrt_mav.planners.base import Problem
+    from arrt_mav.planners.base import Problem, no_path_words
 
     t0 = time.perf_counter()
     try:
@@ -80,7 +81,7 @@ def plan_leg(world: World, start_m: tuple, goal_m: tuple, planner_name: str, set
         return LegResult(False, [], math.inf, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
     path = np.asarray(result.path_m, dtype=float)
     if result.status != "ok" or len(path) < 2:
-        return LegResult(False, [], math.inf, time.perf_counter() - t0, "no_path")
+        return LegResult(False, [], math.inf, time.perf_counter() - t0, "no_path", no_path_words(result))
     if not path_collision_free(world, path):
         return LegResult(False, [], math.inf, time.perf_counter() - t0, "planner returned a colliding path")
     return LegResult(True, path.tolist(), float(result.cost_m), time.perf_counter() - t0)
@@ -372,7 +373,8 @@ class JobPipeline:
                     break
             if not leg.ok:
                 if leg.error == "no_path":
-                    raise JobFailed(Reason.NO_PATH, f"no collision-free path for leg {i + 1} to {format_point(b)}")
+                    why = f": {leg.why}" if leg.why else ""
+                    raise JobFailed(Reason.NO_PATH, f"no collision-free path for leg {i + 1} to {format_point(b)}{why}")
                 raise JobFailed(Reason.INTERNAL_ERROR, f"leg {i + 1}: {leg.error}")
             route.extend(np.asarray(p, dtype=float) for p in leg.path_m[1:])
             event("info", "leg_planned", job_id=job.job_id, leg=i + 1, cost_m=round(leg.cost_m, 3),

@@ -272,10 +272,12 @@ def _bend_chain(parent, n):
     return out
 
 
-def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, weight=1.0, deadline_s=None):
-    """Bend nodes (indices into points) of a shortest graph path start -> goal, in order;
-    [-1] when the graph does not connect them, [-2] when `deadline_s` (a perf_counter instant;
-    None: none) passed first (the clock is read every POPS_PER_SLICE pops).
+def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, weight=1.0, deadline_s=None,
+               max_pops=None):
+    """(bends, pops): bend nodes (indices into points) of a shortest graph path start -> goal, in
+    order, and the pairs popped; bends [-1] when the graph does not connect them, [-2] when
+    `deadline_s` (a perf_counter instant; None: none) passed first (the clock is read every
+    POPS_PER_SLICE pops), [-3] when `max_pops` pops (None: no limit) did not reach the goal.
 
     The graph is `visible_pairs`' over the nodes plus start and goal (joined to every visible,
     tangency-screened node at any length). Lazy A* with the straight-line distance to the goal
@@ -288,19 +290,24 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, w
     the nodes in the 27 grid cubes (side: that length) around its own. The queue is a binary
     heap over arrays of every screened pair leaving an expanded node, 16 bytes a pair. The
     search runs in compiled slices so that the deadline is read in Python (numba's objmode
-    and its disk cache do not mix safely)."""
+    and its disk cache do not mix safely); the pop budget is work, the same on any machine."""
     n = points.shape[0]
     state = _astar_setup(points, start, goal, max_length_sq, float(weight))
     pts, h, parent, closed, origin, shape, cell_start, cell_nodes, keys, pairs = state
     size = 1
+    pops = 0
     while True:
+        slice_pops = POPS_PER_SLICE if max_pops is None else min(POPS_PER_SLICE, max_pops - pops)
+        if slice_pops <= 0:
+            return np.full(1, -3, dtype=np.int64), pops
         status, keys, pairs, size = _astar_run(
             pts, h, parent, closed, origin, shape, cell_start, cell_nodes, keys, pairs, size,
-            sides, node_edge, max_length_sq, check, g, POPS_PER_SLICE,
+            sides, node_edge, max_length_sq, check, g, slice_pops,
         )
+        pops += slice_pops  # a slice that ended the search may have popped fewer: an upper bound
         if status == 0:
-            return _bend_chain(parent, n)
+            return _bend_chain(parent, n), pops
         if status == 1:
-            return np.full(1, -1, dtype=np.int64)
+            return np.full(1, -1, dtype=np.int64), pops
         if deadline_s is not None and time.perf_counter() >= deadline_s:
-            return np.full(1, -2, dtype=np.int64)
+            return np.full(1, -2, dtype=np.int64), pops

@@ -29,8 +29,15 @@ first, beside only the method's best (`REFINE_BESIDE_COARSE`: the coarse path wo
 run, and each refine of a long path costs 0.05-0.3 s). Otherwise the best few distinct
 Adapted-RRT paths are post-optimised (refine.py). The shortest is kept, `stats["winner_source"]`
 says which won, and the convergence curve ends with the reported cost. Without it (`--paper`)
-the result is the method alone. Options `global_stage` (bool) and `global_time_s` bound the
-stage.
+the result is the method alone. Option `global_stage` (bool) turns the stage off; its budgets
+are work (`global_max_rounds` rounds; `global_max_pops` pops of the whole-world search, None =
+sized from the map's graph), never time, so a mission and seed give the same route on any
+machine; only `settings.time_limit_s`, the user's deadline, is a clock.
+
+When there is no path, `stats["no_path_reason"]` says why: "disconnected" (the global stage
+proved start and goal apart in the planning world), "deadline" (the user's time limit ended the
+search first) or "budget" (a work budget ended it: the global stage's, or no candidate of the
+method could be mended).
 """
 
 from __future__ import annotations
@@ -46,7 +53,7 @@ from arrt_mav.metaheuristics.schedules import A_SCHEDULES
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, path_length_m
 from arrt_mav.planners.checker import WorldChecker
 from arrt_mav.planners.finish import Deadline, finish_plan, problem_checker
-from arrt_mav.planners.global_stage import global_shortest_path
+from arrt_mav.planners.global_stage import DEFAULT_MAX_ROUNDS, GlobalResult, global_shortest_path
 from arrt_mav.planners.obstacle_management import ObstacleManager
 from arrt_mav.planners.registry import register
 
@@ -61,7 +68,6 @@ ANGLE_READINGS = ("drawn", "optimised")
 # for GWO and Ex-GWO, drawn ones for I-GWO; a tie on the hard maps.
 DEFAULT_ANGLES = {"gwo": "optimised", "igwo": "drawn", "exgwo": "optimised"}
 DEFAULT_MEAN_OF = "new"
-GLOBAL_STAGE_TIME_S = 2.0  # the global stage's own budget (within settings.time_limit_s)
 
 
 @dataclass(frozen=True)
@@ -75,7 +81,8 @@ class AdaptedRrtOptions:
     angles: str = "drawn"  # "drawn" (Eqs. 22-23) or "optimised" (search variables, +-beta*a); default per variant
     mean_of: str = DEFAULT_MEAN_OF  # I-GWO / Ex-GWO Eqs. 15, 18: mean of the "new" or "current" positions
     global_stage: bool = True  # default mode only: add the complete global stage's candidate
-    global_time_s: float = GLOBAL_STAGE_TIME_S
+    global_max_rounds: int = DEFAULT_MAX_ROUNDS  # inclusion rounds (global_stage.py)
+    global_max_pops: int | None = None  # pops of the whole-world search; None = sized from the map
 
     @classmethod
     def from_settings(cls, variant: str, settings: PlannerSettings) -> "AdaptedRrtOptions":
@@ -222,16 +229,19 @@ def finish_with_global_stage(
     candidates are the method's alone. In default mode the convergence curve ends with the
     reported (refined) cost."""
     sources = [source] * len(candidates)
+    found = None
     if settings.refine and options.global_stage:
-        budget = options.global_time_s
+        remaining_s = None
         if settings.time_limit_s is not None:
-            budget = min(budget, max(0.0, settings.time_limit_s - deadline.elapsed_s()))
+            remaining_s = max(0.0, settings.time_limit_s - deadline.elapsed_s())
         found = global_shortest_path(
-            problem.world, problem.start_m, problem.goal_m, time_limit_s=budget, checker=checker,
+            problem.world, problem.start_m, problem.goal_m, time_limit_s=remaining_s, checker=checker,
+            max_rounds=options.global_max_rounds, max_pops=options.global_max_pops,
         )
         stats["global_stage"] = {
             "found": found.path_m is not None, "certified": found.certified, "connected": found.connected,
             "rounds": found.rounds, "boxes_included": found.boxes_included, "time_s": found.time_s,
+            "stopped": found.stopped, "pops": found.pops,
         }
         if found.certified:  # the optimum (global_stage.py): refining the others cannot beat it
             candidates, sources = [found.path_m], ["global"]
@@ -246,7 +256,19 @@ def finish_with_global_stage(
         result.stats["winner_source"] = sources[result.stats["winner"]]
     if settings.refine and result.status == "ok":
         result = replace(result, convergence=(*result.convergence, result.cost_m))
+    if result.status != "ok":
+        result.stats["no_path_reason"] = no_path_reason(found, result.stats)
     return result
+
+
+def no_path_reason(found: GlobalResult | None, stats: dict) -> str:
+    """Why the default mode found no path: "disconnected" when the global stage proved start and
+    goal apart, "deadline" when the user's time limit cut the search, else "budget"."""
+    if found is not None and not found.connected:
+        return "disconnected"
+    if stats.get("timed_out") or (found is not None and found.stopped == "deadline"):
+        return "deadline"
+    return "budget"
 
 
 class StraightMended:

@@ -73,6 +73,19 @@ def path_length_m(path_m: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
+#: `PlanResult.stats["no_path_reason"]` in words, for messages.
+NO_PATH_WORDS = {
+    "disconnected": "start and goal are not connected in the planning world",
+    "deadline": "the time limit ended the search before it found one",
+    "budget": "the search's work budget ended before it found one (more population or iterations may)",
+}
+
+
+def no_path_words(result: "PlanResult") -> str:
+    """Why `result` has no path, in words ("" when it does not say)."""
+    return NO_PATH_WORDS.get(str(result.stats.get("no_path_reason")), "")
+
+
 def no_path(time_s: float = 0.0, convergence: tuple[float, ...] = (), **stats: object) -> PlanResult:
     return PlanResult("no_path", np.zeros((0, 3)), float("inf"), convergence, time_s, dict(stats))
 

@@ -5,7 +5,9 @@ the idea of OMPL's termination condition — and hands its candidates, best firs
 `finish_plan`: with `settings.refine` each is post-optimised (refine.py) while time remains
 and the shortest kept; the winner must pass the world checker's final check (both
 independent checkers, the bounds, the 1e-6 m margin); the result says which candidate won.
-No candidate means `no_path`.
+No candidate means `no_path`, with `stats["no_path_reason"]` "deadline" (the user's time limit
+ended the search) or "budget" (its iterations or samples ended without one); a planner that
+proves start and goal apart says "disconnected".
 """
 
 from __future__ import annotations
@@ -57,7 +59,8 @@ def finish_plan(
     candidates = [np.asarray(c, dtype=float) for c in candidates if c is not None]
     if deadline.expired():
         stats["timed_out"] = True
-    if not candidates:
+    if not candidates:  # the search's budget ended (its iterations, samples) or the user's deadline did
+        stats.setdefault("no_path_reason", "deadline" if stats.get("timed_out") else "budget")
         return no_path(deadline.elapsed_s(), convergence, **stats)
     best_path, best_cost, winner = candidates[0], path_length_m(candidates[0]), 0
     stats["paper_cost_m"] = best_cost

@@ -37,8 +37,13 @@ once per world), pairs only up to a length within which a node meets about `COAR
 others (`coarse_pair_length_m`: 96 m on the 1,000-building city, 45 m on the 10,000), and weighted
 A* (`COARSE_WEIGHT`): its path is at most that factor longer than the coarse graph's shortest, and
 it expands a fraction of the nodes where many routes are nearly as short. Its path is a
-candidate for refine, not certified. When the time budget or the round limit runs out first,
-there is no path from this stage and the caller relies on its other candidates.
+candidate for refine, not certified.
+
+Budgets are work, never time, so the same problem gives the same answer on any machine and
+under any load: at most `max_rounds` inclusion rounds, and the whole-world search pops at most
+`coarse_pop_budget` pairs (COARSE_POPS_PER_NODE per coarse node: sized from the map). Only a
+deadline the user gave (`time_limit_s`) is a clock. When one runs out first, there is no path
+from this stage (`stopped` says which) and the caller relies on its other candidates.
 """
 
 from __future__ import annotations
@@ -50,7 +55,15 @@ import numpy as np
 
 from arrt_mav.collision import cached_per_world
 from arrt_mav.planners.checker import WorldChecker, world_checker
-from arrt_mav.planners.visibility import GraphNodes, default_edge_spacing_m, graph_nodes, graph_path_m, shortest_path_m
+from arrt_mav.planners.visibility import (
+    GraphNodes,
+    GraphSearch,
+    default_edge_spacing_m,
+    graph_nodes,
+    graph_path_m,
+    graph_search,
+    shortest_path_m,
+)
 from arrt_mav.world import World
 
 DEFAULT_MAX_ROUNDS = 64
@@ -60,6 +73,7 @@ COARSE_SPACING_DEFAULTS = 1.7  # the coarse graph's edge spacing, in default spa
 COARSE_PAIR_SPACINGS = 10.0  # the longest coarse pair, in default spacings
 COARSE_NEIGHBOURS = 500  # a coarse pair's length: a node meets about this many nodes within it
 COARSE_WEIGHT = 1.02  # weighted A* on the coarse graph (measured on the cities, docs/benchmarks.md)
+COARSE_POPS_PER_NODE = 16  # the whole-world search's work budget, pairs popped per coarse node: >= 6x the most the 1,000 and 10,000-building cities need (2.5)
 
 
 @dataclass(frozen=True)
@@ -70,6 +84,8 @@ class GlobalResult:
     rounds: int
     boxes_included: int
     time_s: float
+    stopped: str | None = None  # no path because "deadline" (the user's) or "budget" (rounds, pops) ran out
+    pops: int = 0  # pairs the whole-world search popped (its work)
 
 
 def _boxes_hit(checker: WorldChecker, path_m: np.ndarray) -> np.ndarray:
@@ -97,7 +113,17 @@ def coarse_pair_length_m(world: World, node_count: int) -> float:
     return min(radius_m, COARSE_PAIR_SPACINGS * default_edge_spacing_m(world))
 
 
-def whole_world_path(
+def coarse_pop_budget(nodes: GraphNodes) -> int:
+    """The whole-world search's work budget on a coarse graph: COARSE_POPS_PER_NODE pops a node."""
+    return COARSE_POPS_PER_NODE * (len(nodes.points_m) + 2)
+
+
+def whole_world_path(world: World, start_m: np.ndarray, goal_m: np.ndarray, **kw) -> np.ndarray | None:
+    """`whole_world_search(...).path_m`."""
+    return whole_world_search(world, start_m, goal_m, **kw).path_m
+
+
+def whole_world_search(
     world: World,
     start_m: np.ndarray,
     goal_m: np.ndarray,
@@ -106,17 +132,20 @@ def whole_world_path(
     max_pair_length_m: float | None = None,
     weight: float = COARSE_WEIGHT,
     deadline_s: float | None = None,
+    max_pops: int | None = None,
     checker: WorldChecker | None = None,
-) -> np.ndarray | None:
+) -> GraphSearch:
     """Weighted lazy A* over the whole world's coarse graph, every pair tested against every box
-    (module notes); None when the graph does not connect start and goal or `deadline_s` (a
-    perf_counter instant) passed first. Defaults: the dense-map branch's graph and weight;
-    the reference computation asks for a finer, longer-paired graph at weight 1. The bends are
-    not slid here: refine does that and more (measured: sliding first saves refine no time)."""
+    (module notes); no path when the graph does not connect start and goal, `deadline_s` (a
+    perf_counter instant) passed first, or `max_pops` pops (None: `coarse_pop_budget`) ran out.
+    Defaults: the dense-map branch's graph and weight; the reference computation asks for a
+    finer, longer-paired graph at weight 1. The bends are not slid here: refine does that and
+    more (measured: sliding first saves refine no time)."""
     nodes = coarse_nodes(world, spacing_m)
     pair_m = coarse_pair_length_m(world, len(nodes.points_m)) if max_pair_length_m is None else max_pair_length_m
-    return graph_path_m(
-        world, start_m, goal_m, nodes=nodes, max_pair_length_m=pair_m, weight=weight, deadline_s=deadline_s, world_checker=checker
+    return graph_search(
+        world, start_m, goal_m, nodes=nodes, max_pair_length_m=pair_m, weight=weight, deadline_s=deadline_s,
+        max_pops=coarse_pop_budget(nodes) if max_pops is None else max_pops, world_checker=checker,
     )
 
 
@@ -127,14 +156,17 @@ def global_shortest_path(
     *,
     time_limit_s: float | None = None,
     max_rounds: int = DEFAULT_MAX_ROUNDS,
+    max_pops: int | None = None,
     edge_spacing_m: float | None = None,
     checker: WorldChecker | None = None,
 ) -> GlobalResult:
     """The shortest free path by lazy obstacle inclusion (module notes). Start and goal must be free.
 
-    It gives up (path None, connected True) after `max_rounds` rounds or once `time_limit_s`
-    has passed (checked between rounds and inside the whole-world search). checker: the problem's (`Problem.checker`), else the
-    world's; the sub-worlds of the inclusion rounds have their own."""
+    It gives up (path None, connected True, `stopped` = "budget") after `max_rounds` rounds or
+    `max_pops` pops of the whole-world search (None: sized from its graph), or ("deadline") once
+    the user's `time_limit_s` has passed (checked between rounds and inside the whole-world
+    search). checker: the problem's (`Problem.checker`), else the world's; the sub-worlds of the
+    inclusion rounds have their own."""
     t0 = time.perf_counter()
     checker = world_checker(world) if checker is None else checker
     start = np.asarray(start_m, dtype=float)
@@ -145,8 +177,10 @@ def global_shortest_path(
         rounds += 1
         if edge_spacing_m is None and len(included) > COARSE_ABOVE_BOXES:  # dense: one whole-world search
             deadline_s = None if time_limit_s is None else t0 + time_limit_s
-            path = whole_world_path(world, start, goal, deadline_s=deadline_s, checker=checker)
-            return GlobalResult(path, False, True, rounds, len(world.boxes), time.perf_counter() - t0)
+            found = whole_world_search(world, start, goal, deadline_s=deadline_s, max_pops=max_pops, checker=checker)
+            return GlobalResult(found.path_m, False, found.stopped != "disconnected", rounds, len(world.boxes),
+                                time.perf_counter() - t0, None if found.stopped == "disconnected" else found.stopped,
+                                found.pops)
         sub = World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in sorted(included)), world.clearance_m)
         # The raw graph path first; only once it is free in the whole world are its bends slid
         # along their edges (several candidate edge sequences, on the sub-world's full graph),
@@ -169,5 +203,7 @@ def global_shortest_path(
         if not new:
             return GlobalResult(path, True, True, rounds, len(included), elapsed)
         included |= new
-        if rounds >= max_rounds or (time_limit_s is not None and elapsed >= time_limit_s):
-            return GlobalResult(None, False, True, rounds, len(included), elapsed)
+        if rounds >= max_rounds:
+            return GlobalResult(None, False, True, rounds, len(included), elapsed, "budget")
+        if time_limit_s is not None and elapsed >= time_limit_s:
+            return GlobalResult(None, False, True, rounds, len(included), elapsed, "deadline")

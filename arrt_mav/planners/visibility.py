@@ -264,7 +264,23 @@ def _endpoints(
     return start, goal, checker, None
 
 
-def graph_path_m(
+#: Why a graph search ended without a path (GraphSearch.stopped).
+STOPPED_BY = {-1: "disconnected", -2: "deadline", -3: "budget"}
+
+
+@dataclass(frozen=True)
+class GraphSearch:
+    path_m: np.ndarray | None  # (K, 3) start ... goal, or None
+    stopped: str | None  # None: a path; "disconnected" (the graph does not join them), "deadline", "budget"
+    pops: int  # pairs popped by the lazy A* (an upper bound within its last slice): its work
+
+
+def graph_path_m(world: World, start_m: np.ndarray, goal_m: np.ndarray, **kw) -> np.ndarray | None:
+    """`graph_search(...).path_m`: the path, or None."""
+    return graph_search(world, start_m, goal_m, **kw).path_m
+
+
+def graph_search(
     world: World,
     start_m: np.ndarray,
     goal_m: np.ndarray,
@@ -276,16 +292,18 @@ def graph_path_m(
     optimise: bool = False,
     weight: float = 1.0,
     deadline_s: float | None = None,
+    max_pops: int | None = None,
     nodes: GraphNodes | None = None,
     world_checker: WorldChecker | None = None,
-) -> np.ndarray | None:
+) -> GraphSearch:
     """The shortest path of the visibility graph start -> goal, by lazy A* whose pairs are
-    tested only when they come first to their node (`_visibility_kernels.astar_path`), or None. optimise=True:
+    tested only when they come first to their node (`_visibility_kernels.astar_path`). optimise=True:
     its bends then slid along their edges (this one edge sequence; `shortest_path_m` refines
     several). weight > 1: weighted A*, a path at most that many times the graph's shortest,
-    found much faster on dense maps. deadline_s (a `time.perf_counter()` instant): None once
-    it has passed. nodes: `graph_nodes(world, ...)` built before (the other node arguments are
-    then unused). world_checker: the problem's (`Problem.checker`), else the world's.
+    found much faster on dense maps. deadline_s (a `time.perf_counter()` instant) and max_pops
+    (pairs popped) end the search without a path once passed. nodes: `graph_nodes(world, ...)`
+    built before (the other node arguments are then unused). world_checker: the problem's
+    (`Problem.checker`), else the world's.
 
     The graph is the one `shortest_path_m` searches (same nodes, pairs, tangency screen, exact
     slab test), so the length is the same as its Dijkstra's (the path may differ among equal-length
@@ -293,21 +311,21 @@ def graph_path_m(
     ever tested, not all N^2 pairs. Start and goal must be free."""
     start, goal, checker, trivial = _endpoints(world, start_m, goal_m, world_checker)
     if trivial is not None:
-        return trivial if len(trivial) else None
+        return GraphSearch(trivial, None, 0) if len(trivial) else GraphSearch(None, "disconnected", 0)
     if nodes is None:
         spacing = default_edge_spacing_m(world) if edge_spacing_m is None else float(edge_spacing_m)
         nodes = graph_nodes(world, spacing, int(max_points_per_edge), gap_reach_m)
     limit = np.inf if max_pair_length_m is None else float(max_pair_length_m) ** 2
-    order = astar_path_kernel(
+    order, pops = astar_path_kernel(
         np.ascontiguousarray(nodes.points_m), np.ascontiguousarray(nodes.node_sides, dtype=float),
         np.ascontiguousarray(nodes.node_edge, dtype=np.int64), start, goal, limit, len(checker.lo_m) > 0, checker.grid,
-        weight, deadline_s,
+        weight, deadline_s, max_pops,
     )
     if len(order) == 1 and order[0] < 0:
-        return None
+        return GraphSearch(None, STOPPED_BY[int(order[0])], pops)
     if optimise:
-        return _slide_bends(world, nodes, order, start, goal)
-    return np.vstack([start, nodes.points_m[order], goal])
+        return GraphSearch(_slide_bends(world, nodes, order, start, goal), None, pops)
+    return GraphSearch(np.vstack([start, nodes.points_m[order], goal]), None, pops)
 
 
 # ------------------------------------------------------------------------- query
@@ -470,7 +488,8 @@ class VisibilityPlanner:
     `margin_fraction` (see `shortest_path_m`). Building a world's graph dominates the first
     query on it; later queries on the same world reuse it. With `time_limit_s` it searches the
     same graph by lazy A* instead (`graph_path_m`: the same shortest graph path, its one edge
-    sequence slid), which stops at the deadline with `no_path` (reason "time limit reached"):
+    sequence slid), which stops at the deadline with `no_path` (reason "time limit reached",
+    no_path_reason "deadline"):
     building the whole graph cannot be cut short."""
 
     name = "visibility"
@@ -484,6 +503,7 @@ class VisibilityPlanner:
         opts = settings.options
         graph = dict(edge_spacing_m=opts.get("edge_spacing_m"),
                      max_points_per_edge=int(opts.get("max_points_per_edge", DEFAULT_MAX_POINTS_PER_EDGE)))
+        stopped = "disconnected"
         if settings.time_limit_s is None:
             path = shortest_path_m(
                 problem.world, problem.start_m, problem.goal_m, **graph,
@@ -491,12 +511,13 @@ class VisibilityPlanner:
                 margin_fraction=float(opts.get("margin_fraction", DEFAULT_MARGIN_FRACTION)),
             )
         else:
-            path = graph_path_m(problem.world, problem.start_m, problem.goal_m, **graph, optimise=True,
-                                deadline_s=t0 + settings.time_limit_s, world_checker=problem_checker(problem))
+            found = graph_search(problem.world, problem.start_m, problem.goal_m, **graph, optimise=True,
+                                 deadline_s=t0 + settings.time_limit_s, world_checker=problem_checker(problem))
+            path, stopped = found.path_m, found.stopped
         elapsed = time.perf_counter() - t0
         if path is None:
-            timed_out = settings.time_limit_s is not None and elapsed >= settings.time_limit_s
-            return no_path(elapsed, reason="time limit reached" if timed_out else "start and goal are not connected")
+            reason = "time limit reached" if stopped == "deadline" else "start and goal are not connected"
+            return no_path(elapsed, reason=reason, no_path_reason=stopped)
         cost = path_length_m(path)
         return PlanResult("ok", path, cost, (cost,), elapsed, {"bends": len(path) - 2})
 
