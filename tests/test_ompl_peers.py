@@ -20,7 +20,9 @@ from arrt_mav.planners.edge_geometry import planning_box_arrays  # noqa: E402
 from arrt_mav.world import Box, World, load_mission  # noqa: E402
 
 from planner_checks import MISSIONS, assert_valid_plan, paper_problems  # noqa: E402
-FAST = PlannerSettings(population=10, iterations=10, refine=False, time_limit_s=0.04)
+# A work budget ends the search (the time limit only stops a hang), so a busy machine changes nothing.
+FAST = PlannerSettings(population=10, iterations=10, refine=False, time_limit_s=60.0,
+                       options={"max_edge_checks": 3000})
 
 
 def test_all_peers_are_registered() -> None:
@@ -36,12 +38,12 @@ def test_paper_maps_valid_paths(name: str, map_name: str) -> None:
         result = planner.solve(problem, FAST, np.random.default_rng(k))
         assert_valid_plan(result, problem, FAST.iterations)
         assert result.stats["ompl_status"] == "Exact solution"
-        assert result.time_s < 2.0
 
 
 def test_refine_is_applied_and_never_lengthens() -> None:
     problem = paper_problems("small")[0]
-    settings = PlannerSettings(population=10, iterations=5, refine=True, time_limit_s=0.03)
+    settings = PlannerSettings(population=10, iterations=5, refine=True, time_limit_s=60.0,
+                               options={"max_edge_checks": 3000})
     result = registry.get("ompl-rrtconnect").solve(problem, settings, np.random.default_rng(0))
     assert result.status == "ok"
     assert result.cost_m <= result.stats["paper_cost_m"] + 1e-9
@@ -82,6 +84,16 @@ def test_goal_inside_an_obstacle_is_no_path_without_planning() -> None:
     result = registry.get("ompl-bitstar").solve(problem, FAST, np.random.default_rng(0))
     assert result.status == "no_path"
     assert "goal" in result.stats["reason"]
+
+
+def test_the_edge_check_budget_ends_the_search_whatever_the_clock() -> None:
+    problem = paper_problems("small")[0]
+    settings = PlannerSettings(population=10, iterations=4, refine=False, time_limit_s=600.0,
+                               options={"max_edge_checks": 500})
+    result = registry.get("ompl-rrtstar").solve(problem, settings, np.random.default_rng(0))
+    # RRT* would use the whole 600 s; the budget ends it after its 500th check (OMPL checks a
+    # sample's near neighbours in one go, so it may overshoot by one sample's checks)
+    assert 500 <= result.stats["edge_checks"] < 2000
 
 
 def test_cost_trace_slots() -> None:

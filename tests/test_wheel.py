@@ -23,8 +23,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-# a fresh install compiles the numba kernels once (~20-60 s on a loaded machine): more than the default timeout
-pytestmark = [pytest.mark.wheel, pytest.mark.timeout(600)]
+# a fresh install compiles the numba kernels on its first plan (~40 s of CPU; minutes on a busy machine): the
+# timeouts here only stop a hang
+pytestmark = [pytest.mark.wheel, pytest.mark.timeout(1800)]
 SOURCE_FILES = ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md", "arrt_mav", "missions", "obstacles", "systemd")
 
 OWN_MISSION = """name: own
@@ -35,7 +36,7 @@ planner: {population: 8, iterations: 5}
 """
 
 
-def _run(args: list[str], cwd: Path, timeout_s: float = 120) -> subprocess.CompletedProcess:
+def _run(args: list[str], cwd: Path, timeout_s: float = 900) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     return subprocess.run(args, cwd=cwd, capture_output=True, text=True, timeout=timeout_s, env=env)
 
@@ -106,6 +107,6 @@ def test_the_wheel_works_from_an_empty_folder(installed, tmp_path):
 
 
 def test_the_wheel_runs_the_demo_from_an_empty_folder(installed, tmp_path):
-    demo = _run([str(installed / "arrt-mav"), "demo", "--out", "out"], cwd=tmp_path, timeout_s=240)
+    demo = _run([str(installed / "arrt-mav"), "demo", "--out", "out"], cwd=tmp_path)
     assert demo.returncode == 0, (demo.stdout[-1500:], demo.stderr[-1500:])
     assert (tmp_path / "out" / "demo-mission.plan").is_file()

@@ -10,7 +10,9 @@ not installed; the registry then simply has no `ompl-*` planners.
   broad phase and exact slab test). It is a Python `MotionValidator` subclass set on
   the SpaceInformation, so OMPL never samples along edges: its checks are exactly ours.
 - Budget: `settings.time_limit_s` (default DEFAULT_TIME_LIMIT_S); OMPL planners run on time,
-  not on population x iterations. RRT-Connect stops at its first solution, which
+  not on population x iterations. Option `max_edge_checks` adds a work budget (motion checks),
+  which ends the search first on any machine: tests use it so that a busy machine changes
+  nothing. RRT-Connect stops at its first solution, which
   `PathSimplifier.simplifyMax` then shortens; the asymptotically optimal planners use the
   whole budget.
 - Convergence: the budget is spent in `settings.iterations` consecutive `solve` calls of
@@ -107,16 +109,24 @@ class CostTrace:
     solution only when `solve` returns, so the budget is spent in `slots` consecutive `solve`
     calls (OMPL planners continue their search across calls) and the cost read after each."""
 
-    def __init__(self, budget_s: float, slots: int) -> None:
+    def __init__(self, budget_s: float, slots: int, edges: EdgeChecker | None = None,
+                 max_edge_checks: int | None = None) -> None:
         self.budget_s = budget_s
         self.slots = slots
         self.started_s = time.perf_counter()
         self.best: list[float] = []
+        self.edges = edges
+        self.max_edge_checks = max_edge_checks
+
+    def _work_done(self, share: float) -> bool:
+        return self.max_edge_checks is not None and self.edges.checks >= self.max_edge_checks * share
 
     def slot_deadline(self) -> Callable[[], bool]:
-        """A termination condition for the next slot: true once its instant has passed."""
-        end_s = self.started_s + self.budget_s * (len(self.best) + 1) / self.slots
-        return lambda: time.perf_counter() >= end_s
+        """A termination condition for the next slot: true once its instant has passed (or its
+        share of the edge checks has been made)."""
+        share = (len(self.best) + 1) / self.slots
+        end_s = self.started_s + self.budget_s * share
+        return lambda: time.perf_counter() >= end_s or self._work_done(share)
 
     def record(self, pdef: ob.ProblemDefinition) -> None:
         cost = float(pdef.getSolutionPath().length()) if pdef.hasExactSolution() else math.inf
@@ -124,7 +134,8 @@ class CostTrace:
 
     @property
     def done(self) -> bool:
-        return len(self.best) >= self.slots or time.perf_counter() - self.started_s >= self.budget_s
+        return (len(self.best) >= self.slots or time.perf_counter() - self.started_s >= self.budget_s
+                or self._work_done(1.0))
 
     def convergence(self, final_cost_m: float) -> tuple[float, ...]:
         """One best-so-far cost per slot; slots after the search stopped (RRT-Connect stops at
@@ -164,8 +175,10 @@ class OmplPeer:
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
         # The budget is the search's (OMPL's termination condition); the refine after it is not cut.
         clock = Deadline(None)
-        if settings.options:
-            raise ValueError(f"{self.name} takes no options, got {sorted(settings.options)}")
+        unknown = set(settings.options) - {"max_edge_checks"}
+        if unknown:
+            raise ValueError(f"{self.name} takes only the option max_edge_checks, got {sorted(unknown)}")
+        max_checks = settings.options.get("max_edge_checks")
         budget_s = settings.time_limit_s or DEFAULT_TIME_LIMIT_S
         seed = seed_ompl_once(rng)
         checker = problem_checker(problem)
@@ -173,19 +186,20 @@ class OmplPeer:
         reason = checker.endpoint_problem(problem.start_m, problem.goal_m)
         if reason is not None:
             return no_path(clock.elapsed_s(), (math.inf,) * settings.iterations, reason=reason)
-        path, trace, status = self._plan(problem, edges, budget_s, settings.iterations)
+        path, trace, status = self._plan(problem, edges, budget_s, settings.iterations, max_checks)
         stats: dict = {"ompl_status": status, "ompl_seed": seed, "time_limit_s": budget_s, "edge_checks": edges.checks}
         if path is None:
             return no_path(clock.elapsed_s(), (math.inf,) * settings.iterations, **stats)
         convergence = trace.convergence(path_length_m(path))
         return finish_plan(problem, settings, [path], convergence, clock, stats, checker)
 
-    def _plan(self, problem: Problem, edges: EdgeChecker, budget_s: float, slots: int) -> tuple[np.ndarray | None, CostTrace, str]:
+    def _plan(self, problem: Problem, edges: EdgeChecker, budget_s: float, slots: int,
+              max_edge_checks: int | None = None) -> tuple[np.ndarray | None, CostTrace, str]:
         setup = OmplSetup(problem, edges)
         planner = self._factory(setup.si)
         planner.setProblemDefinition(setup.pdef)
         planner.setup()
-        trace = CostTrace(budget_s, slots)
+        trace = CostTrace(budget_s, slots, edges, max_edge_checks)
         status = ob.PlannerStatus()
         while not trace.done:
             status = planner.solve(ob.PlannerTerminationCondition(trace.slot_deadline()))
