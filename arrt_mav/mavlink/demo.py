@@ -59,7 +59,7 @@ def request_when_ready(gcs: Any, goal: tuple[float, float, float], **request_kw:
         if text != said:
             print(f"  daemon: {text}", flush=True)
             said = text
-        time.sleep(0.5)
+        time.sleep(2.0 if result.reason == Reason.WARMING_UP else 0.5)  # a first start compiles for minutes
 
 
 def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike = MAP, autopilot: str = "px4") -> int:
