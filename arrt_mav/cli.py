@@ -486,7 +486,7 @@ def _add_warm(sub: argparse._SubParsersAction) -> None:
                        description="Compile (or load from numba's cache) every kernel the planners use, so no plan, "
                        "request or timed search pays a compile. `make` runs it after install; the daemon runs its "
                        "planner's part before READY=1. The cache is NUMBA_CACHE_DIR, else __pycache__ beside the "
-                       "installed sources.")
+                       "installed sources.", epilog="exit codes: 0 compiled (or loaded); 2 bad input (an unknown planner)")
     p.add_argument("--planner", action="append", metavar="NAME",
                    help="only what this planner needs (repeatable; default: every planner)")
     p.set_defaults(run=_run_warm)
