@@ -528,20 +528,40 @@ def _run_systemd_unit(args: argparse.Namespace) -> int:
     if args.config:
         sys.stdout.write(systemd_file(CONFIG_FILE).read_text())
         return EXIT_OK
-    sys.stdout.write(unit_text(args.executable or Path(sys.executable).parent / "arrt-mav"))
+    executable = (args.executable or Path(sys.executable).parent / "arrt-mav").absolute()
+    if executable.parts[1:2] in (("home",), ("root",), ("run",)):  # the unit's ProtectHome=yes hides them
+        raise BadInput(f"{executable} is under /{executable.parts[1]}, which the unit's ProtectHome=yes hides from "
+                       "the service: install into a system location, e.g. python3 -m venv /opt/arrt-mav (README)")
+    sys.stdout.write(unit_text(executable))
     return EXIT_OK
 
 
 def _add_maps(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("maps", help="list the mission maps shipped with arrt-mav",
                        description="The shipped mission maps; `plan`, `show` and `bench --maps` take their names, e.g. "
-                       "`arrt-mav plan paper-small`.", epilog="exit codes: 0 listed")
+                       "`arrt-mav plan paper-small`. --export writes one as a single file (its obstacles inline), "
+                       "e.g. for the daemon: arrt-mav maps --export paper-small /etc/arrt-mav/map.yaml",
+                       epilog="exit codes: 0 listed or written; 2 bad input (an unknown map, a bad output path)")
+    p.add_argument("--export", nargs=2, metavar=("MAP", "FILE.yaml"),
+                   help="write MAP (a shipped name or a mission file) to FILE.yaml with its obstacles inline")
     p.set_defaults(run=_run_maps)
 
 
 def _run_maps(args: argparse.Namespace) -> int:
     from arrt_mav.resources import data_dir, shipped_missions
 
+    if args.export:
+        import yaml
+
+        from arrt_mav.output_paths import check_output_file
+        from arrt_mav.world import load_mission, self_contained_document
+
+        source, target = Path(args.export[0]), check_output_file(Path(args.export[1]), "--export")
+        document = self_contained_document(load_mission(_mission_path(source)))
+        with writing("--export", target):
+            target.write_text(f"# arrt-mav map, from {source}\n" + yaml.safe_dump(document, sort_keys=False, default_flow_style=None))
+        print(f"wrote {target}", file=sys.stderr)
+        return EXIT_OK
     print(f"{data_dir('missions')}:")
     for name in shipped_missions():
         print(f"  {name}")

@@ -415,3 +415,13 @@ def load_mission(path: str | Path) -> Mission:
     path = Path(path)
     data = read_yaml(path)
     return replace(parse_mission(data, str(path), path.parent), document=data)
+
+
+def self_contained_document(mission: Mission) -> dict:
+    """The mission file's YAML with its obstacles inline instead of a file reference, so the map can be
+    copied anywhere as one file (`arrt-mav maps --export`)."""
+    if mission.document is None:
+        raise MissionError(f"{mission.source}: not read from a file")
+    document = dict(mission.document)
+    document["obstacles"] = [{"name": b.name, "min": list(b.min_m), "max": list(b.max_m)} for b in mission.world.boxes]
+    return document

@@ -16,15 +16,17 @@ autopilot_peer: null
 # one. null: no GCS link; requests come over the autopilot link (mavlink-router serving the GCS).
 gcs_url: udpin://127.0.0.1:14550
 # MAVLink 2 signing on the GCS link: a file with the 32-byte key as 64 hex characters, mode 0600
-# (docs/daemon.md shows how to make one). Unsigned, wrongly signed and replayed frames are dropped.
+# (e.g. `openssl rand -hex 32 > key && chmod 600 key`; the GCS needs the same key). Unsigned,
+# wrongly signed and replayed frames are dropped.
 signing_key_path: null
 # GCS system ids whose requests are served (others get DENIED / SENDER_NOT_ALLOWED and are not
 # routed to the autopilot); null: any but the vehicle's own.
 allowed_gcs_system_ids: null
 
 # The map: bounds, obstacles and the geodetic origin (the vehicle's home need not be at its altitude:
-# see home_alt_tolerance_m below and docs/daemon.md "Home in the map"). SIGHUP reloads it.
-map_path: /etc/arrt-mav/missions/paper-small.yaml
+# see home_alt_tolerance_m below). SIGHUP reloads it. A shipped map as one file:
+#   arrt-mav maps --export paper-small /etc/arrt-mav/map.yaml
+map_path: /etc/arrt-mav/map.yaml
 
 system_id: 1              # the vehicle's MAVLink system id; the daemon is component 191 of it
 autopilot: auto           # auto (from the heartbeat) | px4 | ardupilot (seq 0 = home)
@@ -59,7 +61,7 @@ replace_in_flight: on_request  # on_request (param2 = 1) | never | always (also 
 
 # Upload to the autopilot
 upload_deadline_s: 30     # everything: all attempts, uploads and read-backs
-upload_attempts: 3
+upload_attempts: 5        # inside upload_deadline_s; a lossy link stalls whole transfers
 on_failure: restore       # after a failed upload or verify: restore the previous mission | clear
 max_items: 500            # the vehicle's mission capacity
 

@@ -389,13 +389,13 @@ def test_systemd_notify_sighup_reload_and_clean_sigterm(px4, notify_listener):
 
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze not installed")
 def test_unit_file_verifies(tmp_path):
-    # The unit names the install location (/opt/arrt-mav/.venv); verify checks that ExecStart
+    # The unit names the install location (/opt/arrt-mav); verify checks that ExecStart
     # exists, so point it at this checkout's console script, changing nothing else.
     unit = (ROOT / "systemd" / "arrt-mav.service").read_text()
     exe = Path(sys.executable).parent / "arrt-mav"
     if not exe.exists():
         pytest.skip("arrt-mav console script not installed in this environment")
-    (tmp_path / "arrt-mav.service").write_text(unit.replace("/opt/arrt-mav/.venv/bin/arrt-mav", str(exe)))
+    (tmp_path / "arrt-mav.service").write_text(unit.replace("/opt/arrt-mav/bin/arrt-mav", str(exe)))
     done = subprocess.run(["systemd-analyze", "verify", str(tmp_path / "arrt-mav.service")],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr

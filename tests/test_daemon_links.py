@@ -486,3 +486,21 @@ def test_unsigned_sender_on_a_signed_gcs_link_is_not_answered(tmp_path):
     assert link.peers == {} and daemon.dropped == {"unsigned": 1, "bad_signature": 1}
     link._on_datagram(Signer(KEY).sign(unsigned), ("127.0.0.1", 40003))
     assert list(link.peers) == [("127.0.0.1", 40003)]
+
+
+def test_the_daemon_sends_first_to_a_listening_gcs(tmp_path):
+    """gcs_url udpout://GCS:14550 (docs/systemd.md): a GCS that only listens, as QGroundControl's automatic UDP
+    link does, hears the daemon's heartbeat, and its request is served on the same link."""
+    gcs_port, ap_port = free_udp_port(), free_udp_port()
+    vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap_port}")).start()
+    gcs = GcsClient(f"udpin://127.0.0.1:{gcs_port}").start()  # listens; sends only once it has heard someone
+    proc = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--gcs", f"udpout://127.0.0.1:{gcs_port}",
+                         "--map", str(MAP), "--log-format", "json"], tmp_path / "daemon.log")
+    try:
+        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        result = gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
+        assert result.accepted, (result, (tmp_path / "daemon.log").read_text()[-2000:])
+    finally:
+        gcs.close()
+        assert stop_daemon(proc) == 0
+        vehicle.stop()

@@ -41,10 +41,8 @@ def _run(args: list[str], cwd: Path, timeout_s: float = 900) -> subprocess.Compl
     return subprocess.run(args, cwd=cwd, capture_output=True, text=True, timeout=timeout_s, env=env)
 
 
-@pytest.fixture(scope="module")
-def installed(tmp_path_factory) -> Path:
-    """The bin/ folder of a fresh venv with the built wheel installed."""
-    base = tmp_path_factory.mktemp("wheel")
+def build_wheel(base: Path) -> Path:
+    """The wheel of this checkout, built offline under `base`, its data folders checked."""
     source = base / "source"  # a copy, so the build's build/ and egg-info stay out of the checkout
     source.mkdir()
     for name in SOURCE_FILES:
@@ -63,17 +61,27 @@ def installed(tmp_path_factory) -> Path:
     beside_code = [p.relative_to(ROOT).as_posix() for p in (ROOT / "arrt_mav").rglob("*")
                    if p.suffix in (".json", ".yaml", ".yml")]
     assert all(name in names for name in beside_code), beside_code  # e.g. the hard maps' references
+    return wheel
 
-    venv = base / "venv"
-    made = _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=base)
+
+def install_wheel(wheel: Path, venv: Path) -> Path:
+    """A new venv at `venv` with the wheel installed (its dependencies seen through a .pth); its bin/."""
+    made = _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=venv.parent)
     assert made.returncode == 0, made.stderr
     new_site = Path(_run([str(venv / "bin" / "python"), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
-                         cwd=base).stdout.strip())
+                         cwd=venv.parent).stdout.strip())
     (new_site / "deps-from-test-env.pth").write_text(sysconfig.get_path("purelib") + "\n")
     install = _run([sys.executable, "-m", "pip", "--python", str(venv / "bin" / "python"), "install", "--no-deps",
-                    "-q", str(wheel)], cwd=base, timeout_s=300)
+                    "-q", str(wheel)], cwd=venv.parent, timeout_s=300)
     assert install.returncode == 0, install.stderr[-2000:]
     return venv / "bin"
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> Path:
+    """The bin/ folder of a fresh venv with the built wheel installed."""
+    base = tmp_path_factory.mktemp("wheel")
+    return install_wheel(build_wheel(base), base / "venv")
 
 
 def test_the_wheel_works_from_an_empty_folder(installed, tmp_path):
