@@ -127,8 +127,12 @@ def test_precheck_catches_what_the_vehicle_refuses(mission):
 def test_compare_tolerances(mission):
     wire = [to_wire(i) for i in items_for(mission)]
     assert compare_items(wire, wire) == []
-    nudged = [dataclasses.replace(w, x=w.x + 1, z=w.z + 5e-4, current=0) for w in wire]
-    assert compare_items(wire, nudged) == []  # within 1 unit / 1 mm; current not compared
+    nudged = [dataclasses.replace(w, z=w.z + 5e-4, current=0) for w in wire]
+    assert compare_items(wire, nudged) == []  # z within 1 mm; current not compared
+    # lat/lon exactly: both firmwares store the int32 sent, so one unit (1e-7 deg) off is another mission
+    off_by_one = [dataclasses.replace(w, x=w.x + 1) for w in wire]
+    assert len(compare_items(wire, off_by_one)) == len(wire)
+    assert compare_items(wire, off_by_one, Tolerance(xy_units=1)) == []
     moved = list(wire)
     moved[2] = dataclasses.replace(wire[2], y=wire[2].y + 50)
     (diff,) = compare_items(wire, moved)
@@ -353,11 +357,30 @@ def test_failure_clears_when_asked_or_when_nothing_was_there(mission):
     with pytest.raises(VehicleNackError) as exc:
         run(upload_verified(t, items_for(mission)))
     assert exc.value.recovery.action == "cleared" and "clear" in t.calls
+    # A clear that fails is tried again within the recovery deadline ...
     t = ScriptedTransport(uploads=[TransportError("DENIED")], clears=[TransportError("TIMEOUT")])
     with pytest.raises(VehicleNackError) as exc:
-        run(upload_verified(t, items_for(mission), UploadPolicy(on_failure="clear")))
+        run(upload_verified(t, items_for(mission), UploadPolicy(on_failure="clear", retry_delay_s=0.01)))
+    assert exc.value.recovery.action == "cleared" and t.calls == ["upload", "clear", "cancel", "clear", "download"]
+    # ... and only one that fails until the deadline leaves the mission unverified.
+    t = ScriptedTransport(uploads=[TransportError("DENIED")], clears=[TransportError("TIMEOUT")] * 10_000)
+    with pytest.raises(VehicleNackError) as exc:
+        run(upload_verified(t, items_for(mission), UploadPolicy(on_failure="clear", retry_delay_s=0.01,
+                                                                 recovery_deadline_s=0.3)))
     assert exc.value.recovery.action == "failed" and not exc.value.recovery.ok
-    assert "unverified" in exc.value.recovery.text
+    assert "unverified" in exc.value.recovery.text and t.calls.count("clear") > 3
+
+
+def test_restore_is_tried_again_until_its_share_of_the_deadline(mission):
+    previous = [to_wire(i) for i in items_for(mission, n=3)]
+    # the new upload is refused; the first two restores time out on a lossy link, the third gets through
+    t = ScriptedTransport(stored=previous, uploads=[TransportError("DENIED"), TransportError("TIMEOUT"),
+                                                    TransportError("TIMEOUT")])
+    with pytest.raises(VehicleNackError) as exc:
+        run(upload_verified(t, items_for(mission), UploadPolicy(retry_delay_s=0.01)))
+    rec = exc.value.recovery
+    assert rec.action == "restored" and rec.ok and compare_items(previous, t.stored) == []
+    assert t.calls.count("upload") == 4 and "clear" not in t.calls
 
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])

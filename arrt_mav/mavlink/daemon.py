@@ -63,6 +63,7 @@ from arrt_mav.mavlink.flight_mode import decode_heartbeat
 from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline, close_pool
 from arrt_mav.mavlink.links import (
     COMPONENT_ID,
+    DuplicateFilter,
     Frame,
     Link,
     Outgoing,
@@ -167,6 +168,7 @@ class Daemon:
         self._gcs_drops = DropReport("gcs_frames_dropped", self.dropped, _DROP_LOG_INTERVAL_S)
         self.pin = AutopilotPin(config.system_id, PeerAddress.parse(config.autopilot_peer) if config.autopilot_peer
                                 else None, repin_after_s=config.link_timeout_s)
+        self._duplicates = DuplicateFilter()
         self._autopilot_drops = DropReport("autopilot_frames_dropped", self.pin.dropped, _DROP_LOG_INTERVAL_S)
 
     # ------------------------------------------------------------ helpers
@@ -226,6 +228,9 @@ class Daemon:
         if why is not None:
             self._drop_autopilot(why, frame)
             return False
+        if self._duplicates.is_duplicate(frame):
+            self.pin.dropped["duplicate"] += 1  # the link delivered it twice: MAVSDK would take it as a protocol error
+            return True
         if self.pin.pinned != pinned_before and isinstance(link, UdpInLink):
             link.forget_peers_but(self.pin.pinned)
             event("info" if pinned_before is None else "warning", "autopilot_peer_pinned",

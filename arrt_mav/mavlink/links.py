@@ -20,6 +20,7 @@ does not know cannot be CRC-checked; it is passed on (routed) but never interpre
 from __future__ import annotations
 
 import asyncio
+import collections
 import errno
 import logging
 import os
@@ -173,6 +174,31 @@ class FrameParser:
         if msg.get_type() == "UNKNOWN" or isinstance(msg, mavlink.MAVLink_unknown):
             msg = None
         return Frame(raw, msg, src, msg_id, signed, peer)
+
+
+class DuplicateFilter:
+    """Tells a frame the link delivered twice from a new one: the same sender, sequence number and
+    bytes as one of the sender's last `window` frames. A sender re-sending on purpose (an autopilot
+    re-requesting a mission item) packs a new frame with the next sequence number, so it is never
+    taken for a duplicate; identical bytes under the same number come only from the link."""
+
+    def __init__(self, window: int = 8, max_senders: int = 64) -> None:
+        self.window = window
+        self.max_senders = max_senders
+        self._recent: dict[tuple[int, int], collections.deque] = {}
+
+    def is_duplicate(self, frame: Frame) -> bool:
+        seq = frame.raw[4] if frame.raw[0] == _STX_V2 else frame.raw[2]
+        key = (seq, frame.raw)
+        recent = self._recent.get(frame.src)
+        if recent is None:
+            if len(self._recent) >= self.max_senders:
+                del self._recent[next(iter(self._recent))]
+            recent = self._recent[frame.src] = collections.deque(maxlen=self.window)
+        if key in recent:
+            return True
+        recent.append(key)
+        return False
 
 
 # ------------------------------------------------------------------ links

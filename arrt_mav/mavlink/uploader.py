@@ -42,7 +42,7 @@ and on a lossy link a read-back costs as much as an upload.
 
 Comparison (:func:`compare_items`), profile "generic": seq, frame, command, autocontinue and
 mission_type exactly; x / y (the wire's int32: lat/lon·1e7, or local metres·1e4) within
-``xy_units`` (default 1 = ~1.1 cm); z within ``z_m`` (1 mm); params within ``param_abs`` +
+``xy_units`` (default 0: exactly the integers sent, which both firmwares store); z within ``z_m`` (1 mm); params within ``param_abs`` +
 ``param_rel``·|value| (float32 carriage), NaN only equal to NaN. ``current`` is not compared
 (a vehicle reports its own active item). With ``ignore_home`` (ArduPilot) only the command of
 seq 0 is compared: the vehicle overwrites home with its own position. Profiles "px4" and
@@ -185,7 +185,11 @@ _RAW_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "
 
 @dataclass(frozen=True)
 class Tolerance:
-    xy_units: int = 1  # int32 units: 1e-7 deg (~1.1 cm) or 1e-4 m
+    # int32 units (1e-7 deg or 1e-4 m): 0 = exactly the integers sent. PX4 (mavlink_mission.cpp,
+    # MavlinkMissionManager::parse_mavlink_mission_item / format_mavlink_mission_item) keeps
+    # x / y as int32 for global frames, ArduPilot (AP_Mission.cpp, mavlink_int_to_mission_cmd /
+    # mission_cmd_to_mavlink_int) stores Location lat/lng as the int32 sent: both give them back.
+    xy_units: int = 0
     z_m: float = 1e-3
     param_abs: float = 1e-5
     param_rel: float = 1e-6
@@ -603,32 +607,50 @@ def _one_current(items: Sequence[WireItem]) -> list[WireItem]:
 
 async def _recover(transport: MissionTransport, policy: UploadPolicy, backup: list[WireItem] | None,
                    backup_error: str) -> Recovery:
-    """Restore `backup` (or clear), then read back to prove it; never raises."""
+    """Restore `backup` (or clear), then read back to prove it; never raises. Each step is tried
+    again until its share of ``recovery_deadline_s`` is spent (restore 2/3, clear the rest), so
+    only a link that fails every transfer for that long leaves the mission unverified."""
     deadline = time.monotonic() + policy.recovery_deadline_s
     tol = policy.tolerance
 
-    async def bounded(aw: Awaitable[Any]) -> Any:
-        return await asyncio.wait_for(aw, max(0.01, deadline - time.monotonic()))
+    async def bounded(aw: Awaitable[Any], until: float = deadline) -> Any:
+        return await asyncio.wait_for(aw, max(0.01, until - time.monotonic()))
 
     restore_error = ""
     if policy.on_failure == "restore" and backup:
         items = _one_current(backup)
+        # Restore attempts until two thirds of the deadline (a lossy link fails whole transfers; each
+        # try is a new chance), then the rest is for clearing.
+        restore_until = time.monotonic() + 2.0 / 3.0 * policy.recovery_deadline_s
+        tries = 0
+        while True:
+            tries += 1
+            try:
+                await bounded(transport.upload(items), restore_until)
+                got = await bounded(transport.download(), restore_until)
+                diffs = compare_items(items, got, tol)
+                if not diffs:
+                    return Recovery("restored", True, f"{len(items)} items restored and read back", len(items))
+                restore_error = f"restored mission reads back different: {'; '.join(diffs[:2])}"
+            except (asyncio.TimeoutError, TransportError) as exc:
+                await transport.cancel()
+                restore_error = (f"restore failed ({tries} tries): "
+                                 f"{exc.result if isinstance(exc, TransportError) else 'timeout'}")
+            if time.monotonic() + policy.retry_delay_s >= restore_until:
+                break
+            await asyncio.sleep(policy.retry_delay_s)
+    clear_error = ""
+    got = None
+    while got is None:
         try:
-            await bounded(transport.upload(items))
-            got = await bounded(transport.download())
-            diffs = compare_items(items, got, tol)
-            if not diffs:
-                return Recovery("restored", True, f"{len(items)} items restored and read back", len(items))
-            restore_error = f"restored mission reads back different: {'; '.join(diffs[:2])}"
+            await bounded(transport.clear())
+            got = [_wire(i) for i in await bounded(transport.download())]
         except (asyncio.TimeoutError, TransportError) as exc:
             await transport.cancel()
-            restore_error = f"restore failed: {exc.result if isinstance(exc, TransportError) else 'timeout'}"
-    try:
-        await bounded(transport.clear())
-        got = [_wire(i) for i in await bounded(transport.download())]
-    except (asyncio.TimeoutError, TransportError) as exc:
-        what = exc.result if isinstance(exc, TransportError) else "timeout"
-        return Recovery("failed", False, "; ".join(filter(None, (backup_error, restore_error, f"clear failed: {what}"))))
+            clear_error = f"clear failed: {exc.result if isinstance(exc, TransportError) else 'timeout'}"
+            if time.monotonic() + policy.retry_delay_s >= deadline:
+                return Recovery("failed", False, "; ".join(filter(None, (backup_error, restore_error, clear_error))))
+            await asyncio.sleep(policy.retry_delay_s)
     # ArduPilot reports its home at seq 0 even with no mission.
     leftover = [i for i in got if not (tol.profile == "ardupilot" and i.seq == 0)]
     detail = "; ".join(filter(None, (backup_error, restore_error)))
