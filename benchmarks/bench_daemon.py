@@ -82,7 +82,7 @@ def bench_requests(n: int, planner: str | None, loss: float = 0.0, seed: int = 0
     failures: list[str] = []
     try:
         with GcsClient(f"udpout://127.0.0.1:{gcs_port}") as gcs:
-            gcs.wait_heartbeat(1, 191, 60)
+            gcs.wait_heartbeat(1, 195, 60)
             gcs.wait_heartbeat(1, 1, 60)
 
             def goal(enu):

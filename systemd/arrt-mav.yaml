@@ -11,7 +11,7 @@ autopilot_url: udpin://127.0.0.1:14540
 # that sends the autopilot's heartbeat; set it (HOST:PORT) when the autopilot or mavlink-router
 # sends from a fixed port, e.g. 127.0.0.1:14580 for PX4 SITL.
 autopilot_peer: null
-# The GCS link: the GCS sends to this port and sees the daemon (1, 191) and, routed through it,
+# The GCS link: the GCS sends to this port and sees the daemon (1, 195) and, routed through it,
 # the autopilot. Vehicle state is taken only from the autopilot link, requests only from this
 # one. null: no GCS link; requests come over the autopilot link (mavlink-router serving the GCS).
 gcs_url: udpin://127.0.0.1:14550
@@ -28,7 +28,8 @@ allowed_gcs_system_ids: null
 #   arrt-mav maps --export paper-small /etc/arrt-mav/map.yaml
 map_path: /etc/arrt-mav/map.yaml
 
-system_id: 1              # the vehicle's MAVLink system id; the daemon is component 191 of it
+system_id: 1              # the vehicle's MAVLink system id; the daemon is component_id of it
+component_id: 195          # MAV_COMP_ID_PATHPLANNER; 191 (MAV_COMP_ID_ONBOARD_COMPUTER) as the first release
 autopilot: auto           # auto (from the heartbeat) | px4 | ardupilot (seq 0 = home)
 
 # Planning
@@ -68,7 +69,7 @@ max_items: 500            # the vehicle's mission capacity
 # Protocol
 progress_interval_s: 1.0  # COMMAND_ACK IN_PROGRESS at least this often
 link_timeout_s: 3.0       # no autopilot heartbeat this long = link down
-max_sparse_items: 64      # sparse missions a GCS uploads to component 191
+max_sparse_items: 64      # sparse missions a GCS uploads to the daemon's component
 replay_window_s: 60       # a finished request sent again this soon gets its final replayed, not re-run
 
 # Operation

@@ -29,7 +29,7 @@ def test_a_link_that_duplicates_every_frame_still_gets_each_mission_verified(tmp
                            "--map", str(MAP), "--config", str(config)], log_path)
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     try:
-        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        gcs.wait_heartbeat(1, 195, TIMEOUT_S)
         vehicle.set_faults(FaultSettings(seed=5, duplicate_in=1.0, duplicate_out=1.0))
         goals = [(46, 10, 10), (50, 50, 50), (15, 40, 20)]
         results = [gcs.request_plan_when_vehicle_known(map_goal(g, MISSION.origin), wait_s=TIMEOUT_S,

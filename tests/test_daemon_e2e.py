@@ -78,7 +78,7 @@ def start_rig(autopilot: str, tmp: Path, env: dict | None = None, worker: str = 
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     rig = Rig(autopilot, vehicle, daemon, gcs, tmp / "state", log_path)
     try:
-        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        gcs.wait_heartbeat(1, 195, TIMEOUT_S)
         gcs.wait_heartbeat(1, 1, TIMEOUT_S)
         r = rig.gcs.request_plan_when_vehicle_known(rig.goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
         assert r.accepted, (r, log_path.read_text()[-2000:])
@@ -205,9 +205,9 @@ def test_accepted_mission_is_stored_as_planned_and_collision_free(flavour, reque
 
 def test_gcs_sees_daemon_and_autopilot(px4):
     heard = px4.gcs.heard()
-    assert (1, 191) in heard and (1, 1) in heard
+    assert (1, 195) in heard and (1, 1) in heard
     types = px4.gcs.heartbeat_types()
-    assert types[(1, 191)] == mavlink.MAV_TYPE_ONBOARD_CONTROLLER  # DESIGN.md §2
+    assert types[(1, 195)] == mavlink.MAV_TYPE_ONBOARD_CONTROLLER  # DESIGN.md §2
     assert types[(1, 1)] == mavlink.MAV_TYPE_QUADROTOR
 
 
@@ -318,7 +318,7 @@ def test_bad_requests_are_refused_and_serving_goes_on(px4):
         ((60, 10, 10), {}, Reason.OUT_OF_BOUNDS),
         ((46, 10, math.nan), {}, Reason.INVALID_VALUE),
         ((46, 10, 10), {"frame": mavlink.MAV_FRAME_GLOBAL_INT}, Reason.UNSUPPORTED_FRAME),
-        ((46, 10, 10), {"target": (0, 191)}, Reason.WRONG_TARGET),
+        ((46, 10, 10), {"target": (0, 195)}, Reason.WRONG_TARGET),
     ]
     for goal, kw, reason in cases:
         if math.isnan(goal[2]):

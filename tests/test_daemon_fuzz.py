@@ -73,8 +73,8 @@ class Fuzzer:
                 others = int(self.rng.integers(2, 256))
                 args.append(int(self.rng.choice([1, 1, 1, 0, others] if self.reach_autopilot else [1, 1, 1, others])))
             elif name == "target_component":
-                args.append(int(self.rng.choice([191, 191, 1, 0, int(self.rng.integers(256))]
-                                                if self.reach_autopilot else [191])))
+                args.append(int(self.rng.choice([195, 195, 1, 0, int(self.rng.integers(256))]
+                                                if self.reach_autopilot else [195])))
             else:
                 args.append(self._value(ftype))
         return cls(*args)
@@ -144,7 +144,7 @@ def test_fuzzed_links_never_crash_nor_accept_a_mission_not_held(tmp_path):
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     stop = threading.Event()
     try:
-        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        gcs.wait_heartbeat(1, 195, TIMEOUT_S)
         gcs.wait_heartbeat(1, 1, TIMEOUT_S)
         gcs_fuzz = Fuzzer(2026, [255, 254, 1, 42, 0], reach_autopilot=False)
         # Another local program on the UDP autopilot port, claiming to be the vehicle: dropped by address.
@@ -178,7 +178,7 @@ def test_fuzzed_links_never_crash_nor_accept_a_mission_not_held(tmp_path):
     # ... and every frame of the foreign sender was dropped by address, none believed.
     assert stopping[-1]["autopilot_frames_dropped"]["foreign_peer"] >= 0.8 * hostile.valid, stopping[-1]
     # Replies and logs stay bounded: refusals are limited per sender and for all, repeats folded.
-    daemon_texts = [t for sysid, comp, t in gcs.statustexts if (sysid, comp) == (1, 191)]
+    daemon_texts = [t for sysid, comp, t in gcs.statustexts if (sysid, comp) == (1, 195)]
     assert len(daemon_texts) < 2000, len(daemon_texts)
     assert stopping[-1]["replies_not_sent"] > 100, stopping[-1]
     text = log_path.read_text(errors="replace")

@@ -44,7 +44,7 @@ def request_job(vehicle_enu, home_offset_m, goal_enu_above_home, on_ground=None)
     srv.on_vehicle(VehicleState(float(lat), float(lon), float(alt), time_s=0.0, on_ground=on_ground,
                                 home_alt_amsl_m=ORIGIN.alt_amsl_m + home_offset_m))
     glat, glon, galt = enu_to_geodetic(np.asarray(goal_enu_above_home, dtype=float), ORIGIN)
-    msg = mavlink.MAVLink_command_int_message(1, 191, 6, mavlink.MAV_CMD_USER_1, 0, 0, 7.0, 0, 0, 0,
+    msg = mavlink.MAVLink_command_int_message(1, 195, 6, mavlink.MAV_CMD_USER_1, 0, 0, 7.0, 0, 0, 0,
                                               int(round(float(glat) * 1e7)), int(round(float(glon) * 1e7)), float(galt))
     actions = srv.on_message(msg, 0.5, src_system=GCS[0], src_component=GCS[1])
     jobs = [a.job for a in actions if isinstance(a, StartJob)]

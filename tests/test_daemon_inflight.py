@@ -26,7 +26,7 @@ HOLDING = decode_heartbeat("px4", ARMED_CUSTOM, px4_custom_mode(4, 3))  # AUTO.L
 
 def request(goal, request_id=7, replace=False):
     lat, lon, alt = enu_to_geodetic(np.asarray(goal, dtype=float), MISSION.origin)
-    return mavlink.MAVLink_command_int_message(1, 191, 6, mavlink.MAV_CMD_USER_1, 0, 0, float(request_id),
+    return mavlink.MAVLink_command_int_message(1, 195, 6, mavlink.MAV_CMD_USER_1, 0, 0, float(request_id),
                                                1.0 if replace else 0.0, 0, 0, int(round(float(lat) * 1e7)),
                                                int(round(float(lon) * 1e7)), float(alt))
 
@@ -82,13 +82,13 @@ def test_policy_never_and_always():
 
 
 def _upload_sparse(srv, goals, now=1.0):
-    """A sparse mission of waypoints (frame 6) uploaded to 191; every reply of the transfer."""
-    out = srv.on_message(mavlink.MAVLink_mission_count_message(1, 191, len(goals), 0), now,
+    """A sparse mission of waypoints (frame 6) uploaded to 195; every reply of the transfer."""
+    out = srv.on_message(mavlink.MAVLink_mission_count_message(1, 195, len(goals), 0), now,
                          src_system=GCS[0], src_component=GCS[1])
     replies = list(out)
     for seq, goal in enumerate(goals):
         lat, lon, alt = enu_to_geodetic(np.asarray(goal, dtype=float), MISSION.origin)
-        item = mavlink.MAVLink_mission_item_int_message(1, 191, seq, 6, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0,
+        item = mavlink.MAVLink_mission_item_int_message(1, 195, seq, 6, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0,
                                                         float("nan"), int(round(float(lat) * 1e7)),
                                                         int(round(float(lon) * 1e7)), float(alt), 0)
         replies += srv.on_message(item, now, src_system=GCS[0], src_component=GCS[1])

@@ -50,7 +50,7 @@ class Daemon:
 
     def serve_first(self, gcs: GcsClient) -> None:
         """Wait until the daemon plans (it has the vehicle's position), with one ACCEPTED request."""
-        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        gcs.wait_heartbeat(1, 195, TIMEOUT_S)
         r = gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
         assert r.accepted, (r, self.log_path.read_text()[-2000:])
 
@@ -192,6 +192,15 @@ def test_second_sender_on_the_autopilot_link_is_not_believed(plain):
         spoofer.close()
 
 
+def test_nav_pathplanning_81_to_component_195_is_accepted(plain):
+    d, gcs = plain
+    r = gcs.request_plan(goal((15, 40, 20)), command=mavlink.MAV_CMD_NAV_PATHPLANNING,
+                         frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, timeout_s=TIMEOUT_S)
+    assert r.accepted, r
+    assert differences(d.vehicle, d.state_dir) == []
+    assert gcs.heartbeat_types()[(1, mavlink.MAV_COMP_ID_PATHPLANNER)] == mavlink.MAV_TYPE_ONBOARD_CONTROLLER
+
+
 def test_gcs_with_the_vehicles_system_id_gets_a_reason(plain):
     d, _ = plain
     assert_sender_refused(d, "vehicle's own", system_id=1, component_id=190)
@@ -208,7 +217,7 @@ def test_infinite_goal_is_named_inf(plain):
 def test_routing_still_reaches_the_autopilot(plain):
     d, gcs = plain
     assert len(gcs.download_mission()) == len(d.vehicle.stored_items(0))
-    assert (1, 1) in gcs.heard() and (1, 191) in gcs.heard()
+    assert (1, 1) in gcs.heard() and (1, 195) in gcs.heard()
 
 
 # ------------------------------------------------------------------ signing and the allow-list
@@ -302,7 +311,7 @@ def _wait_dropped(d: Daemon, why: str, at_least: int, send=lambda: None) -> list
 
 
 def test_the_daemons_own_signed_frames_sent_back_are_dropped(signed):
-    # A host on the GCS link hears the daemon's signed frames (its heartbeats as (1, 191), the
+    # A host on the GCS link hears the daemon's signed frames (its heartbeats as (1, 195), the
     # autopilot's re-signed as (1, 1)) and sends them back: they must not start a stream and reach
     # the autopilot.
     d, gcs = signed
@@ -318,14 +327,14 @@ def test_the_daemons_own_signed_frames_sent_back_are_dropped(signed):
         mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
         sock.sendto(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(mav), ("127.0.0.1", d.gcs_port))
         deadline = time.monotonic() + 30  # until both kinds came: the daemon's own and the autopilot's
-        while time.monotonic() < deadline and not (len(captured) >= 10 and {(1, 1), (1, 191)} <= {
+        while time.monotonic() < deadline and not (len(captured) >= 10 and {(1, 1), (1, 195)} <= {
                 (raw[5], raw[6]) for raw in captured}):
             try:
                 captured.append(sock.recv(65535))
             except OSError:
                 continue
         assert captured and all(raw[0] == 0xFD and raw[2] & 1 for raw in captured)
-        assert {(raw[5], raw[6]) for raw in captured} >= {(1, 1), (1, 191)}
+        assert {(raw[5], raw[6]) for raw in captured} >= {(1, 1), (1, 195)}
 
         def send_back():
             for raw in captured:
@@ -398,11 +407,11 @@ def test_mavsdk_as_the_gcs_is_served(plain):
             assert system is not None
             direct = MavlinkDirectAsync(system)
             try:
-                fields = {"target_system": 1, "target_component": 191, "frame": 6, "command": 31010,
+                fields = {"target_system": 1, "target_component": 195, "frame": 6, "command": 31010,
                           "current": 0, "autocontinue": 0, "param1": 900.0, "param2": 0.0, "param3": 0.0,
                           "param4": 0.0, "x": int(round(lat * 1e7)), "y": int(round(lon * 1e7)), "z": alt}
                 ack = await asyncio.wait_for(direct.send_command(
-                    MavlinkMessage("COMMAND_INT", 0, 0, 1, 191, json.dumps(fields))), TIMEOUT_S)
+                    MavlinkMessage("COMMAND_INT", 0, 0, 1, 195, json.dumps(fields))), TIMEOUT_S)
                 return json.loads(ack.fields_json)
             finally:
                 direct.destroy()
@@ -423,7 +432,7 @@ def test_without_a_gcs_link_requests_come_over_the_autopilot_link(tmp_path):
     proc = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--map", str(MAP)], log_path)
     gcs = GcsClient(f"udpout://127.0.0.1:{hub.port}").start()
     try:
-        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        gcs.wait_heartbeat(1, 195, TIMEOUT_S)
         r = gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
         assert r.accepted, (r, log_path.read_text()[-2000:])
         assert len(vehicle.stored_items(0)) > 2
@@ -447,7 +456,7 @@ def test_a_wrong_autopilot_version_through_the_router_is_healed_without_a_restar
     gcs = GcsClient(f"udpout://127.0.0.1:{hub.port}").start()
     spoofer = Spoofer(hub.port)
     try:
-        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        gcs.wait_heartbeat(1, 195, TIMEOUT_S)
         assert gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S).accepted
         for _ in range(5):
             spoofer.send(autopilot_version_without_mission_int())

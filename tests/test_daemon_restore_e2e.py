@@ -39,7 +39,7 @@ def test_corrupted_readback_fails_and_the_previous_mission_is_restored(tmp_path,
                            "--map", str(MAP), "--config", str(config)], log_path)
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     try:
-        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        gcs.wait_heartbeat(1, 195, TIMEOUT_S)
         # the first mission, verified
         first = gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
         assert first.accepted, (first, log_path.read_text()[-2000:])

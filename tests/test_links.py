@@ -92,13 +92,26 @@ def test_nan_and_inf_fields_decode():
     ("tcpin://0.0.0.0:5760", LinkSpec("tcpin", "0.0.0.0", 5760)),
     ("serial:///dev/serial0:921600", LinkSpec("serial", path="/dev/serial0", baud=921600)),
     ("serial_flowcontrol:///dev/ttyTHS1:921600", LinkSpec("serial", path="/dev/ttyTHS1", baud=921600, flow_control=True)),
+    # MAVSDK's own docstring form, an empty host listening everywhere, serial without a baud (57600)
+    ("udp://:14540", LinkSpec("udpin", "0.0.0.0", 14540)),
+    ("udpin://:14540", LinkSpec("udpin", "0.0.0.0", 14540)),
+    ("serial:///dev/ttyAMA0", LinkSpec("serial", path="/dev/ttyAMA0", baud=57600)),
+    # MAVProxy's forms
+    ("udpin:0.0.0.0:14550", LinkSpec("udpin", "0.0.0.0", 14550)),
+    ("udpout:10.0.0.2:14550", LinkSpec("udpout", "10.0.0.2", 14550)),
+    ("udp:127.0.0.1:14550", LinkSpec("udpin", "127.0.0.1", 14550)),
+    ("/dev/ttyAMA0,921600", LinkSpec("serial", path="/dev/ttyAMA0", baud=921600)),
+    ("/dev/ttyAMA0", LinkSpec("serial", path="/dev/ttyAMA0", baud=57600)),
+    ("tcp:host:5760", LinkSpec("tcpout", "host", 5760)),
+    ("tcpin:0.0.0.0:5760", LinkSpec("tcpin", "0.0.0.0", 5760)),
 ])
 def test_link_urls(url, spec):
     assert parse_link_url(url) == spec
 
 
-@pytest.mark.parametrize("url", ["14550", "udpin://:14550", "udpin://host", "serial:///dev/ttyS0", "ftp://x:1",
-                                 "serial://ttyS0:57600", "udpin://h:port"])
+@pytest.mark.parametrize("url", ["14550", "udpout://:14550", "udpin://host", "serial:///dev/ttyS0:fast", "ftp://x:1",
+                                 "serial://ttyS0:57600", "udpin://h:port", "udpin://h:0", "udpin://h:70000",
+                                 "/dev/ttyS0,fast", "ftp:x:1", "tcp://:5760", ""])
 def test_bad_link_urls(url):
     with pytest.raises(LinkUrlError):
         parse_link_url(url)

@@ -99,7 +99,7 @@ def test_daemon_mission_is_accepted_after_readback_through_mavsdk_vehicle(tmp_pa
                            "--map", str(MAP), "--config", str(config)], log_path)
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     try:
-        if daemon.poll() is not None or not _heard(gcs, (1, 191)):
+        if daemon.poll() is not None or not _heard(gcs, (1, 195)):
             pytest.fail(f"daemon did not come up: {log_path.read_text()[-3000:]}")
         r = gcs.request_plan_when_vehicle_known(goal((50, 50, 50)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S, pause_s=0.3)
         assert r.accepted and r.reason == Reason.OK, (r, log_path.read_text()[-3000:])

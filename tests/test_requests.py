@@ -28,7 +28,7 @@ from arrt_mav.world import load_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 GCS = (255, 190)
-SYS, COMP = 1, 191
+SYS, COMP = 1, 195
 
 
 @pytest.fixture(scope="module")
@@ -289,9 +289,9 @@ def test_targets(mission):
     srv = server(mission)
     assert feed(srv, cmd_int(mission, (30, 30, 40), target=(1, 1))) == []  # the autopilot's
     assert feed(srv, cmd_int(mission, (30, 30, 40), target=(2, 5))) == []
-    assert feed(srv, cmd_int(mission, (30, 30, 40), target=(2, 191))) == []  # another vehicle's companion
+    assert feed(srv, cmd_int(mission, (30, 30, 40), target=(2, 195))) == []  # another vehicle's companion
     assert feed(srv, cmd_int(mission, (30, 30, 40), target=(0, 1))) == []
-    for target in ((0, 0), (0, 191), (1, 0)):  # broadcasts
+    for target in ((0, 0), (0, 195), (1, 0)):  # broadcasts
         (ack,) = acks(feed(srv, cmd_int(mission, (30, 30, 40), target=target)))
         assert ack.result == mavlink.MAV_RESULT_DENIED and ack.result_param2 == Reason.WRONG_TARGET
     other = feed(srv, cmd_int(mission, (30, 30, 40), command=400))
@@ -409,7 +409,7 @@ def test_sparse_mission_goal_in_obstacle_nacked(mission):
 
 def test_sparse_mission_bad_frame_and_command(mission):
     srv = server(mission)
-    last, _ = upload(srv, mission_items(mission, [(15, 40, 20)], frame=0))
+    last, _ = upload(srv, mission_items(mission, [(15, 40, 20)], frame=2))
     assert sent(last, "MISSION_ACK")[0].type == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
     last, _ = upload(srv, mission_items(mission, [(15, 40, 20)], command=mavlink.MAV_CMD_DO_SET_SERVO), now=2.0)
     assert sent(last, "MISSION_ACK")[0].type == mavlink.MAV_MISSION_UNSUPPORTED
@@ -431,7 +431,7 @@ def test_mission_traffic_for_the_autopilot_is_ignored(mission):
     srv = server(mission)
     assert feed(srv, mavlink.MAVLink_mission_count_message(SYS, 1, 2, 0)) == []
     assert feed(srv, mavlink.MAVLink_mission_request_list_message(SYS, 1, 0)) == []
-    # The autopilot's replies to our own upload (addressed to 191) are not a GCS's requests.
+    # The autopilot's replies to our own upload (addressed to 195) are not a GCS's requests.
     assert feed(srv, mavlink.MAVLink_mission_request_int_message(SYS, COMP, 0, 0), src=(SYS, 1)) == []
     assert feed(srv, mavlink.MAVLink_mission_ack_message(SYS, COMP, 0, 0), src=(SYS, 1)) == []
 
@@ -603,3 +603,62 @@ def test_repeated_log_lines_are_folded_with_a_count():
     assert lines == [("warning", "request_final", {"n": 0}), ("warning", "request_final", {"n": 50, "repeated": 49})]
     assert logs.flush(10.0) == [("warning", "request_final", {"n": 99, "repeated": 49})]
     assert logs.flush(20.0) == []
+
+
+# ------------------------------------------------------------------ standard ids and commands
+
+
+def pathplanning(mission, goal, request_id=40, param2=1.0, frame=3, target=(SYS, COMP)):
+    lat, lon, alt = geo(mission, goal)
+    return mavlink.MAVLink_command_int_message(*target, frame, mavlink.MAV_CMD_NAV_PATHPLANNING, 0, 0, 0.0, param2,
+                                               float(request_id), math.nan, int(round(lat * 1e7)),
+                                               int(round(lon * 1e7)), alt)
+
+
+def test_nav_pathplanning_81_plans_to_the_goal_in_params_5_to_7(mission):
+    srv = server(mission)
+    out = feed(srv, pathplanning(mission, (46, 10, 10)))
+    (job,) = jobs(out)
+    np.testing.assert_allclose(job.goals_m[0], (46, 10, 10), atol=0.01)
+    assert job.request_id == 40 and acks(out)[0].command == 81  # replies carry the request's command
+    done = srv.on_job_done(job.job_id, JobOutcome(Reason.OK, item_count=7), 1.0)
+    assert (acks(done)[0].command, acks(done)[0].result) == (81, mavlink.MAV_RESULT_ACCEPTED)
+    replay = feed(srv, pathplanning(mission, (46, 10, 10)), now=1.5)
+    assert acks(replay)[0].command == 81 and not jobs(replay)
+
+
+def test_nav_pathplanning_param2_as_its_spec_says(mission):
+    srv = server(mission)
+    (ack,) = acks(feed(srv, pathplanning(mission, (46, 10, 10), param2=0.0)))  # "disable full path planning"
+    assert ack.command == 81 and ack.result_param2 == Reason.INVALID_VALUE
+    assert acks(feed(srv, pathplanning(mission, (46, 10, 10), request_id=41, param2=7.0), now=0.6))[0].result_param2 \
+        == Reason.INVALID_VALUE
+    srv.on_flight_mode(_flying_mission())
+    srv.on_vehicle(VehicleState(*geo(mission, (10, 10, 20)), time_s=0.6, on_ground=False))
+    (ack,) = acks(feed(srv, pathplanning(mission, (46, 10, 10), request_id=42, param2=1.0), now=0.7))
+    assert ack.result_param2 == Reason.MISSION_RUNNING
+    (job,) = jobs(feed(srv, pathplanning(mission, (46, 10, 10), request_id=42, param2=3.0), now=0.8))
+    assert job.replaces_flown_mission  # 3 = "enable and reset planned route"
+
+
+@pytest.mark.parametrize("frame", [3, 6])
+def test_relative_frames_3_and_6_are_the_same(mission, frame):
+    srv = server(mission)
+    (job,) = jobs(feed(srv, pathplanning(mission, (46, 10, 10), frame=frame)))
+    np.testing.assert_allclose(job.goals_m[0], (46, 10, 10), atol=0.01)
+
+
+def test_frame_0_takes_the_altitude_amsl(mission):
+    srv = server(mission)
+    lat, lon, alt_rel = geo(mission, (46, 10, 10))
+    msg = mavlink.MAVLink_command_int_message(SYS, COMP, 0, mavlink.MAV_CMD_USER_1, 0, 0, 43.0, 0, 0, 0,
+                                              int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                              alt_rel + mission.origin.alt_amsl_m)
+    (job,) = jobs(feed(srv, msg))
+    np.testing.assert_allclose(job.goals_m[0], (46, 10, 10), atol=0.01)
+
+
+def test_component_191_still_configurable(mission):
+    srv = server(mission, component_id=191)
+    assert jobs(feed(srv, cmd_int(mission, (46, 10, 10), target=(SYS, 191))))
+    assert feed(srv, cmd_int(mission, (46, 10, 10), request_id=8, target=(SYS, 195)), now=0.6) == []  # not ours now

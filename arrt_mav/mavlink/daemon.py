@@ -10,7 +10,8 @@ came from:
   counted, everything the daemon sends there is signed) and limited to
   ``allowed_gcs_system_ids``;
 * a private loopback link to MAVSDK, which uploads and reads back missions (MissionRaw,
-  :mod:`arrt_mav.mavlink.uploader`) and heartbeats to the autopilot as (system id, 191).
+  :mod:`arrt_mav.mavlink.uploader`) and heartbeats to the autopilot as (system id, component id:
+  195 MAV_COMP_ID_PATHPLANNER by default, 191 configurable).
 
 Routing: every autopilot frame goes to MAVSDK and to the GCS link (re-signed there when
 signing is on), except replies addressed to the daemon itself; GCS frames that passed the
@@ -57,7 +58,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.mavlink.daemon_config import DaemonConfig, DaemonConfigError, load_daemon_config
-from arrt_mav.mavlink.autopilot_pin import NOT_A_VEHICLE, AutopilotPin, PeerAddress
+from arrt_mav.mavlink.autopilot_pin import NOT_A_VEHICLE, AutopilotPin, PeerAddress, is_autopilot_heartbeat
 from arrt_mav.mavlink.daemon_log import DropReport, SdNotify, event, log, route_mavsdk_logs, setup_logging
 from arrt_mav.mavlink.flight_mode import decode_heartbeat
 from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline, close_pool
@@ -123,14 +124,13 @@ class Daemon:
         self.config = config
         self.mission = mission
         self.state = RequestServer(mission, RequestConfig(
-            system_id=config.system_id, progress_interval_s=config.progress_interval_s,
+            system_id=config.system_id, component_id=config.component_id, progress_interval_s=config.progress_interval_s,
             max_sparse_items=config.max_sparse_items, replay_window_s=config.replay_window_s,
             allowed_system_ids=frozenset(config.allowed_gcs_system_ids) if config.allowed_gcs_system_ids else None,
             home_alt_tolerance_m=config.home_alt_tolerance_m, max_home_offset_m=config.max_home_offset_m,
             replace_in_flight=config.replace_in_flight))
         self.notify = SdNotify()
-        self.mavsdk = MavsdkSession(config.system_id, self.on_mavsdk_frame, self._take_mission_acks,
-                                    status=lambda text: self.notify.notify(f"STATUS={text}"))
+        self.mavsdk = MavsdkSession(config.system_id, config.component_id, self.on_mavsdk_frame, self._take_mission_acks)
         self._job_task: asyncio.Task | None = None
         self._job_id: int | None = None
         self._job_started_s = 0.0
@@ -156,19 +156,21 @@ class Daemon:
         # links
         self.autopilot_link: Link | None = None
         self.gcs_link: Link | None = None
-        self._outgoing = Outgoing(config.system_id)
+        self._ours = (config.system_id, config.component_id)  # the daemon's own MAVLink address
+        self._outgoing = Outgoing(config.system_id, config.component_id)
         self.signer: Signer | None = None
         if config.signing_key_path:
             # Our link id is our component id, so frames we signed and that come back are told apart
             # (a GCS's, MAVProxy's and pymavlink's default is 0).
-            self.signer = Signer(load_key(config.signing_key_path), link_id=COMPONENT_ID,
-                                 own_ids=(config.system_id, COMPONENT_ID))
+            self.signer = Signer(load_key(config.signing_key_path), link_id=config.component_id,
+                                 own_ids=(config.system_id, config.component_id))
         self.dropped: collections.Counter[str] = collections.Counter()  # GCS-link frames not taken, by why
         self._log_folds = LogCoalescer(_DROP_LOG_INTERVAL_S)
         self._gcs_drops = DropReport("gcs_frames_dropped", self.dropped, _DROP_LOG_INTERVAL_S)
         self.pin = AutopilotPin(config.system_id, PeerAddress.parse(config.autopilot_peer) if config.autopilot_peer
                                 else None, repin_after_s=config.link_timeout_s)
         self._duplicates = DuplicateFilter()
+        self._other_systems: set[int] = set()  # autopilot system ids heard that are not ours
         self._autopilot_drops = DropReport("autopilot_frames_dropped", self.pin.dropped, _DROP_LOG_INTERVAL_S)
 
     # ------------------------------------------------------------ helpers
@@ -206,7 +208,7 @@ class Daemon:
         return self.gcs_link if self.gcs_link is not None else self.autopilot_link
 
     def send_to_gcs(self, msg: Any) -> None:
-        """One of the daemon's own messages, as (system id, 191), onto the request link."""
+        """One of the daemon's own messages, as (system id, component id), onto the request link."""
         link = self.request_link
         if link is None:
             return
@@ -227,6 +229,8 @@ class Daemon:
         why = self.pin.admit(frame.peer, frame.msg, frame.src, self.now())
         if why is not None:
             self._drop_autopilot(why, frame)
+            if why == "before_autopilot" and is_autopilot_heartbeat(frame.msg, frame.src, frame.src[0]):
+                self._other_system_heard(frame.src[0])
             return False
         if self._duplicates.is_duplicate(frame):
             self.pin.dropped["duplicate"] += 1  # the link delivered it twice: MAVSDK would take it as a protocol error
@@ -249,9 +253,19 @@ class Daemon:
                 "link": "autopilot", "message": frame.name}})
         if self.mavsdk.link is not None and self._for_mavsdk(frame):
             self.mavsdk.link.send(frame.raw)
-        if self.gcs_link is not None and _target(frame.msg) != (self.config.system_id, COMPONENT_ID):
+        if self.gcs_link is not None and _target(frame.msg) != self._ours:
             self._send_raw_to_gcs(self.gcs_link, frame.raw)
         return True
+
+    def _other_system_heard(self, sysid: int) -> None:
+        """An autopilot heartbeat of another system id before ours: the configuration is wrong (every
+        request would get NO_VEHICLE); said once per system id."""
+        if sysid in self._other_systems:
+            return
+        self._other_systems.add(sysid)
+        event("error", "system_id_mismatch", autopilot_sysid=sysid, system_id=self.config.system_id,
+              fix=f"set system_id (--system-id) to {sysid}")
+        self.notify.notify(f"STATUS=autopilot is system {sysid}, configured system_id {self.config.system_id}")
 
     def _for_mavsdk(self, frame: Frame) -> bool:
         """What MAVSDK gets: the vehicle's frames it needs for MissionRaw; those that set up its view
@@ -284,7 +298,7 @@ class Daemon:
         if not src_ok:
             self._drop("not_allowed", frame)
             return True  # answered (SENDER_NOT_ALLOWED) but not routed to the autopilot
-        if self.autopilot_link is not None and _target(frame.msg) != (self.config.system_id, COMPONENT_ID):
+        if self.autopilot_link is not None and _target(frame.msg) != self._ours:
             if frame.name in _MISSION_WRITES and getattr(frame.msg, "mission_type", 0) == 0:
                 self.mission_writes += 1  # a GCS starts writing the mission (its ACK is counted too)
             self.autopilot_link.send(frame.raw)
@@ -332,7 +346,7 @@ class Daemon:
             self._landed = {mavlink.MAV_LANDED_STATE_ON_GROUND: True, mavlink.MAV_LANDED_STATE_IN_AIR: False,
                             mavlink.MAV_LANDED_STATE_TAKEOFF: False, mavlink.MAV_LANDED_STATE_LANDING: False
                             }.get(int(msg.landed_state))
-        elif name == "MISSION_ACK" and _target(msg) == (self.config.system_id, COMPONENT_ID):
+        elif name == "MISSION_ACK" and _target(msg) == self._ours:
             self._mission_acks.append(int(msg.type))
         elif name == "MISSION_ACK" and getattr(msg, "mission_type", 0) == mavlink.MAV_MISSION_TYPE_MISSION:
             self.mission_writes += 1  # another system wrote (or cleared) the mission: a backup may be stale
@@ -483,7 +497,7 @@ class Daemon:
                 return self._exit_code
             event("info", "started", autopilot_url=self.config.autopilot_url, gcs_url=self.config.gcs_url,
                   map=self.state.mission.name, planner=self.planner_name, system_id=self.config.system_id,
-                  component_id=COMPONENT_ID, worker=self.config.worker, signing=self.signer is not None,
+                  component_id=self.config.component_id, worker=self.config.worker, signing=self.signer is not None,
                   allowed_gcs_system_ids=list(self.config.allowed_gcs_system_ids or []), pid=os.getpid())
             status = "serving" if self._last_hb_s is not None else "waiting for autopilot"
             self._ready = True
@@ -589,6 +603,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "prints an example with every setting and its default")
     parser.add_argument("--planner", metavar="NAME", help="planner name (default: the map file's planner.algorithm)")
     parser.add_argument("--system-id", type=int, metavar="N", help="the vehicle's MAVLink system id, 1..255 (default 1)")
+    parser.add_argument("--component-id", type=int, metavar="N", help="the daemon's MAVLink component id (default 195, "
+                        "MAV_COMP_ID_PATHPLANNER; 191 as the first release)")
     parser.add_argument("--log-format", choices=("json", "text"), help="log line format (default json)")
     parser.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key for the GCS link: 64 hex "
                         "characters on one line, file mode 0600 (default: unsigned)")
@@ -598,7 +614,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> DaemonConfig:
     return load_daemon_config(args.config, autopilot_url=args.autopilot, gcs_url=args.gcs, map_path=args.map,
-                              planner=args.planner, system_id=args.system_id, log_format=args.log_format,
+                              planner=args.planner, system_id=args.system_id,
+                              component_id=getattr(args, "component_id", None), log_format=args.log_format,
                               signing_key_path=args.signing_key, allowed_gcs_system_ids=args.allow_gcs)
 
 

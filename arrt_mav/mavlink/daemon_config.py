@@ -46,7 +46,8 @@ class DaemonConfig:
     autopilot_url: str
     gcs_url: str | None  # None: no GCS link; requests come over the autopilot link (a router serves the GCS)
     map_path: str
-    system_id: int = 1  # the vehicle's system id (the daemon shares it, as component 191)
+    system_id: int = 1  # the vehicle's system id (the daemon shares it, as component_id)
+    component_id: int = 195  # MAV_COMP_ID_PATHPLANNER; 191 (MAV_COMP_ID_ONBOARD_COMPUTER) as the first release
     autopilot: str = "auto"  # auto (from the heartbeat) | px4 | ardupilot
     # UDP autopilot link: the only sender address frames are taken from ("HOST:PORT"); None = the
     # first address that sends the autopilot's heartbeat (arrt_mav.mavlink.autopilot_pin)
@@ -127,6 +128,9 @@ class DaemonConfig:
             raise DaemonConfigError(f"map_path: expected a file name, got {self.map_path!r}")
         if not (_is_int(self.system_id) and 1 <= self.system_id <= 255):
             raise DaemonConfigError(f"system_id: must be a whole number 1..255, got {self.system_id!r}")
+        if not (_is_int(self.component_id) and 2 <= self.component_id <= 255):
+            raise DaemonConfigError(f"component_id: must be a whole number 2..255 (195 MAV_COMP_ID_PATHPLANNER, or 191 "
+                                    f"MAV_COMP_ID_ONBOARD_COMPUTER; 1 is the autopilot), got {self.component_id!r}")
         choices = {"autopilot": ("auto", "px4", "ardupilot"), "worker": ("process", "thread"),
                    "end_action": ("land", "loiter", "rtl", "none"), "log_format": ("json", "text"),
                    "on_failure": ("restore", "clear"), "replace_in_flight": ("on_request", "never", "always"),

@@ -86,9 +86,9 @@ def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike 
     status = 1
     try:
         with GcsClient(f"udpout://127.0.0.1:{gcs_port}") as gcs:
-            gcs.wait_heartbeat(1, 191, 60)
+            gcs.wait_heartbeat(1, 195, 60)
             gcs.wait_heartbeat(1, 1, 60)
-            print("GCS hears the daemon (1, 191) and, through it, the autopilot (1, 1)")
+            print("GCS hears the daemon (1, 195) and, through it, the autopilot (1, 1)")
             lat, lon, alt = (float(v) for v in enu_to_geodetic(np.asarray(GOAL_ENU_M), mission.origin))
             print(f"request: plan to map {GOAL_ENU_M} = lat {lat:.7f} lon {lon:.7f} alt {alt:.1f} m (frame 6)")
             shown: list[int] = []

@@ -4,9 +4,10 @@ With ``signing_key`` it signs everything it sends and, as pymavlink does, drops 
 that is not signed with the same key (so it hears a signing daemon only when the daemon signs).
 
 It heartbeats as a GCS (so a daemon listening with ``udpin://`` learns where to answer),
-sends a planning request (``COMMAND_INT`` ``MAV_CMD_USER_1`` to (sysid, 191)), retransmits it
-until the first ACK as the MAVLink command protocol does, streams the IN_PROGRESS progress and
-waits for the final ``COMMAND_ACK``; it can upload a sparse mission to component 191 and
+sends a planning request (``COMMAND_INT`` ``MAV_CMD_USER_1``, or ``MAV_CMD_NAV_PATHPLANNING``
+with ``command=81``, to (sysid, 195)), retransmits it until the first ACK as the MAVLink command
+protocol does, streams the IN_PROGRESS progress and waits for the final ``COMMAND_ACK``; it can
+upload a sparse mission to the daemon's component and
 download the mission the autopilot holds (routed through the daemon).
 
 URLs are in MAVSDK's form: ``udpout://127.0.0.1:14550`` sends to a daemon's ``--gcs
@@ -29,6 +30,7 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 MAV_CMD_USER_1 = mavlink.MAV_CMD_USER_1
+MAV_CMD_NAV_PATHPLANNING = mavlink.MAV_CMD_NAV_PATHPLANNING
 RESULT_NAMES = {v: e.name.removeprefix("MAV_RESULT_") for v, e in mavlink.enums["MAV_RESULT"].items()}
 
 
@@ -76,7 +78,7 @@ class GcsClient:
     """A ground station on one UDP link. Use as a context manager, or start() / close()."""
 
     def __init__(self, url: str = "udpout://127.0.0.1:14550", *, system_id: int = 255, component_id: int = 190,
-                 target_system: int = 1, target_component: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER,
+                 target_system: int = 1, target_component: int = mavlink.MAV_COMP_ID_PATHPLANNER,
                  signing_key: bytes | None = None) -> None:
         self.url = url
         self.signing_key = signing_key  # MAVLink 2 signing: sign what we send, take only signed frames
@@ -218,7 +220,8 @@ class GcsClient:
         return [t for s, c, t in self.statustexts[n:] if (s, c) == (self.target_system, self.target_component)]
 
     def _wait_final(self, t0: float, timeout_s: float, on_progress: Callable[[int], None] | None,
-                    resend: Callable[[], None] | None, text_mark: int, retransmit_s: float = 1.0) -> RequestResult:
+                    resend: Callable[[], None] | None, text_mark: int, retransmit_s: float = 1.0,
+                    command: int = MAV_CMD_USER_1) -> RequestResult:
         progress: list[int] = []
         end = t0 + timeout_s
         got_any = False
@@ -228,7 +231,7 @@ class GcsClient:
             if now >= end:
                 raise GcsError(f"no final COMMAND_ACK within {timeout_s:g} s (progress {progress})")
             wait = min(end - now, 0.2)
-            msg = self._recv(lambda m: m.get_type() == "COMMAND_ACK" and m.command == MAV_CMD_USER_1
+            msg = self._recv(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command
                              and m.get_srcComponent() == self.target_component, wait)
             if msg is None:
                 if not got_any and resend is not None and time.monotonic() - last_send >= retransmit_s:
@@ -257,19 +260,21 @@ class GcsClient:
     def request_plan(self, goal: Sequence[float], *, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                      request_id: int | None = None, timeout_s: float = 60.0,
                      on_progress: Callable[[int], None] | None = None,
-                     target: tuple[int, int] | None = None, replace_in_flight: bool = False) -> RequestResult:
+                     target: tuple[int, int] | None = None, replace_in_flight: bool = False,
+                     command: int = MAV_CMD_USER_1) -> RequestResult:
         """Ask for a plan to `goal` and wait for the final ACK.
 
-        frame 6: goal = (lat_deg, lon_deg, alt_rel_m); frame 1: goal = (north_m, east_m, down_m).
-        replace_in_flight: param2 = 1, replace the mission even while the vehicle flies it.
+        frame 3 / 6: goal = (lat_deg, lon_deg, alt_rel_m); 0: (lat_deg, lon_deg, alt_amsl_m);
+        1: (north_m, east_m, down_m). replace_in_flight: replace the mission even while the
+        vehicle flies it. command: 31010 (MAV_CMD_USER_1) or 81 (MAV_CMD_NAV_PATHPLANNING).
         """
         msg = self.request_message(goal, frame=frame, request_id=request_id, target=target,
-                                   replace_in_flight=replace_in_flight)
+                                   replace_in_flight=replace_in_flight, command=command)
         self.drain()
         mark = len(self.statustexts)
         t0 = time.monotonic()
         self.send(msg)
-        return self._wait_final(t0, timeout_s, on_progress, lambda: self.send(msg), mark)
+        return self._wait_final(t0, timeout_s, on_progress, lambda: self.send(msg), mark, command=command)
 
     def request_plan_when_vehicle_known(self, goal: Sequence[float], *, wait_s: float = 60.0, pause_s: float = 0.2,
                                         **request_kw: Any) -> RequestResult:
@@ -288,8 +293,10 @@ class GcsClient:
 
     def request_message(self, goal: Sequence[float], *, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                         request_id: int | None = None, target: tuple[int, int] | None = None,
-                        replace_in_flight: bool = False) -> Any:
-        """The COMMAND_INT of a request (see request_plan), to send yourself."""
+                        replace_in_flight: bool = False, command: int = MAV_CMD_USER_1) -> Any:
+        """The COMMAND_INT of a request (see request_plan), to send yourself. MAV_CMD_USER_1 carries
+        the request id in param1 and param2 = 1 to replace a flown mission; MAV_CMD_NAV_PATHPLANNING
+        the id in param3 and param2 = 1 (plan) or 3 (plan, replacing a flown mission)."""
         rid = self.new_request_id() if request_id is None else request_id
         a, b, c = (float(v) for v in goal)
         if frame == mavlink.MAV_FRAME_LOCAL_NED:
@@ -298,8 +305,11 @@ class GcsClient:
             x = int(round(a * 1e7)) if math.isfinite(a) else 0
             y = int(round(b * 1e7)) if math.isfinite(b) else 0
         ts, tc = target or (self.target_system, self.target_component)
-        return mavlink.MAVLink_command_int_message(ts, tc, frame, MAV_CMD_USER_1, 0, 0, float(rid),
-                                                   1.0 if replace_in_flight else 0.0, 0, 0, x, y, c)
+        if command == MAV_CMD_NAV_PATHPLANNING:
+            params = (0.0, 3.0 if replace_in_flight else 1.0, float(rid), math.nan)  # param4: no yaw at the goal
+        else:
+            params = (float(rid), 1.0 if replace_in_flight else 0.0, 0.0, 0.0)
+        return mavlink.MAVLink_command_int_message(ts, tc, frame, command, 0, 0, *params, x, y, c)
 
     def wait_ack(self, timeout_s: float = 10.0, final_only: bool = False) -> Any | None:
         """The next COMMAND_ACK for MAV_CMD_USER_1 from the daemon (None on timeout)."""
@@ -312,7 +322,7 @@ class GcsClient:
 
     def upload_sparse(self, waypoints: Sequence[Sequence[float]], *, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                       timeout_s: float = 60.0, on_progress: Callable[[int], None] | None = None) -> RequestResult:
-        """Upload NAV_WAYPOINTs to component 191 and wait for the planning result (final COMMAND_ACK).
+        """Upload NAV_WAYPOINTs to the daemon's component and wait for the planning result (final COMMAND_ACK).
 
         frame 6: (lat_deg, lon_deg, alt_rel_m) each; frame 1: (north_m, east_m, down_m).
         """

@@ -8,9 +8,13 @@ for the mission upload, talks to the daemon over a private loopback link
 GCS link.
 
 URLs are MAVSDK's: ``udpin://HOST:PORT`` (listen; answer every peer heard in the last
-:data:`PEER_TIMEOUT_S`), ``udpout://HOST:PORT`` (send there), ``tcpin://HOST:PORT``,
-``tcpout://HOST:PORT`` (``tcp://`` too), ``serial:///dev/ttyAMA0:921600`` (and
-``serial_flowcontrol://`` with RTS/CTS). ``udp://`` is ``udpin://``.
+:data:`PEER_TIMEOUT_S`; ``udpin://:PORT`` on every interface), ``udpout://HOST:PORT`` (send
+there), ``tcpin://HOST:PORT``, ``tcpout://HOST:PORT`` (``tcp://`` too),
+``serial:///dev/ttyAMA0:921600`` (57600 baud without ``:BAUD``, as MAVSDK; and
+``serial_flowcontrol://`` with RTS/CTS). ``udp://`` is ``udpin://`` (``udp://:14540`` is
+MAVSDK's own example). MAVProxy's forms are taken too: ``udpin:0.0.0.0:14550``,
+``udpout:HOST:PORT``, ``udp:HOST:PORT`` (listen), ``tcp:HOST:5760`` (connect),
+``tcpin:HOST:PORT`` and ``/dev/ttyAMA0,921600`` (57600 without ``,BAUD``).
 
 Frames are split with their own lengths and checked with pymavlink (CRC, length); garbage,
 truncated frames and bad CRCs are dropped and counted. A frame of a message id the dialect
@@ -27,11 +31,13 @@ import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
-from urllib.parse import urlsplit
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-COMPONENT_ID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
+#: The daemon's default component id: MAV_COMP_ID_PATHPLANNER, MAVLink's id for a component that
+#: "finds an optimal path between points", and MAVSDK's companion default (191, the first
+#: release's MAV_COMP_ID_ONBOARD_COMPUTER, is configurable: DaemonConfig.component_id).
+COMPONENT_ID = mavlink.MAV_COMP_ID_PATHPLANNER  # 195
 PEER_TIMEOUT_S = 10.0  # a udpin peer silent this long gets no more frames
 MAX_UDP_PEERS = 16  # a udpin link answers at most this many peers (the ones heard last)
 _MAX_FRAME = 280
@@ -53,29 +59,53 @@ class LinkSpec:
     flow_control: bool = False
 
 
-_FORMS = "udpin://HOST:PORT, udpout://HOST:PORT, tcpin://HOST:PORT, tcpout://HOST:PORT or serial:///dev/ttyX:BAUD"
+_FORMS = ("udpin://[HOST]:PORT, udpout://HOST:PORT, tcpin://HOST:PORT, tcpout://HOST:PORT, serial:///dev/ttyX[:BAUD], "
+          "or MAVProxy's udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, /dev/ttyX[,BAUD]")
+#: Serial speed when the URL names none, as MAVSDK and MAVProxy take it.
+DEFAULT_BAUD = 57600
+# MAVSDK's scheme aliases; MAVProxy's (mavutil) "udp:" listens and "tcp:" connects, the same.
+_SCHEMES = {"udp": "udpin", "tcp": "tcpout", "udpin": "udpin", "udpout": "udpout", "tcpin": "tcpin", "tcpout": "tcpout"}
 
 
 def parse_link_url(url: str) -> LinkSpec:
-    if not isinstance(url, str) or "://" not in url:
+    """A link URL in MAVSDK's form (``udpin://:14540`` = every interface) or MAVProxy's
+    (``udpin:0.0.0.0:14550``, ``tcp:host:5760``, ``/dev/ttyAMA0,921600``) -> LinkSpec."""
+    if not isinstance(url, str) or not url:
         raise LinkUrlError(f"expected a link URL ({_FORMS}), got {url!r}")
-    scheme, rest = url.split("://", 1)
-    scheme = {"udp": "udpin", "tcp": "tcpout"}.get(scheme, scheme)
+    if url.startswith("/"):  # MAVProxy's serial form: DEVICE[,BAUD]
+        path, _, baud = url.partition(",")
+        return LinkSpec("serial", path=path, baud=_baud(baud, url))
+    if "://" in url:
+        scheme, rest = url.split("://", 1)
+    elif ":" in url:  # MAVProxy's SCHEME:HOST:PORT
+        scheme, rest = url.split(":", 1)
+        if scheme not in _SCHEMES:
+            raise LinkUrlError(f"unknown link type {scheme!r} in {url!r}; use {_FORMS}")
+    else:
+        raise LinkUrlError(f"expected a link URL ({_FORMS}), got {url!r}")
     if scheme in ("serial", "serial_flowcontrol"):
-        path, _, baud = rest.rpartition(":")
-        if not path.startswith("/") or not baud.isdigit() or int(baud) <= 0:
-            raise LinkUrlError(f"expected serial:///dev/ttyX:BAUD, got {url!r}")
-        return LinkSpec("serial", path=path, baud=int(baud), flow_control=scheme == "serial_flowcontrol")
-    if scheme not in ("udpin", "udpout", "tcpin", "tcpout"):
+        path, sep, baud = rest.rpartition(":") if ":" in rest else (rest, "", "")
+        if not path.startswith("/"):
+            raise LinkUrlError(f"expected serial:///dev/ttyX[:BAUD], got {url!r}")
+        return LinkSpec("serial", path=path, baud=_baud(baud, url), flow_control=scheme == "serial_flowcontrol")
+    if scheme not in _SCHEMES:
         raise LinkUrlError(f"unknown link type {scheme!r} in {url!r}; use {_FORMS}")
-    try:
-        parts = urlsplit(f"{scheme}://{rest}")
-        port = parts.port
-    except ValueError:
-        port = None
-    if not parts.hostname or port is None:
+    scheme = _SCHEMES[scheme]
+    host, _, port = rest.rpartition(":")
+    host = host.strip("[]")
+    if not host and scheme in ("udpin", "tcpin"):
+        host = "0.0.0.0"  # udpin://:14540 listens on every interface (MAVSDK)
+    if not host or not port.isdigit() or not 1 <= int(port) <= 65535 or "/" in host:
         raise LinkUrlError(f"expected {scheme}://HOST:PORT, got {url!r}")
-    return LinkSpec(scheme, host=parts.hostname, port=port)
+    return LinkSpec(scheme, host=host, port=int(port))
+
+
+def _baud(text: str, url: str) -> int:
+    if not text:
+        return DEFAULT_BAUD
+    if not text.isdigit() or int(text) <= 0:
+        raise LinkUrlError(f"baud rate {text!r} in {url!r} is not a positive whole number")
+    return int(text)
 
 
 # ------------------------------------------------------------------ frames
@@ -487,8 +517,8 @@ def make_link(name: str, url: str, on_frame: FrameHandler) -> Link:
 # ------------------------------------------------------------------ MAVSDK
 
 
-def companion_configuration(system_id: int) -> Any:
-    """MAVSDK configuration of component (system_id, 191) heartbeating as MAV_TYPE_ONBOARD_CONTROLLER.
+def companion_configuration(system_id: int, component_id: int = COMPONENT_ID) -> Any:
+    """MAVSDK configuration of component (system_id, component_id) heartbeating as MAV_TYPE_ONBOARD_CONTROLLER.
 
     ``Configuration.create_manual`` would make MAVSDK heartbeat as MAV_TYPE_GENERIC (its
     "custom" component type); the companion-computer type gives ONBOARD_CONTROLLER and
@@ -498,13 +528,13 @@ def companion_configuration(system_id: int) -> Any:
 
     config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
     config.system_id = system_id
-    config.component_id = COMPONENT_ID
+    config.component_id = component_id
     return config
 
 
 @dataclass
 class Outgoing:
-    """Packs the daemon's own messages as (system id, 191), MAVLink 2, with its own sequence."""
+    """Packs the daemon's own messages as (system id, component id), MAVLink 2, with its own sequence."""
 
     system_id: int
     component_id: int = COMPONENT_ID

@@ -29,10 +29,10 @@ REDISCOVER_TIMEOUT_S = 10.0
 class MavsdkSession:
     """Mavsdk + its private link + MissionRaw of the autopilot (see the module docstring)."""
 
-    def __init__(self, system_id: int, on_frame: Callable[[Link, Frame], Any],
-                 mission_acks: Callable[[], list[int]], status: Callable[[str], None] = lambda text: None) -> None:
+    def __init__(self, system_id: int, component_id: int, on_frame: Callable[[Link, Frame], Any],
+                 mission_acks: Callable[[], list[int]]) -> None:
         self.system_id = system_id
-        self._status = status  # sd_notify STATUS=
+        self.component_id = component_id
         self._on_frame = on_frame
         self._mission_acks = mission_acks
         self.link: UdpInLink | None = None
@@ -53,7 +53,7 @@ class MavsdkSession:
         # Pinned to MAVSDK's socket: another local sender must not reach the autopilot unsigned.
         self.link = UdpInLink("mavsdk", LinkSpec("udpin", "127.0.0.1", 0), self._on_frame, first_peer_only=True)
         await self.link.open()
-        self._sdk = Mavsdk(companion_configuration(self.system_id))
+        self._sdk = Mavsdk(companion_configuration(self.system_id, self.component_id))
         await self._sdk.add_any_connection(f"udpout://127.0.0.1:{self.link.local_port}", ForwardingOption.OFF)
         self._found.clear()
         self._finder = asyncio.create_task(self._find_autopilot())
@@ -64,13 +64,8 @@ class MavsdkSession:
             system = await self._sdk.first_autopilot(timeout_s=1.0)
         self._mission_raw = MavsdkMissionTransport(system, self._mission_acks)
         self._found.set()
-        sysid = await system.get_system_id()
-        event("info", "autopilot_system", sysid=sysid)
-        if sysid != self.system_id:
-            # Its heartbeats and position would never count: every request NO_VEHICLE.
-            event("error", "system_id_mismatch", autopilot_sysid=sysid, system_id=self.system_id,
-                  fix=f"set system_id (--system-id) to {sysid}")
-            self._status(f"autopilot is system {sysid}, configured system_id {self.system_id}")
+        # Only the pinned autopilot of our system id reaches MAVSDK (the daemon reports another one).
+        event("info", "autopilot_system", sysid=await system.get_system_id())
 
     def close(self) -> None:
         if self._finder is not None:

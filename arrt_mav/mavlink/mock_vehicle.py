@@ -16,7 +16,7 @@ the ground at ``home`` and:
   (accepted, not honoured), arm/disarm, MAV_CMD_DO_SET_MODE (and the SET_MODE message)
   and MAV_CMD_MISSION_START; other flight commands (takeoff, land, reposition, ...) are
   DENIED; anything else is UNSUPPORTED. Commands for another component (e.g. the
-  companion computer, 191) are left alone;
+  planner companion, 195) are left alone;
 * answers PING, TIMESYNC and the parameter protocol (a few typical parameters);
 * runs the mission protocol of :mod:`arrt_mav.mavlink.mission_protocol` for MISSION,
   FENCE and RALLY, re-requesting lost items every 0.35 s, and stores and reports the

@@ -5,19 +5,23 @@ anything with ``get_type()`` and the fields as attributes) together with a clock
 ``now_s``, plus what the I/O edge knows of the vehicle (:meth:`on_vehicle`,
 :meth:`on_vehicle_link`) and of the planning job it runs (:meth:`on_job_progress`,
 :meth:`on_job_done`). It returns actions: :class:`Send` (a pymavlink message to transmit
-from component 191), :class:`StartJob` (plan + upload + verify a request), :class:`CancelJob`
+from our component, 195 by default), :class:`StartJob` (plan + upload + verify a request), :class:`CancelJob`
 and :class:`Log` (a structured log record). It never reads a clock nor does I/O, so tests
 drive it with scripted messages and a fake clock; :mod:`arrt_mav.mavlink.daemon` wraps it.
 
 Requests
 --------
-* ``COMMAND_INT`` ``MAV_CMD_USER_1`` (31010) addressed to (vehicle sysid, 191), goal in frame 6
-  (GLOBAL_RELATIVE_ALT_INT: x = lat·1e7, y = lon·1e7, z = m above home; frame 3,
-  GLOBAL_RELATIVE_ALT, is the same in COMMAND_INT and MAVLink's name for it today) or frame 1
-  (LOCAL_NED about the map origin: x = north·1e4, y = east·1e4, z = down m); param1 = request id.
-* A mission of sparse waypoints uploaded to component 191 (the vehicle side of the mission
+* ``COMMAND_INT`` addressed to (vehicle sysid, our component: 195 MAV_COMP_ID_PATHPLANNER by
+  default, 191 configurable), command ``MAV_CMD_NAV_PATHPLANNING`` (81: goal in x / y / z =
+  params 5-7, param2 1 or 2 = plan, 3 = plan and replace a mission being flown, 0 = disable:
+  refused; param3 = request id, 0 if unset) or ``MAV_CMD_USER_1`` (31010: param1 = request id,
+  param2 = 1 replaces a mission being flown). The goal in frame 3 or 6 (GLOBAL_RELATIVE_ALT[_INT]:
+  x = lat·1e7, y = lon·1e7, z = m above home; 6 is superseded by 3 since 2024-03), 0 (GLOBAL:
+  z = m AMSL) or 1 (LOCAL_NED about the map origin: x = north·1e4, y = east·1e4, z = down m).
+  Replies carry the request's command.
+* A mission of sparse waypoints uploaded to our component (the vehicle side of the mission
   protocol is :class:`~arrt_mav.mavlink.mission_protocol.MissionProtocol`). Items are
-  ``MAV_CMD_NAV_WAYPOINT`` in frames 6, 3 (GLOBAL_RELATIVE_ALT) or 1; ``NAV_TAKEOFF``,
+  ``MAV_CMD_NAV_WAYPOINT`` in frames 3, 6, 0 or 1; ``NAV_TAKEOFF``,
   ``NAV_LAND`` and ``NAV_RETURN_TO_LAUNCH`` are accepted and skipped (the daemon adds its own
   takeoff and end action). Invalid items make the final ``MISSION_ACK`` carry an error instead
   of ACCEPTED; the result of planning is then reported like a command's, by ``COMMAND_ACK``
@@ -30,7 +34,7 @@ same in words. One request is handled at a time; another one meanwhile is refuse
 ``BUSY``. A request repeated with the same id by the same sender (a retransmission) gets
 IN_PROGRESS while it runs and the same final reply for ``replay_window_s`` after.
 
-Only messages addressed to component 191 or broadcast are looked at. A ``MAV_CMD_USER_1``
+Only messages addressed to our component or broadcast are looked at. A planning command
 that is broadcast (target system 0, or component 0 of this system) is refused with
 ``WRONG_TARGET``, so the sender learns where to send it; messages addressed to other
 components (the autopilot) or to other systems (another vehicle's companion) are left alone.
@@ -57,8 +61,14 @@ from arrt_mav.mavlink.reply_limits import ReplyLimiter
 from arrt_mav.mavlink.mission_protocol import MISSION, MissionItemInt, MissionProtocol, MissionProtocolConfig
 from arrt_mav.world import Mission, Origin, World
 
-MAV_CMD_USER_1 = mavlink.MAV_CMD_USER_1  # 31010
-COMPANION_COMPONENT_ID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
+MAV_CMD_USER_1 = mavlink.MAV_CMD_USER_1  # 31010, the first release's request (param1 = request id)
+#: The standard one: "Control autonomous path planning on the MAV", goal in params 5-7 (x, y, z);
+#: param2 0 disable / 1 enable / 2 enable and reset the map / 3 enable and reset the planned route.
+MAV_CMD_NAV_PATHPLANNING = mavlink.MAV_CMD_NAV_PATHPLANNING  # 81
+PLANNING_COMMANDS = frozenset({MAV_CMD_USER_1, MAV_CMD_NAV_PATHPLANNING})
+#: MAV_COMP_ID_PATHPLANNER ("finds an optimal path between points"), MAVSDK's companion default.
+COMPANION_COMPONENT_ID = mavlink.MAV_COMP_ID_PATHPLANNER  # 195
+LEGACY_COMPONENT_ID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191, the first release's (configurable)
 STATUSTEXT_CHUNK = 50  # characters of text in one STATUSTEXT
 # Finals remembered for replay_window_s (retransmissions get them again); bounded, so a flood of
 # distinct request ids (any sender may send them) cannot grow memory or the per-tick pruning.
@@ -70,7 +80,7 @@ class Reason(IntEnum):
 
     OK = 0
     BUSY = 1  # another request is being planned or uploaded
-    UNSUPPORTED_FRAME = 2  # goal frame is not 6, 3 or 1; COMMAND_LONG
+    UNSUPPORTED_FRAME = 2  # goal frame is not 3, 6, 0 or 1; COMMAND_LONG
     INVALID_VALUE = 3  # NaN / infinite / out-of-range number, or goal = current position
     OUT_OF_BOUNDS = 4  # goal outside the map bounds
     GOAL_IN_OBSTACLE = 5  # goal inside an obstacle (with the clearance)
@@ -188,7 +198,7 @@ class RequestConfig:
     start_snap_m: float = 1.0  # a vehicle this close outside the map is moved onto its boundary
     goal_snap_m: float = 0.05  # a goal this close outside the map (1e-7 deg rounding) is moved onto it
     min_leg_m: float = 0.05  # a goal this close to the vehicle is refused (nothing to plan)
-    max_sparse_items: int = 64  # most items a sparse mission uploaded to 191 may hold
+    max_sparse_items: int = 64  # most items a sparse mission uploaded to our component may hold
     mission_rerequest_interval_s: float = 0.35
     mission_transfer_timeout_s: float = 5.0
 
@@ -238,6 +248,7 @@ class PlanJob:
     received_s: float
     home_z_m: float = 0.0  # map z of the vehicle's home: item altitudes are map z - home_z_m
     replaces_flown_mission: bool = False  # a mission is being flown: start it at the new route (MISSION_SET_CURRENT)
+    command: int = MAV_CMD_USER_1  # what the request was (COMMAND_ACK.command of the replies)
 
 
 @dataclass(frozen=True)
@@ -288,8 +299,9 @@ def statustext(severity: int, text: str, chunk_id: int = 0) -> list[Any]:
     return [mavlink.MAVLink_statustext_message(severity, c, cid, i) for i, c in enumerate(chunks)]
 
 
-def command_ack(target: tuple[int, int], result: int, progress: int = 0, reason: int = 0) -> Any:
-    return mavlink.MAVLink_command_ack_message(MAV_CMD_USER_1, result, progress, int(reason), target[0], target[1])
+def command_ack(target: tuple[int, int], result: int, progress: int = 0, reason: int = 0,
+                command: int = MAV_CMD_USER_1) -> Any:
+    return mavlink.MAVLink_command_ack_message(command, result, progress, int(reason), target[0], target[1])
 
 
 # ------------------------------------------------------------------ goal conversion
@@ -298,24 +310,27 @@ def command_ack(target: tuple[int, int], result: int, progress: int = 0, reason:
 def goal_to_map(frame: int, x: int | float, y: int | float, z: float, origin: Origin, *, int_xy: bool = True) -> np.ndarray:
     """A goal as MAVLink carries it -> map ENU metres; raises RequestRefused on a bad value or frame.
 
-    Frames: 6 / 3 (global, altitude relative to home = the origin; x/y = degrees·1e7 when
-    `int_xy`, else degrees) and 1 (LOCAL_NED about the origin; x/y = metres·1e4 when
-    `int_xy`, else metres; z = down).
+    Frames: 3 / 6 (global, altitude relative to home = the origin; x/y = degrees·1e7 when
+    `int_xy`, else degrees; 6 is superseded by 3 since 2024-03, both are taken), 0 (global,
+    altitude AMSL) and 1 (LOCAL_NED about the origin; x/y = metres·1e4 when `int_xy`, else
+    metres; z = down).
     """
     for name, value in (("x", x), ("y", y), ("z", z)):
         if not math.isfinite(float(value)):
             raise RequestRefused(Reason.INVALID_VALUE, f"goal {name} is {value}; send a finite number")
-    if frame in _GLOBAL_REL_FRAMES:
+    if frame in _GLOBAL_REL_FRAMES or frame == mavlink.MAV_FRAME_GLOBAL:
         scale = 1e-7 if int_xy else 1.0
         lat, lon = float(x) * scale, float(y) * scale
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             raise RequestRefused(Reason.INVALID_VALUE, f"goal lat/lon {lat:.7f}/{lon:.7f} out of range")
-        return np.asarray(geodetic_to_enu(lat, lon, float(z), origin), dtype=float).reshape(3)
+        alt_rel_m = float(z) - (origin.alt_amsl_m if frame == mavlink.MAV_FRAME_GLOBAL else 0.0)
+        return np.asarray(geodetic_to_enu(lat, lon, alt_rel_m, origin), dtype=float).reshape(3)
     if frame == mavlink.MAV_FRAME_LOCAL_NED:
         scale = 1e-4 if int_xy else 1.0
         return np.asarray(ned_to_enu(np.array([float(x) * scale, float(y) * scale, float(z)])), dtype=float).reshape(3)
     raise RequestRefused(Reason.UNSUPPORTED_FRAME,
-                         f"frame {frame} unsupported; use 6 or 3 (GLOBAL_RELATIVE_ALT[_INT]) or 1 (LOCAL_NED)")
+                         f"frame {frame} unsupported; use 3 or 6 (GLOBAL_RELATIVE_ALT[_INT]), 0 (GLOBAL, AMSL) "
+                         f"or 1 (LOCAL_NED)")
 
 
 def check_goal(world: World, goal_m: np.ndarray, label: str = "goal", snap_m: float = 0.0) -> np.ndarray:
@@ -367,7 +382,7 @@ def _fingerprint(msg: Any, kind: str) -> tuple:
 
 
 class RequestServer:
-    """The request protocol of component 191 (see the module docstring). One caller at a time."""
+    """The request protocol of the planner component (see the module docstring). One caller at a time."""
 
     def __init__(self, mission: Mission, config: RequestConfig | None = None) -> None:
         self._config = config or RequestConfig()
@@ -420,7 +435,7 @@ class RequestServer:
         return self._running.job if self._running else None
 
     def sparse_items(self) -> tuple[MissionItemInt, ...]:
-        """The sparse mission last accepted from a GCS (what a download from 191 returns)."""
+        """The sparse mission last accepted from a GCS (what a download from our component returns)."""
         return self._sparse.stored_items(MISSION)
 
     def set_mission(self, mission: Mission) -> list[Action]:
@@ -483,6 +498,7 @@ class RequestServer:
         else:
             text = outcome.text or outcome.reason.name.lower()
         return self._final(job.requester, job.request_id, outcome.reason, f"req {job.request_id}: {text}", now_s,
+                           command=job.command,
                            fingerprint=run.fingerprint, job_id=job.job_id, items=outcome.item_count,
                            elapsed_s=round(now_s - job.received_s, 3))
 
@@ -507,7 +523,7 @@ class RequestServer:
         job = run.job
         return [CancelJob(job.job_id)] + self._final(
             job.requester, job.request_id, Reason.SHUTTING_DOWN, f"req {job.request_id}: daemon stopping", now_s,
-            fingerprint=run.fingerprint, job_id=job.job_id)
+            fingerprint=run.fingerprint, command=job.command, job_id=job.job_id)
 
     # ------------------------------------------------------------ commands
 
@@ -515,7 +531,7 @@ class RequestServer:
         """'yes' addressed to us, 'near' broadcast (so maybe meant for us), 'no' for someone else.
 
         Broadcast: target system 0 (any component 0 or ours), or component 0 of our system.
-        Another system's component 191 is another vehicle's companion: 'no', not ours to answer.
+        Another system's planner component is another vehicle's companion: 'no', not ours to answer.
         """
         cfg = self._config
         if target_system == cfg.system_id and target_component == cfg.component_id:
@@ -530,21 +546,23 @@ class RequestServer:
         where = self._ours(int(msg.target_system), int(msg.target_component))
         if where == "no":
             return []
-        if command != MAV_CMD_USER_1:
+        if command not in PLANNING_COMMANDS:
             if where == "yes":
                 ack = mavlink.MAVLink_command_ack_message(command, mavlink.MAV_RESULT_UNSUPPORTED, 0, 0, *src)
                 return [Send(ack)] if self._limiter.allow(src, now_s)[0] else []
             return []
-        request_id = _request_id(getattr(msg, "param1", 0.0))
+        id_param = "param1" if command == MAV_CMD_USER_1 else "param3"  # 81's param3 is empty in the spec
+        request_id = _request_id(getattr(msg, id_param, 0.0))
         fingerprint = _fingerprint(msg, kind)
-        log_fields = {"src": list(src), "request_id": request_id, "kind": kind}
+        log_fields = {"src": list(src), "request_id": request_id, "kind": kind, "command": command}
         if where == "near":
-            return self._refuse(src, request_id, Reason.WRONG_TARGET,
-                                f"send MAV_CMD_USER_1 to ({self._config.system_id}, {self._config.component_id}), "
-                                f"not ({msg.target_system}, {msg.target_component})", now_s)
+            return self._refuse(src, request_id if request_id is not None else 0, Reason.WRONG_TARGET,
+                                f"send command {command} to ({self._config.system_id}, {self._config.component_id}), "
+                                f"not ({msg.target_system}, {msg.target_component})", now_s, command=command)
         refused = self._sender_refused(src)
         if refused:
-            return self._refuse(src, request_id if request_id is not None else 0, Reason.SENDER_NOT_ALLOWED, refused, now_s)
+            return self._refuse(src, request_id if request_id is not None else 0, Reason.SENDER_NOT_ALLOWED, refused,
+                                now_s, command=command)
         run = self._running
         if request_id is not None:
             key = (src[0], src[1], request_id)
@@ -557,23 +575,26 @@ class RequestServer:
             if replay is not None and replay.fingerprint == fingerprint:  # its final ACK was lost
                 if not self._limiter.allow(src, now_s)[0]:
                     return []
-                return [Send(_final_ack(src, replay.reason)),
+                return [Send(_final_ack(src, replay.reason, command)),
                         Log("debug", "replayed_final", {**log_fields, "reason": replay.reason.name})]
         try:
             if request_id is None:
-                raise RequestRefused(Reason.INVALID_VALUE, f"param1 (request id) is {msg.param1}; send a whole number")
+                raise RequestRefused(Reason.INVALID_VALUE, f"{id_param} (request id) is {getattr(msg, id_param)}; "
+                                                           f"send a whole number")
             if kind == "COMMAND_LONG":
-                raise RequestRefused(Reason.UNSUPPORTED_FRAME, "COMMAND_LONG has no frame; send COMMAND_INT (frame 6, 3 or 1)")
+                raise RequestRefused(Reason.UNSUPPORTED_FRAME, "COMMAND_LONG has no frame; send COMMAND_INT (frame 3, 6, 0 or 1)")
+            replace = _asks_replace(command, getattr(msg, "param2", 0.0))
             self._check_available()
             goal = goal_to_map(int(msg.frame), msg.x, msg.y, float(msg.z), self._mission.origin)
             start, on_ground, home = self._vehicle_start(now_s)
             goal = check_goal(self._mission.world, _above_home(int(msg.frame), goal, home), snap_m=self._config.goal_snap_m)
             self._check_leg(start, goal)
-            in_flight = self._check_replace(asked=_asks_replace(getattr(msg, "param2", 0.0)))
+            in_flight = self._check_replace(asked=replace)
         except RequestRefused as exc:
             return self._refuse(src, request_id if request_id is not None else 0, exc.reason, exc.text, now_s,
-                                fingerprint=fingerprint)
-        return self._start(src, "command", request_id, start, (goal,), on_ground, now_s, fingerprint, home, in_flight)
+                                fingerprint=fingerprint, command=command)
+        return self._start(src, "command", request_id, start, (goal,), on_ground, now_s, fingerprint, home, in_flight,
+                           command=command)
 
     def _sender_refused(self, src: tuple[int, int]) -> str | None:
         """Why requests from `src` are not served (None: they are)."""
@@ -643,7 +664,7 @@ class RequestServer:
     def _start(self, src: tuple[int, int], kind: RequestKind, request_id: int, start: np.ndarray,
                goals: tuple[np.ndarray, ...], on_ground: bool, now_s: float,
                fingerprint: tuple | None = None, home: HomePlacement | None = None,
-               in_flight: bool = False) -> list[Action]:
+               in_flight: bool = False, command: int = MAV_CMD_USER_1) -> list[Action]:
         job = PlanJob(
             job_id=self._next_job_id,
             kind=kind,
@@ -655,6 +676,7 @@ class RequestServer:
             received_s=now_s,
             home_z_m=home.home_z_m if home is not None else 0.0,
             replaces_flown_mission=in_flight,
+            command=command,
         )
         self._next_job_id += 1
         run = _Running(job, fingerprint)
@@ -675,10 +697,12 @@ class RequestServer:
 
     def _progress_ack(self, run: _Running, now_s: float) -> Send:
         run.last_progress_sent_s = now_s
-        return Send(command_ack(run.job.requester, mavlink.MAV_RESULT_IN_PROGRESS, run.progress, Reason.OK))
+        return Send(command_ack(run.job.requester, mavlink.MAV_RESULT_IN_PROGRESS, run.progress, Reason.OK,
+                                run.job.command))
 
     def _refuse(self, src: tuple[int, int], request_id: int, reason: Reason, text: str, now_s: float,
-                fingerprint: tuple | None = None, mission_ack: Any = None) -> list[Action]:
+                fingerprint: tuple | None = None, mission_ack: Any = None,
+                command: int = MAV_CMD_USER_1) -> list[Action]:
         """The refusal's replies (`mission_ack` first, for a sparse upload), unless the sender is over
         its reply limit: then nothing but a log line, which the daemon folds into one per interval."""
         allowed, left_out = self._limiter.allow(src, now_s)
@@ -687,10 +711,11 @@ class RequestServer:
         if left_out:
             text += f" ({left_out} similar repl{'ies' if left_out > 1 else 'y'} not sent)"
         first = [Send(mission_ack)] if mission_ack is not None else []
-        return first + self._final(src, request_id, reason, f"req {request_id}: {text}", now_s, fingerprint=fingerprint)
+        return first + self._final(src, request_id, reason, f"req {request_id}: {text}", now_s, fingerprint=fingerprint,
+                                   command=command)
 
     def _final(self, src: tuple[int, int], request_id: int, reason: Reason, text: str, now_s: float,
-               fingerprint: tuple | None = None, **fields: Any) -> list[Action]:
+               fingerprint: tuple | None = None, command: int = MAV_CMD_USER_1, **fields: Any) -> list[Action]:
         result = REASON_RESULT[reason]
         if reason not in TRANSIENT_REASONS:
             key = (src[0], src[1], request_id)
@@ -704,7 +729,7 @@ class RequestServer:
         words = text if reason == Reason.OK else f"{text} [{reason.name} {int(reason)}]"
         return [  # the words first, so a GCS holding the final ACK has them too
             *self._text(severity, words),
-            Send(_final_ack(src, reason)),
+            Send(_final_ack(src, reason, command)),
             Log("info" if reason == Reason.OK else "warning", "request_final",
                 {"src": list(src), "request_id": request_id, "result": RESULT_NAMES.get(result, str(result)),
                  "reason": reason.name, "text": text, **fields}),
@@ -774,8 +799,9 @@ class RequestServer:
                 continue
             if item.command != mavlink.MAV_CMD_NAV_WAYPOINT:
                 raise RequestRefused(Reason.UNSUPPORTED_COMMAND, f"item {item.seq}: command {item.command} unsupported; send NAV_WAYPOINT (16)")
-            if item.frame not in (*_GLOBAL_REL_FRAMES, mavlink.MAV_FRAME_LOCAL_NED):
-                raise RequestRefused(Reason.UNSUPPORTED_FRAME, f"item {item.seq}: frame {item.frame} unsupported; use 6, 3 or 1")
+            if item.frame not in (*_GLOBAL_REL_FRAMES, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_LOCAL_NED):
+                raise RequestRefused(Reason.UNSUPPORTED_FRAME, f"item {item.seq}: frame {item.frame} unsupported; "
+                                                               f"use 3, 6, 0 or 1")
             try:
                 goal = _above_home(item.frame, goal_to_map(item.frame, item.x, item.y, item.z, self._mission.origin), home)
                 goal = check_goal(world, goal, f"item {item.seq}", self._config.goal_snap_m)
@@ -797,17 +823,26 @@ def _above_home(frame: int, goal_m: np.ndarray, home: HomePlacement) -> np.ndarr
     return np.asarray(goal_m, dtype=float)
 
 
-def _asks_replace(param2: Any) -> bool:
-    """param2 = 1 in a request: replace the mission even while it is being flown."""
+def _asks_replace(command: int, param2: Any) -> bool:
+    """Whether the request asks to replace a mission being flown: MAV_CMD_USER_1 with param2 = 1;
+    MAV_CMD_NAV_PATHPLANNING with param2 = 3 ("enable and reset planned route"). Its param2 = 0
+    (disable path planning) or anything but 0-3 is refused: there is nothing to plan."""
     try:
-        return float(param2) == 1.0
+        value = float(param2)
     except (TypeError, ValueError):
-        return False
+        value = math.nan
+    if command == MAV_CMD_USER_1:
+        return value == 1.0
+    if value not in (1.0, 2.0, 3.0):
+        what = "disables path planning" if value == 0.0 else "is none of 1, 2, 3"
+        raise RequestRefused(Reason.INVALID_VALUE, f"MAV_CMD_NAV_PATHPLANNING param2 = {param2} {what}; send 1 "
+                                                   f"(plan to the goal) or 3 (also replace a mission being flown)")
+    return value == 3.0
 
 
-def _final_ack(target: tuple[int, int], reason: Reason) -> Any:
-    """The final COMMAND_ACK for `reason` (progress 100 when ACCEPTED)."""
-    return command_ack(target, REASON_RESULT[reason], 100 if reason == Reason.OK else 0, reason)
+def _final_ack(target: tuple[int, int], reason: Reason, command: int = MAV_CMD_USER_1) -> Any:
+    """The final COMMAND_ACK for `reason` (progress 100 when ACCEPTED), for `command`."""
+    return command_ack(target, REASON_RESULT[reason], 100 if reason == Reason.OK else 0, reason, command)
 
 
 def replace_ack(ack: Any, result: int) -> Any:
