@@ -506,7 +506,7 @@ def test_the_daemon_sends_first_to_a_listening_gcs(tmp_path):
     proc = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--gcs", f"udpout://127.0.0.1:{gcs_port}",
                          "--map", str(MAP), "--log-format", "json"], tmp_path / "daemon.log")
     try:
-        gcs.wait_heartbeat(1, 191, TIMEOUT_S)
+        gcs.wait_heartbeat(1, 195, TIMEOUT_S)
         result = gcs.request_plan_when_vehicle_known(goal((46, 10, 10)), wait_s=TIMEOUT_S, timeout_s=TIMEOUT_S)
         assert result.accepted, (result, (tmp_path / "daemon.log").read_text()[-2000:])
     finally:
