@@ -89,12 +89,8 @@ def bench_requests(n: int, planner: str | None, loss: float = 0.0, seed: int = 0
                 lat, lon, alt = enu_to_geodetic(np.asarray(enu, dtype=float), mission.origin)
                 return float(lat), float(lon), float(alt)
 
-            t_end = time.monotonic() + 60
-            while True:  # warm-up: position known, planner worker imported and compiled
-                r = gcs.request_plan(goal(GOALS[1]), timeout_s=120)
-                if r.accepted or time.monotonic() > t_end:
-                    break
-                time.sleep(0.2)
+            # warm-up: position known, planner imported and compiled (an empty numba cache takes minutes)
+            gcs.request_plan_when_vehicle_known(goal(GOALS[1]), wait_s=900, timeout_s=120)
             if loss:
                 vehicle.set_faults(FaultSettings(seed=seed, drop_in=loss, drop_out=loss))
             for i in range(n):

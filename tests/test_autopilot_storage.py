@@ -154,3 +154,62 @@ def test_protocol_survives_nan_and_inf_legacy_items():
             proto.handle(mavlink.MAVLink_mission_count_message(1, 1, 2, MISSION), now, src_system=255,
                          src_component=190)
     assert proto.stats.uploads_failed >= 1 and len(proto.stored_items()) == 1
+
+
+# ------------------------------------------------------------------ the firmware's own types
+
+
+def _do(seq, command, p1=0.0, p2=0.0, p3=0.0, p4=0.0, x=0, y=0, z=0.0):
+    return MissionItemInt(seq, mavlink.MAV_FRAME_MISSION, command, 0, 1, p1, p2, p3, p4, x, y, z)
+
+
+def _round_trip(storage, item, autopilot):
+    result, kept = storage.store(item)
+    assert result == mavlink.MAV_MISSION_ACCEPTED, (item, result)
+    return kept, compare_items([item], [storage.report(kept)], Tolerance.for_autopilot(autopilot))
+
+
+def test_ardupilot_change_speed_keeps_a_float_throttle():
+    # Change_Speed_Command.throttle_pct is a float: a fleet .plan's -1 (no change) and 37.5 % come back as sent.
+    for throttle in (-1.0, 37.5):
+        kept, diffs = _round_trip(ArduPilotCopterStorage(), _do(1, mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 5.5, throttle),
+                                  "ardupilot")
+        assert kept.param3 == throttle and diffs == []
+
+
+@pytest.mark.parametrize("command, params, kept", [
+    (mavlink.MAV_CMD_NAV_DELAY, (12.5, 14, 30, -1), (12.5, 14, 30, -1)),
+    (mavlink.MAV_CMD_DO_SET_SERVO, (9, 1900.7, 0, 0), (9, 1900, 0, 0)),
+    (mavlink.MAV_CMD_DO_SET_RELAY, (2, 1, 0, 0), (2, 1, 0, 0)),
+    (mavlink.MAV_CMD_DO_MOUNT_CONTROL, (-45.5, 0, 90, 0), (-45.5, 0, 90, 0)),
+    (mavlink.MAV_CMD_DO_SET_CAM_TRIGG_DIST, (25.5, 0, 1, 0), (25.5, 0, 0, 0)),  # its trigger flag is not read back
+    (mavlink.MAV_CMD_DO_DIGICAM_CONFIGURE, (1, 1000, 28, 200), (1, 1000, 28, 200)),
+    (mavlink.MAV_CMD_DO_DIGICAM_CONTROL, (1, 2, -1, 0), (1, 2, -1, 0)),
+    (mavlink.MAV_CMD_DO_GRIPPER, (1, 0, 0, 0), (1, 0, 0, 0)),
+    (mavlink.MAV_CMD_DO_FENCE_ENABLE, (1, 0, 0, 0), (1, 0, 0, 0)),
+])
+def test_ardupilot_takes_the_do_commands_it_stores(command, params, kept):
+    stored, diffs = _round_trip(ArduPilotCopterStorage(), _do(1, command, *params), "ardupilot")
+    assert (stored.param1, stored.param2, stored.param3, stored.param4) == kept and diffs == []
+
+
+def test_ardupilot_digicam_carries_its_fields_in_x_y_z():
+    stored, _ = _round_trip(ArduPilotCopterStorage(),
+                            _do(1, mavlink.MAV_CMD_DO_DIGICAM_CONFIGURE, 1, 1000, 28, 200, x=2, y=7, z=1.5), "ardupilot")
+    assert (stored.x, stored.y, stored.z) == (2, 7, 1.5)
+
+
+@pytest.mark.parametrize("command", [mavlink.MAV_CMD_NAV_GUIDED_ENABLE, mavlink.MAV_CMD_DO_GO_AROUND])
+def test_ardupilot_guided_enable_and_go_around_keep_a_location(command):
+    item = wp(1, z=30.0, p1=1.0, p2=0.0, p4=0.0, command=command)
+    stored, diffs = _round_trip(ArduPilotCopterStorage(), item, "ardupilot")
+    assert (stored.x, stored.y, stored.frame) == (item.x, item.y, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT)
+    assert stored.z == pytest.approx(30.0) and diffs == []
+    moved = MissionItemInt(**{**stored.__dict__, "x": stored.x + 10})
+    assert compare_items([item], [moved], Tolerance.for_autopilot("ardupilot"))  # its position is compared
+
+
+def test_px4_land_precision_is_a_uint16():
+    land = wp(2, z=0.0, p2=2.7, p4=0.0, command=mavlink.MAV_CMD_NAV_LAND)
+    stored, diffs = _round_trip(Px4Storage(), land, "px4")
+    assert stored.param2 == 2.0 and diffs == []  # land_precision = param2 into a uint16_t

@@ -7,15 +7,16 @@ must equal (a difference there is still a mismatch). The rules, from the firmwar
 * ``generic``: every field exactly (within float32 carriage), frame included.
 * ``px4``: seq, command, mission_type, autocontinue; the frame's meaning (relative /
   absolute altitude) and, as MAVSDK downloads with MISSION_REQUEST_INT, the ``_INT`` variant
-  (a frame 3 item reads back as 6, 0 as 5, 2 stays 2); lat/lon to 1e-7 deg; z within 1 mm;
+  (a frame 3 item reads back as 6, 0 as 5, 2 stays 2); lat/lon exactly; z within 1 mm;
   per command only the params PX4 stores (WAYPOINT hold, acceptance radius, yaw; TAKEOFF yaw;
   LAND precision mode, yaw; LOITER_UNLIM radius, yaw; yaw compared modulo 360 deg); every
   param of a MAV_FRAME_MISSION item.
 * ``ardupilot`` (Copter): seq, command, mission_type; for commands with a location, the
-  frame's meaning only (6 reads back as 3, 5 as 0), lat/lon to 1e-7 deg, z to ArduPilot's
+  frame's meaning only (6 reads back as 3, 5 as 0), lat/lon exactly, z to ArduPilot's
   1 cm (it truncates to whole cm); params as Copter's 16-bit ``p1`` keeps them (WAYPOINT /
   TAKEOFF param1 as a whole number; LAND param1 and the sign of param4; LOITER_UNLIM the
-  whole part of param3 with its sign; ...). Not preserved: autocontinue (always 1), the
+  whole part of param3 with its sign; DO_CHANGE_SPEED's float throttle; the DO commands'
+  content fields with their C types ...). Not preserved: autocontinue (always 1), the
   frame and position of commands without a location (RTL reads back as frame 0, x = y = z =
   0), and all of seq 0 but its command (home, rewritten by the vehicle).
 
@@ -47,9 +48,9 @@ AP_LOCATION_COMMANDS = frozenset({
     mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_LOITER_TURNS,
     mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_TAKEOFF,
     mavlink.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT, mavlink.MAV_CMD_NAV_LOITER_TO_ALT,
-    mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT, mavlink.MAV_CMD_DO_SET_HOME, mavlink.MAV_CMD_DO_LAND_START,
-    mavlink.MAV_CMD_DO_SET_ROI, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_LAND,
-    mavlink.MAV_CMD_NAV_PAYLOAD_PLACE,
+    mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT, mavlink.MAV_CMD_NAV_GUIDED_ENABLE, mavlink.MAV_CMD_DO_SET_HOME,
+    mavlink.MAV_CMD_DO_LAND_START, mavlink.MAV_CMD_DO_GO_AROUND, mavlink.MAV_CMD_DO_SET_ROI,
+    mavlink.MAV_CMD_NAV_VTOL_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_LAND, mavlink.MAV_CMD_NAV_PAYLOAD_PLACE,
 })
 
 # sanity_check_params: params (1-based) that may be NaN; inf is refused everywhere.
@@ -91,6 +92,11 @@ def _low_byte_eq(a: float, b: float) -> bool:
     return b == (_trunc_u16(a) & 0xFF)
 
 
+def _int8_eq(a: float, b: float) -> bool:  # float -> int8_t (NAV_DELAY's UTC fields, zoom step)
+    expected = 0 if not math.isfinite(a) else int(min(max(math.trunc(a), -128), 127))
+    return b == expected
+
+
 def _sign_eq(a: float, b: float) -> bool:  # kept as a direction flag: -1 if negative else +1
     return b == (-1.0 if a < 0 else 1.0)
 
@@ -113,7 +119,7 @@ _PX4_PARAMS: dict[int, dict[int, Compare]] = {
     mavlink.MAV_CMD_NAV_WAYPOINT: {1: _float_eq, 2: _float_eq, 4: _yaw_eq},
     mavlink.MAV_CMD_NAV_LOITER_UNLIM: {3: _float_eq, 4: _yaw_eq},
     mavlink.MAV_CMD_NAV_LOITER_TIME: {1: _float_eq, 2: _bool_eq, 3: _float_eq, 4: _bool_eq},
-    mavlink.MAV_CMD_NAV_LAND: {2: _float_eq, 4: _yaw_eq},
+    mavlink.MAV_CMD_NAV_LAND: {2: _whole_eq, 4: _yaw_eq},  # land_precision is a uint16_t
     mavlink.MAV_CMD_NAV_TAKEOFF: {4: _yaw_eq},
     mavlink.MAV_CMD_NAV_LOITER_TO_ALT: {1: _bool_eq, 2: _float_eq, 4: _bool_eq},
     mavlink.MAV_CMD_NAV_VTOL_TAKEOFF: {4: _yaw_eq},
@@ -133,8 +139,19 @@ _AP_PARAMS: dict[int, dict[int, Compare]] = {
     mavlink.MAV_CMD_NAV_VTOL_TAKEOFF: {},
     mavlink.MAV_CMD_NAV_VTOL_LAND: {},
     mavlink.MAV_CMD_DO_LAND_START: {},
-    mavlink.MAV_CMD_DO_CHANGE_SPEED: {1: _low_byte_eq, 2: _float_eq, 3: _low_byte_eq},
+    mavlink.MAV_CMD_DO_CHANGE_SPEED: {1: _low_byte_eq, 2: _float_eq, 3: _float_eq},  # throttle_pct is a float
     mavlink.MAV_CMD_CONDITION_DELAY: {1: _float_eq},
+    mavlink.MAV_CMD_NAV_GUIDED_ENABLE: {1: _whole_eq},
+    mavlink.MAV_CMD_DO_GO_AROUND: {},
+    mavlink.MAV_CMD_DO_FENCE_ENABLE: {1: _whole_eq},
+    mavlink.MAV_CMD_NAV_DELAY: {1: _float_eq, 2: _int8_eq, 3: _int8_eq, 4: _int8_eq},
+    mavlink.MAV_CMD_DO_SET_RELAY: {1: _low_byte_eq, 2: _low_byte_eq},
+    mavlink.MAV_CMD_DO_GRIPPER: {1: _low_byte_eq, 2: _low_byte_eq},
+    mavlink.MAV_CMD_DO_SET_SERVO: {1: _low_byte_eq, 2: _whole_eq},
+    mavlink.MAV_CMD_DO_MOUNT_CONTROL: {1: _float_eq, 2: _float_eq, 3: _float_eq},
+    mavlink.MAV_CMD_DO_SET_CAM_TRIGG_DIST: {1: _float_eq},
+    mavlink.MAV_CMD_DO_DIGICAM_CONFIGURE: {1: _low_byte_eq, 2: _whole_eq, 3: _low_byte_eq, 4: _whole_eq},
+    mavlink.MAV_CMD_DO_DIGICAM_CONTROL: {1: _low_byte_eq, 2: _low_byte_eq, 3: _int8_eq, 4: _low_byte_eq},
 }
 
 

@@ -146,7 +146,9 @@ _PX4_KEPT_PARAMS: dict[int, dict[int, str]] = {
     mavlink.MAV_CMD_NAV_WAYPOINT: {1: "float", 2: "float", 4: "yaw"},
     mavlink.MAV_CMD_NAV_LOITER_UNLIM: {3: "float", 4: "yaw"},
     mavlink.MAV_CMD_NAV_LOITER_TIME: {1: "float", 2: "bool", 3: "float", 4: "bool"},
-    mavlink.MAV_CMD_NAV_LAND: {2: "float", 4: "yaw"},
+    # src/modules/mavlink/mavlink_mission.cpp, MavlinkMissionManager::parse_mavlink_mission_item:
+    # land_precision = param2 into navigator's mission_item_s uint16_t land_precision.
+    mavlink.MAV_CMD_NAV_LAND: {2: "uint16", 4: "yaw"},
     mavlink.MAV_CMD_NAV_TAKEOFF: {4: "yaw"},
     mavlink.MAV_CMD_NAV_LOITER_TO_ALT: {1: "bool", 2: "float", 4: "bool"},
     mavlink.MAV_CMD_NAV_VTOL_TAKEOFF: {4: "yaw"},
@@ -178,6 +180,8 @@ def _px4_param(kind: str, value: float) -> float:
         return 1.0 if value > 0 else 0.0
     if kind == "count":
         return float(int(_f32(value) + 0.5)) if math.isfinite(value) else 0.0
+    if kind == "uint16":
+        return float(_u16(value))
     return _f32(value)
 
 
@@ -246,7 +250,16 @@ def _u16(value: float) -> int:
 
 
 def _u8(value: float) -> int:
+    """float -> uint8_t, as through the uint16_t conversion and its low byte (the read-back check's
+    rule; C leaves out-of-range conversions undefined, and only in-range values are meant)."""
     return _u16(value) & 0xFF
+
+
+def _i8(value: float) -> int:
+    """float -> int8_t (truncate, saturate, NaN -> 0)."""
+    if not math.isfinite(value):
+        return 0 if math.isnan(value) else (127 if value > 0 else -128)
+    return int(min(max(math.trunc(_f32(value)), -128), 127))
 
 
 @dataclass(frozen=True)
@@ -263,10 +276,20 @@ class _ApCommand:
     loiter_ccw: bool = False
     loiter_xtrack: bool = False
     content: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # non-location content fields
+    xyz: tuple[int, int, float] = (0, 0, 0.0)  # DO_DIGICAM_*: content fields carried in x / y / z
+
+
+# Commands whose one stored param is p1 (uint16_t), read back as param1.
+_AP_P1_COMMANDS = frozenset({
+    mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT,
+    mavlink.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT, mavlink.MAV_CMD_DO_SET_HOME, mavlink.MAV_CMD_DO_SET_ROI,
+    mavlink.MAV_CMD_NAV_GUIDED_ENABLE, mavlink.MAV_CMD_DO_FENCE_ENABLE,
+})
 
 
 def _ap_to_command(item: MissionItemInt) -> tuple[int, _ApCommand | None]:
-    """mavlink_int_to_mission_cmd (Copter build)."""
+    """ArduPilot libraries/AP_Mission/AP_Mission.cpp, AP_Mission::mavlink_int_to_mission_cmd (Copter
+    build), the content types of AP_Mission.h's Mission_Command structs."""
     params = (item.param1, item.param2, item.param3, item.param4)
     nan_ok = AP_NAN_ALLOWED.get(item.command, frozenset())
     for n, value in enumerate(params, start=1):
@@ -276,9 +299,8 @@ def _ap_to_command(item: MissionItemInt) -> tuple[int, _ApCommand | None]:
     cmd, kw = item.command, {}
     if cmd == 0:
         return mavlink.MAV_MISSION_INVALID, None
-    if cmd in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT,
-               mavlink.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT, mavlink.MAV_CMD_DO_SET_HOME, mavlink.MAV_CMD_DO_SET_ROI):
-        kw = {"p1": _u16(p1)}  # WAYPOINT: hold time s (Copter); TAKEOFF: min pitch (Plane only)
+    if cmd in _AP_P1_COMMANDS:
+        kw = {"p1": _u16(p1)}  # WAYPOINT: hold time s (Copter); TAKEOFF: min pitch (Plane only); GUIDED_ENABLE on/off
     elif cmd == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
         kw = {"p1": _u16(abs(p3)), "loiter_ccw": p3 < 0}
     elif cmd == mavlink.MAV_CMD_NAV_LOITER_TURNS:
@@ -291,11 +313,33 @@ def _ap_to_command(item: MissionItemInt) -> tuple[int, _ApCommand | None]:
         kw = {"p1": _u16(p1), "loiter_ccw": p4 < 0}  # NaN < 0 is false: a NaN yaw reads back +1
     elif cmd == mavlink.MAV_CMD_NAV_PAYLOAD_PLACE:
         kw = {"p1": _u16(p1 * 100)}
-    elif cmd in (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_DO_LAND_START,
+    elif cmd in (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_DO_LAND_START, mavlink.MAV_CMD_DO_GO_AROUND,
                  mavlink.MAV_CMD_NAV_VTOL_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_LAND):
         kw = {}
-    elif cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:  # speed_type uint8, target float, throttle uint8
-        kw = {"content": (float(_u8(p1)), _f32(p2), float(_u8(p3)), 0.0)}
+    elif cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+        # Change_Speed_Command: uint8_t speed_type, float target_ms, float throttle_pct (AP_Mission.h), so a
+        # fleet .plan's -1 (no change) and 37.5 % come back as sent.
+        kw = {"content": (float(_u8(p1)), _f32(p2), _f32(p3), 0.0)}
+    elif cmd == mavlink.MAV_CMD_NAV_DELAY:  # Navigation_Delay_Command: float seconds, int8_t hour/min/sec (UTC)
+        kw = {"content": (_f32(p1), float(_i8(p2)), float(_i8(p3)), float(_i8(p4)))}
+    elif cmd in (mavlink.MAV_CMD_DO_SET_RELAY, mavlink.MAV_CMD_DO_GRIPPER):  # uint8_t num, uint8_t state / action
+        kw = {"content": (float(_u8(p1)), float(_u8(p2)), 0.0, 0.0)}
+    elif cmd == mavlink.MAV_CMD_DO_SET_SERVO:  # Set_Servo_Command: uint8_t channel, uint16_t pwm
+        kw = {"content": (float(_u8(p1)), float(_u16(p2)), 0.0, 0.0)}
+    elif cmd == mavlink.MAV_CMD_DO_MOUNT_CONTROL:  # Mount_Control: float pitch, roll, yaw
+        kw = {"content": (_f32(p1), _f32(p2), _f32(p3), 0.0)}
+    elif cmd == mavlink.MAV_CMD_DO_SET_CAM_TRIGG_DIST:  # Cam_Trigg_Distance: float meters (read back alone)
+        kw = {"content": (_f32(p1), 0.0, 0.0, 0.0)}
+    elif cmd == mavlink.MAV_CMD_DO_DIGICAM_CONFIGURE:
+        # Digicam_Configure: uint8_t shooting_mode, uint16_t shutter_speed, uint8_t aperture, uint16_t ISO,
+        # uint8_t exposure_type (x), uint8_t cmd_id (y), float engine_cutoff_time (z)
+        kw = {"content": (float(_u8(p1)), float(_u16(p2)), float(_u8(p3)), float(_u16(p4))),
+              "xyz": (_u8(item.x), _u8(item.y), _f32(item.z))}
+    elif cmd == mavlink.MAV_CMD_DO_DIGICAM_CONTROL:
+        # Digicam_Control: uint8_t session, uint8_t zoom_pos, int8_t zoom_step, uint8_t focus_lock,
+        # uint8_t shooting_cmd (x), uint8_t cmd_id (y)
+        kw = {"content": (float(_u8(p1)), float(_u8(p2)), float(_i8(p3)), float(_u8(p4))),
+              "xyz": (_u8(item.x), _u8(item.y), 0.0)}
     elif cmd == mavlink.MAV_CMD_DO_JUMP:  # target uint16, num_times int16
         kw = {"content": (float(_u16(p1)), float(int(max(min(math.trunc(p2), 32767), -32768))), 0.0, 0.0)}
     elif cmd in (mavlink.MAV_CMD_CONDITION_DELAY, mavlink.MAV_CMD_CONDITION_DISTANCE):
@@ -327,11 +371,11 @@ def _ap_to_command(item: MissionItemInt) -> tuple[int, _ApCommand | None]:
 
 
 def _ap_to_item(c: _ApCommand, seq: int) -> MissionItemInt | None:
-    """mission_cmd_to_mavlink_int; None where ArduPilot fails the request (MAV_MISSION_ERROR)."""
+    """AP_Mission.cpp, AP_Mission::mission_cmd_to_mavlink_int; None where ArduPilot fails the request
+    (MAV_MISSION_ERROR)."""
     p = [0.0, 0.0, 0.0, 0.0]
     cmd = c.id
-    if cmd in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT,
-               mavlink.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT, mavlink.MAV_CMD_DO_SET_HOME, mavlink.MAV_CMD_DO_SET_ROI):
+    if cmd in _AP_P1_COMMANDS:
         p[0] = float(c.p1)
     elif cmd == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
         p[2] = -float(c.p1) if c.loiter_ccw else float(c.p1)
@@ -359,7 +403,7 @@ def _ap_to_item(c: _ApCommand, seq: int) -> MissionItemInt | None:
             frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT if c.relative_alt else mavlink.MAV_FRAME_GLOBAL
         x, y = c.lat, c.lng
     else:
-        frame, x, y, z = mavlink.MAV_FRAME_GLOBAL, 0, 0, 0.0  # the zero-initialised reply packet
+        frame, (x, y, z) = mavlink.MAV_FRAME_GLOBAL, c.xyz  # the zero-initialised reply packet (DIGICAM: its fields)
     return MissionItemInt(seq, frame, cmd, 0, 1, p[0], p[1], p[2], p[3], x, y, z)
 
 
