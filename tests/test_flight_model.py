@@ -130,12 +130,15 @@ def test_mission_mode_needs_a_mission_and_leaving_it_pauses():
     assert not m.set_mode(12345, items)
 
 
-def test_px4_feasibility_rejects_a_low_takeoff_and_will_not_fly_it():
+def test_px4_feasibility_rejects_a_takeoff_not_above_home_and_will_not_fly_it():
     from arrt_mav.mavlink.flight_model import px4_feasibility
 
     low = route()
-    low[0] = item(0, mavlink.MAV_CMD_NAV_TAKEOFF, z=2.5)  # NAV_ACC_RAD 2 m + 1 m needed
-    assert px4_feasibility(low, True, HOME[2]) == "Mission rejected: Takeoff altitude too low!"
+    low[0] = item(0, mavlink.MAV_CMD_NAV_TAKEOFF, z=0.0)  # FeasibilityChecker::checkTakeoff: not above home
+    assert px4_feasibility(low, True, HOME[2]) == "Mission rejected: Takeoff altitude below home altitude!"
+    shallow = route()
+    shallow[0] = item(0, mavlink.MAV_CMD_NAV_TAKEOFF, z=2.5)  # MIN_TAKEOFF_ALT_M: flown (no NAV_ACC_RAD + 1 m rule)
+    assert px4_feasibility(shallow, True, HOME[2]) is None
     assert px4_feasibility(route(), True, HOME[2]) is None
     assert "starts with landing" in px4_feasibility([item(0, mavlink.MAV_CMD_NAV_LAND, z=0.0)], True, HOME[2])
     late = [item(0, mavlink.MAV_CMD_NAV_WAYPOINT)] + route(1)

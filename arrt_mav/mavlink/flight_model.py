@@ -40,9 +40,9 @@ PX4 also runs its navigator's feasibility checks on every new mission
 (``MissionFeasibility/FeasibilityChecker.cpp``), which do not refuse the upload (it was
 ACCEPTED) but mark the mission invalid with a "Mission rejected: ..." STATUSTEXT; an invalid
 mission is not flown ("No valid mission available"). Modelled for a multicopter
-(:func:`px4_feasibility`): a mission starting with a landing while landed, a takeoff whose
-altitude is less than 1 m above the acceptance radius (NAV_ACC_RAD), a takeoff that is not the
-first position item.
+(:func:`px4_feasibility`): a mission starting with a landing while landed, a takeoff not above
+home (``FeasibilityChecker::checkTakeoff``: relative altitude < FLT_EPSILON), a takeoff that is
+not the first position item.
 
 Mission state in MISSION_CURRENT: NOT_STARTED, ACTIVE (flying it), PAUSED (left the mission
 mode before the end), COMPLETE; mission_mode 1 in the mission mode, 2 otherwise.
@@ -59,6 +59,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from arrt_mav.mavlink.mission_protocol import MissionItemInt
 
 EARTH_RADIUS_M = 6378137.0
+_FLT_EPSILON = 1.1920929e-07
 
 # PX4 main / sub modes (px4_custom_mode.h).
 PX4_MAIN_POSCTL = 3
@@ -110,9 +111,10 @@ _NO_POSITION_COMMANDS = frozenset({
 })
 
 
-def px4_feasibility(items: Sequence[MissionItemInt | None], landed: bool, home_alt_m: float,
-                    nav_acc_rad_m: float = 2.0) -> str | None:
-    """PX4's multicopter feasibility checks (module docstring): None, or the STATUSTEXT rejecting it."""
+def px4_feasibility(items: Sequence[MissionItemInt | None], landed: bool, home_alt_m: float) -> str | None:
+    """PX4's multicopter feasibility checks (module docstring): None, or the STATUSTEXT rejecting it.
+    PX4 src/modules/navigator/MissionFeasibility/FeasibilityChecker.cpp, FeasibilityChecker::checkTakeoff:
+    the takeoff altitude above home must exceed FLT_EPSILON (older releases asked NAV_ACC_RAD + 1 m)."""
     found_position = False
     for index, item in enumerate(items):
         if item is None:
@@ -121,8 +123,8 @@ def px4_feasibility(items: Sequence[MissionItemInt | None], landed: bool, home_a
             return "Mission rejected: starts with landing"
         if item.command in (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF):
             alt = item.z if item.frame in _RELATIVE_FRAMES else item.z - home_alt_m
-            if alt - 1.0 < nav_acc_rad_m:
-                return "Mission rejected: Takeoff altitude too low!"
+            if alt < _FLT_EPSILON:
+                return "Mission rejected: Takeoff altitude below home altitude!"
             if found_position:
                 return "Mission rejected: takeoff not first waypoint item"
         if item.command not in _NO_POSITION_COMMANDS:
@@ -161,7 +163,7 @@ class FlightSettings:
     autopilot: str = "px4"
     home: tuple[float, float, float] = (47.3977419, 8.5455938, 488.0)  # lat, lon deg, alt m AMSL
     speed_m_s: float = 5.0
-    acceptance_radius_m: float = 2.0  # PX4 NAV_ACC_RAD, ArduPilot WPNAV_RADIUS (2 m defaults)
+    acceptance_radius_m: float = 2.0  # reached within this (ArduPilot WPNAV_RADIUS 2 m; PX4 NAV_ACC_RAD defaults to 10 m)
 
     def __post_init__(self) -> None:
         if self.autopilot not in MODES:
@@ -309,8 +311,7 @@ class FlightModel:
         """The stored mission changed (an upload, a clear); `current_seq` is the protocol's."""
         out: list[Any] = []
         if self.autopilot == "px4":
-            self.mission_rejected = px4_feasibility(items, self.landed, self.home[2],
-                                                    self.settings.acceptance_radius_m) if items else None
+            self.mission_rejected = px4_feasibility(items, self.landed, self.home[2]) if items else None
             if self.mission_rejected:
                 self.texts.append(self.mission_rejected)
                 if self.executing_mission:  # the navigator holds where it is

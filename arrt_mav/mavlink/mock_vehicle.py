@@ -208,7 +208,7 @@ _FLAVOURS = {
     # The flight mode (PX4 Hold, ArduCopter LOITER at start) is the flight model's.
     "px4": _Flavour(mavlink.MAV_AUTOPILOT_PX4, _sw_version(1, 15, 4),
                     "bytewise",
-                    (("MIS_TAKEOFF_ALT", 2.5, _REAL32), ("NAV_ACC_RAD", 2.0, _REAL32),
+                    (("MIS_TAKEOFF_ALT", 2.5, _REAL32), ("NAV_ACC_RAD", 10.0, _REAL32),
                      ("MPC_XY_CRUISE", 5.0, _REAL32), ("MIS_DIST_1WP", 900.0, _REAL32),
                      ("SYS_AUTOSTART", 4001, _INT32), ("MAV_SYS_ID", -1, _INT32))),
     "ardupilot": _Flavour(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, _sw_version(4, 5, 7),
