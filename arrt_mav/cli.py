@@ -579,32 +579,63 @@ def _version() -> str:
         return __version__
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: The subcommands in --help order and their one-line help. Only the one named on the command
+#: line gets its parser built (its options import numpy, numba or pymavlink); the others are
+#: listed with this line alone, so `--help`, `--version` and a mistyped command stay light.
+#: tests/test_cli.py checks each line is the one its full parser has.
+SUMMARIES = {
+    "plan": "plan a mission offline",
+    "show": "summarise a mission YAML or a .plan file",
+    "maps": "list the mission maps shipped with arrt-mav",
+    "mock-vehicle": "run the SITL-free mock autopilot on loopback",
+    "serve": "run the planning daemon beside an autopilot",
+    "demo": "mock vehicle + daemon + one request end to end on loopback",
+    "bench": "reproduce the paper's evaluation (tables, figures, CSV)",
+    "systemd-unit": "print the systemd unit (or the example daemon config) to install",
+    "warm": "compile every planner kernel into numba's cache (run once after install)",
+}
+
+
+def _adders() -> dict:
+    return {"plan": _add_plan, "show": _add_show, "maps": _add_maps, "mock-vehicle": _add_mock_vehicle,
+            "serve": _add_serve, "demo": _add_demo, "bench": _add_bench, "systemd-unit": _add_systemd_unit,
+            "warm": _add_warm}
+
+
+def _command_in(argv: list[str]) -> str | None:
+    """The subcommand argv names (its first word that is no option), or None."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv: list[str] | None = None, full: bool = False) -> argparse.ArgumentParser:
+    """The parser; `full` builds every subcommand's, else only the one `argv` names."""
     parser = _Parser(prog="arrt-mav", description="MAVLink mission planner with Adapted-RRT.",
                                      epilog=EXIT_CODES_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"arrt-mav {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
-    _add_plan(sub)
-    _add_show(sub)
-    _add_maps(sub)
-    _add_mock_vehicle(sub)
-    _add_serve(sub)
-    _add_demo(sub)
-    _add_bench(sub)
-    _add_systemd_unit(sub)
-    _add_warm(sub)
+    wanted = _command_in(sys.argv[1:] if argv is None else argv)
+    for name, add in _adders().items():
+        if full or name == wanted:
+            add(sub)
+        else:
+            sub.add_parser(name, help=SUMMARIES[name])
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def _bad_input_errors() -> tuple[type[BaseException], ...]:
+    """What a subcommand raises for bad input (imported only when something was raised)."""
     from arrt_mav.planners.registry import UnknownPlannerError
 
-    parser = build_parser()
+    # MissionError, PlanFileError, MissionItemsError and the daemon's config errors are ValueErrors
+    return BadInput, UnknownPlannerError, ValueError
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
-    # MissionError, PlanFileError, MissionItemsError and the daemon's config errors are ValueErrors
-    except (BadInput, UnknownPlannerError, ValueError) as exc:
+    except _bad_input_errors() as exc:
         print(f"arrt-mav {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:

@@ -216,7 +216,7 @@ def test_plan_help_lists_planners_exit_codes_and_truthful_defaults(capsys):
 def test_every_subcommand_has_a_description(command):
     from arrt_mav.cli import build_parser
 
-    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    sub = next(a for a in build_parser(full=True)._actions if a.dest == "command")
     assert len(sub.choices[command].description or "") > 30, command
 
 
@@ -317,3 +317,22 @@ def test_a_rover_neither_takes_off_nor_lands(tmp_path):
                  "--plan-out", str(target)]) == 0
     items, _ = read_plan(target)
     assert {i.command for i in items} == {16} and json.loads(target.read_text())["mission"]["vehicleType"] == 10
+
+
+def test_each_subcommand_summary_is_its_parsers_help():
+    """Only the named subcommand's parser is built; the others are listed by SUMMARIES alone."""
+    from arrt_mav.cli import SUMMARIES, build_parser
+
+    full = next(a for a in build_parser(full=True)._actions if a.dest == "command")
+    assert {c.dest: c.help for c in full._choices_actions} == SUMMARIES
+    light = next(a for a in build_parser(["maps"])._actions if a.dest == "command")
+    assert list(light.choices) == list(SUMMARIES)
+
+
+@pytest.mark.parametrize("args", [["--version"], ["--help"], ["no-such-command"]])
+def test_version_help_and_a_mistyped_command_import_nothing_heavy(args):
+    code = ("import sys\nfrom arrt_mav.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in ('numpy', 'numba', 'fcl', 'matplotlib', 'mavsdk', 'pymavlink', 'yaml', 'rich')"
+            " if m in sys.modules), file=sys.stderr)")
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120)
+    assert proc.stderr.strip().splitlines()[-1] == "[]", proc.stderr

@@ -10,7 +10,7 @@ from arrt_mav.cli import build_parser
 
 
 def _subparsers() -> dict[str, argparse.ArgumentParser]:
-    parser = build_parser()
+    parser = build_parser(full=True)
     action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     return dict(action.choices)
 
