@@ -131,6 +131,11 @@ class DaemonRun:
     failed: int = 0
 
 
+def _reply(r: object) -> dict:
+    return {"reply": f"{r.result_name} {r.reason_name()}", "accepted": bool(r.accepted), "latency_s": r.latency_s,
+            "text": r.texts[-1] if r.texts else ""}
+
+
 def _pss_mb(pid: int) -> float:
     total_kb = 0
     for p in [pid, *_children(pid)]:
@@ -219,25 +224,23 @@ def daemon_figures(tree: Path, quota_percent: int, requests: int, idle_s: float,
                     result.first_accepted_s = time.monotonic() - t0
                     break
                 if r.reason not in (Reason.WARMING_UP, Reason.NO_VEHICLE, Reason.NO_POSITION):
-                    result.requests.append({"reply": f"{r.result_name} {r.reason_name()}", "latency_s": r.latency_s,
-                                            "text": r.texts[-1] if r.texts else ""})
+                    result.requests.append(_reply(r))
                     k += 1
                 time.sleep(1.0)
             for k in range(requests):
                 try:
                     r = gcs.request_plan(goals[(k + 1) % len(goals)], timeout_s=wait_s)
                 except GcsError as exc:
-                    result.requests.append({"reply": f"no reply: {exc}", "latency_s": None, "text": ""})
+                    result.requests.append({"reply": f"no reply: {exc}", "accepted": False, "latency_s": None})
                     continue
-                result.requests.append({"reply": f"{r.result_name} {r.reason_name()}", "latency_s": r.latency_s,
-                                        "text": r.texts[-1] if r.texts else ""})
+                result.requests.append(_reply(r))
             ready()
             cpu0 = _cpu_s(daemon.pid)
             time.sleep(idle_s)
             result.idle_cpu_percent = 100.0 * (_cpu_s(daemon.pid) - cpu0) / idle_s
             result.pss_mb = _pss_mb(daemon.pid)
     except GcsError as exc:
-        result.requests.append({"reply": f"no reply: {exc}", "latency_s": None, "text": ""})
+        result.requests.append({"reply": f"no reply: {exc}", "accepted": False, "latency_s": None})
     finally:
         daemon.terminate()
         try:
@@ -249,7 +252,7 @@ def daemon_figures(tree: Path, quota_percent: int, requests: int, idle_s: float,
         slow.close()
         notify.close()
         shutil.rmtree(cache, ignore_errors=True)
-    result.accepted = sum(1 for r in result.requests if r["reply"].startswith("MAV_RESULT_ACCEPTED"))
+    result.accepted = sum(1 for r in result.requests if r["accepted"])
     result.failed = len(result.requests) - result.accepted
     return result
 

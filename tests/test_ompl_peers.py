@@ -27,6 +27,7 @@ FAST = PlannerSettings(population=10, iterations=10, refine=False, time_limit_s=
 
 def test_all_peers_are_registered() -> None:
     assert set(PEERS) <= set(registry.available())
+    assert set(registry._OPTIONAL_MODULES["arrt_mav.planners.ompl_peers"][1]) == set(PEERS)  # listed without importing
     assert set(PEERS) == {"ompl-rrtconnect", "ompl-rrtstar", "ompl-informed-rrtstar", "ompl-bitstar"}
 
 

@@ -190,11 +190,19 @@ def global_shortest_path(
         # against 2.7 s); on bigger maps, where inclusion usually goes on to the whole-world
         # search, from lazy A* over the same graph (same length; 1,000-building city: 0.03
         # instead of 0.07 s a vehicle, nothing cached).
-        if len(world.boxes) > LAZY_ROUNDS_ABOVE_BOXES:
+        # With the user's deadline, only searches that stop at it: lazy A* (its path slid along
+        # its one edge sequence), never a full graph, which cannot be cut short.
+        if time_limit_s is not None:
+            found = graph_search(sub, start, goal, edge_spacing_m=edge_spacing_m, optimise=True,
+                                 deadline_s=t0 + time_limit_s)
+            if found.stopped == "deadline":
+                return GlobalResult(None, False, True, rounds, len(included), time.perf_counter() - t0, "deadline")
+            path = found.path_m
+        elif len(world.boxes) > LAZY_ROUNDS_ABOVE_BOXES:
             path = graph_path_m(sub, start, goal, edge_spacing_m=edge_spacing_m)
         else:
             path = shortest_path_m(sub, start, goal, optimise=False, edge_spacing_m=edge_spacing_m)
-        if path is not None and len(_boxes_hit(checker, path)) == 0:
+        if time_limit_s is None and path is not None and len(_boxes_hit(checker, path)) == 0:
             path = shortest_path_m(sub, start, goal, edge_spacing_m=edge_spacing_m)
         elapsed = time.perf_counter() - t0
         if path is None:  # start and goal are apart among a subset of the boxes: so in the world
