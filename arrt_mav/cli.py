@@ -295,11 +295,12 @@ def _run_plan(args: argparse.Namespace) -> int:
 def _check_plan_outputs(args: argparse.Namespace) -> None:
     """Every output of `plan` checked before anything is read or planned (arrt_mav.output_paths)."""
     from arrt_mav.output_paths import check_output_file
-    from arrt_mav.plots import png_path
 
     if args.plan_out:
         check_output_file(args.plan_out, "--plan-out")
     if args.png:
+        from arrt_mav.plots import png_path  # matplotlib (~1 s) only when a picture is asked for
+
         args.png = check_output_file(png_path(args.png), "--png")
     if args.intents_out:
         check_output_file(args.intents_out, "--intents-out")

@@ -40,12 +40,12 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 import numpy as np
-from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as _common  # the enums alone; mavutil loads far more
 
 from arrt_mav.frames import enu_to_geodetic, geodetic_to_enu, ned_to_enu
 from arrt_mav.world import Origin
 
-_MAV = mavutil.mavlink
+_MAV = _common
 
 FRAME_GLOBAL = _MAV.MAV_FRAME_GLOBAL  # 0
 FRAME_LOCAL_NED = _MAV.MAV_FRAME_LOCAL_NED  # 1
