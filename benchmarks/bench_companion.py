@@ -26,6 +26,7 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -37,7 +38,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 CGROUP_CPU = Path("/sys/fs/cgroup/cpu")
 CGROUP_PERIOD_US = 100_000
-GOALS_ENU_M = ((50.0, 50.0, 50.0), (46.0, 10.0, 10.0), (15.0, 40.0, 20.0), (30.0, 5.0, 30.0))
+GOALS_ENU_M = ((50.0, 50.0, 50.0), (46.0, 10.0, 10.0), (15.0, 40.0, 20.0), (5.0, 45.0, 10.0), (25.0, 25.0, 45.0))  # free
 
 
 @dataclass
@@ -300,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--wait-s", type=float, default=900.0, help="longest wait for the daemon (hang guard)")
     parser.add_argument("--json", type=Path, default=ROOT / "out" / "bench-companion.json")
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a stop still removes the cgroup and the processes
     if os.geteuid() != 0:
         args.quota = [q for q in args.quota if q >= 100]
     trees = {"this tree": ROOT, **({f"old ({args.old})": args.old.resolve()} if args.old else {})}

@@ -403,9 +403,10 @@ def test_unit_file_verifies(tmp_path):
                 "ProtectHome=yes", "PrivateTmp=yes", "StateDirectory=", "RestrictAddressFamilies=", "User=arrt-mav",
                 "DeviceAllow=char-ttyAMA rw", "DeviceAllow=char-ttyTHS rw", "SyslogLevelPrefix=yes"):
         assert key in unit
-    # A finite start timeout: with no flight controller attached the boot must still go on.
+    # A finite start timeout (with no flight controller attached the boot must still go on), long
+    # enough for a first start to compile the planner on a Pi-class core (docs/systemd.md).
     (timeout,) = [line.split("=", 1)[1] for line in unit.splitlines() if line.startswith("TimeoutStartSec=")]
-    assert timeout.isdigit() and 0 < int(timeout) <= 600
+    assert timeout.isdigit() and 600 <= int(timeout) <= 1800
     security = subprocess.run(["systemd-analyze", "security", "--offline=true", str(tmp_path / "arrt-mav.service")],
                               capture_output=True, text=True, timeout=60)
     exposure = [line for line in security.stdout.splitlines() if "Overall exposure level" in line]
