@@ -144,6 +144,8 @@ def daemon_cases(rng: np.random.Generator) -> list[tuple[str, dict[str, str], tu
         ("system id is a list", {"d.yaml": _config("system_id: [1, 2]\n"), "m.yaml": good}, (d, "system_id")),
         ("unknown setting", {"d.yaml": _config("upload_atempts: 3\n"), "m.yaml": good}, (d, "did you mean 'upload_attempts'")),
         ("bad map", {"d.yaml": _config(""), "m.yaml": mission(vid="[a, b]")}, ("{dir}/m.yaml", "vehicles[0].id")),
+        ("a missing serial device", {"d.yaml": _config("").replace("udpin://127.0.0.1:14599", "serial:///dev/ttyNOPE0:921600"),
+                                     "m.yaml": good}, ("autopilot link", "/dev/ttyNOPE0 does not exist")),
         ("state_dir is a file", {"d.yaml": _config("state_dir: {dir}/m.yaml\n"), "m.yaml": good}, ("state_dir", "is a file")),
         ("a config over 8 MiB", {"m.yaml": good}, (d, "bytes is above the limit")),
     ]

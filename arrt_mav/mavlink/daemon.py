@@ -70,6 +70,7 @@ from arrt_mav.mavlink.links import (
     Outgoing,
     UdpInLink,
     make_link,
+    parse_link_url,
 )
 from arrt_mav.mavlink.requests import (
     CancelJob,
@@ -483,9 +484,10 @@ class Daemon:
         loop.add_signal_handler(signal.SIGHUP, self.reload_map)
         warm = self.pipeline.open()
         route_mavsdk_logs()
+        failure = None
         try:
             failure = await self._open_links()
-            if failure is not None:
+            if failure is not None:  # the one line, no log lines around it
                 print(f"arrt-mav serve: {failure}", file=sys.stderr)
                 return 2
             await self.mavsdk.open()
@@ -528,7 +530,8 @@ class Daemon:
                     link.close()
             self.pipeline.close()
             self.notify.close()
-            event("info", "stopped")
+            if failure is None:
+                event("info", "stopped")
 
     async def _wait_warm_up(self, warm: asyncio.Future) -> bool:
         """The planner imported and compiled before READY=1, so the first request pays no compile.
@@ -570,6 +573,11 @@ def run_daemon(config: DaemonConfig) -> int:
     except MissionError as exc:  # one line, as for every bad input
         print(f"arrt-mav serve: {exc}", file=sys.stderr)
         return 2
+    for name, url in (("autopilot", config.autopilot_url), ("gcs", config.gcs_url)):
+        spec = parse_link_url(url) if url else None
+        if spec is not None and spec.scheme == "serial" and not os.path.exists(spec.path):  # before any start-up
+            print(f"arrt-mav serve: cannot open the {name} link {url}: {spec.path} does not exist", file=sys.stderr)
+            return 2
     state_dir = config.state_dir or os.environ.get("STATE_DIRECTORY", "").split(":")[0]
     if state_dir:  # where last-mission.json/.plan go: checked before READY, not at the first request
         import pathlib
