@@ -442,6 +442,24 @@ def _run_serve(args: argparse.Namespace) -> int:
     return run_daemon(config_from_args(args))
 
 
+def _add_request(sub: argparse._SubParsersAction) -> None:
+    from arrt_mav.mavlink.request_client import add_arguments
+
+    p = sub.add_parser("request", help=SUMMARIES["request"],
+                       description="Send one planning request to `arrt-mav serve` over its GCS link and wait for the "
+                       "answer: progress lines on stderr, then the result, its reason and the daemon's words.",
+                       epilog="exit codes: 0 ACCEPTED (mission uploaded and read back equal); 1 refused or failed "
+                       "(the reason is printed); 2 bad input; 4 no answer within --timeout")
+    add_arguments(p)
+    p.set_defaults(run=_run_request)
+
+
+def _run_request(args: argparse.Namespace) -> int:
+    from arrt_mav.mavlink.request_client import run
+
+    return run(args)
+
+
 def _add_demo(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="mock vehicle + daemon + one request end to end on loopback",
                        description="Start the mock autopilot and the daemon on 127.0.0.1, send one planning request "
@@ -590,6 +608,7 @@ SUMMARIES = {
     "maps": "list the mission maps shipped with arrt-mav",
     "mock-vehicle": "run the SITL-free mock autopilot on loopback",
     "serve": "run the planning daemon beside an autopilot",
+    "request": "ask a running daemon for a plan, as a ground station",
     "demo": "mock vehicle + daemon + one request end to end on loopback",
     "bench": "reproduce the paper's evaluation (tables, figures, CSV)",
     "systemd-unit": "print the systemd unit (or the example daemon config) to install",
@@ -599,7 +618,7 @@ SUMMARIES = {
 
 def _adders() -> dict:
     return {"plan": _add_plan, "show": _add_show, "maps": _add_maps, "mock-vehicle": _add_mock_vehicle,
-            "serve": _add_serve, "demo": _add_demo, "bench": _add_bench, "systemd-unit": _add_systemd_unit,
+            "serve": _add_serve, "request": _add_request, "demo": _add_demo, "bench": _add_bench, "systemd-unit": _add_systemd_unit,
             "warm": _add_warm}
 
 

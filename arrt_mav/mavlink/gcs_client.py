@@ -23,7 +23,6 @@ import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
-from urllib.parse import urlsplit
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
@@ -39,11 +38,26 @@ class GcsError(Exception):
 
 
 def pymavlink_device(url: str) -> str:
-    """MAVSDK-style 'udpout://127.0.0.1:P' / 'udpin://127.0.0.1:P' -> pymavlink 'udpout:127.0.0.1:P'."""
-    parts = urlsplit(url)
-    if parts.scheme not in ("udpin", "udpout") or not parts.hostname or parts.port is None:
-        raise ValueError(f"GCS url must look like udpout://127.0.0.1:14550, got {url!r}")
-    return f"{parts.scheme}:{parts.hostname}:{parts.port}"
+    """A link URL (MAVSDK's or MAVProxy's form, :func:`~arrt_mav.mavlink.links.parse_link_url`) as
+    pymavlink's device: 'udpout://127.0.0.1:P' -> 'udpout:127.0.0.1:P', 'tcp://h:5760' -> 'tcp:h:5760',
+    'serial:///dev/ttyACM0:921600' -> '/dev/ttyACM0' (the baud: :func:`pymavlink_baud`)."""
+    from arrt_mav.mavlink.links import LinkUrlError, parse_link_url
+
+    try:
+        spec = parse_link_url(url)
+    except LinkUrlError as exc:
+        raise ValueError(str(exc)) from None
+    if spec.scheme == "serial":
+        return spec.path
+    scheme = {"udpin": "udpin", "udpout": "udpout", "tcpout": "tcp", "tcpin": "tcpin"}[spec.scheme]
+    return f"{scheme}:{spec.host}:{spec.port}"
+
+
+def pymavlink_baud(url: str) -> int:
+    from arrt_mav.mavlink.links import DEFAULT_BAUD, parse_link_url
+
+    spec = parse_link_url(url)
+    return spec.baud if spec.scheme == "serial" else DEFAULT_BAUD
 
 
 @dataclass
@@ -75,7 +89,7 @@ class RequestResult:
 
 
 class GcsClient:
-    """A ground station on one UDP link. Use as a context manager, or start() / close()."""
+    """A ground station on one link (UDP, TCP or serial). Use as a context manager, or start() / close()."""
 
     def __init__(self, url: str = "udpout://127.0.0.1:14550", *, system_id: int = 255, component_id: int = 190,
                  target_system: int = 1, target_component: int = mavlink.MAV_COMP_ID_PATHPLANNER,
@@ -101,8 +115,9 @@ class GcsClient:
     # ---------------------------------------------------------------- lifecycle
 
     def start(self) -> "GcsClient":
-        self._conn = mavutil.mavlink_connection(pymavlink_device(self.url), source_system=self.system_id,
-                                                source_component=self.component_id, dialect="common")
+        self._conn = mavutil.mavlink_connection(pymavlink_device(self.url), baud=pymavlink_baud(self.url),
+                                                source_system=self.system_id, source_component=self.component_id,
+                                                dialect="common")
         if self.signing_key is not None:
             self._conn.setup_signing(self.signing_key, sign_outgoing=True)
         self._stop.clear()
