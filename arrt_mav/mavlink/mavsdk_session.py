@@ -24,6 +24,26 @@ from arrt_mav.mavlink.uploader import MavsdkMissionTransport, ProgressFn, Transp
 STALE_VIEW_RESULTS = frozenset({"INT_MESSAGES_NOT_SUPPORTED"})
 #: How long a rebuilt session waits for MAVSDK to find the autopilot again (it heartbeats at 1 Hz).
 REDISCOVER_TIMEOUT_S = 10.0
+#: MAVSDK's wait for each mission-transfer reply before it resends (its default is 0.5 s). An
+#: autopilot re-requests a lost item every 0.25-1 s; at 0.5 s a link losing 40 % each way ran out
+#: of MAVSDK's retries in 13 of 20 uploads of 10 items, at 1 s in 6 of 20 (same seed, mock vehicle).
+MAVSDK_TIMEOUT_S = 1.0
+
+
+def set_mavsdk_timeout(sdk: Any, timeout_s: float) -> bool:
+    """Mavsdk::set_timeout_s, which the Python binding (4.1) has in its C library but does not wrap;
+    False (and MAVSDK's default kept) when this binding lacks it."""
+    import ctypes
+
+    inner = getattr(sdk, "_mavsdk", sdk)
+    lib, handle = getattr(inner, "_lib", None), getattr(inner, "_handle", None)
+    setter = getattr(lib, "mavsdk_set_timeout_s", None)
+    if setter is None or handle is None:
+        return False
+    setter.argtypes = [ctypes.c_void_p, ctypes.c_double]
+    setter.restype = None
+    setter(handle, float(timeout_s))
+    return True
 
 
 class MavsdkSession:
@@ -54,6 +74,8 @@ class MavsdkSession:
         self.link = UdpInLink("mavsdk", LinkSpec("udpin", "127.0.0.1", 0), self._on_frame, first_peer_only=True)
         await self.link.open()
         self._sdk = Mavsdk(companion_configuration(self.system_id, self.component_id))
+        if not set_mavsdk_timeout(self._sdk, MAVSDK_TIMEOUT_S):
+            event("warning", "mavsdk_timeout_not_set", timeout_s=MAVSDK_TIMEOUT_S)
         await self._sdk.add_any_connection(f"udpout://127.0.0.1:{self.link.local_port}", ForwardingOption.OFF)
         self._found.clear()
         self._finder = asyncio.create_task(self._find_autopilot())
