@@ -74,6 +74,7 @@ from arrt_mav.mavlink.links import (
 )
 from arrt_mav.mavlink.requests import (
     CancelJob,
+    ClearMission,
     Log,
     PlanJob,
     RequestConfig,
@@ -85,6 +86,7 @@ from arrt_mav.mavlink.requests import (
 )
 from arrt_mav.mavlink.signing import Signer, load_key
 from arrt_mav.mavlink.mavsdk_session import MavsdkSession
+from arrt_mav.mavlink.uploader import Tolerance, TransportError, UploadPolicy, clear_verified, from_raw_item
 from arrt_mav.mavlink.reply_limits import LogCoalescer
 from arrt_mav.world import Mission, MissionError, load_mission
 
@@ -188,6 +190,8 @@ class Daemon:
             elif isinstance(action, CancelJob):
                 if self._job_task is not None and self._job_id == action.job_id:
                     self._job_task.cancel()
+            elif isinstance(action, ClearMission):
+                self._background(self._clear_uploaded(action.why))
             elif isinstance(action, Log):
                 self._log(action)
 
@@ -351,6 +355,9 @@ class Daemon:
             self._mission_acks.append(int(msg.type))
         elif name == "MISSION_ACK" and getattr(msg, "mission_type", 0) == mavlink.MAV_MISSION_TYPE_MISSION:
             self.mission_writes += 1  # another system wrote (or cleared) the mission: a backup may be stale
+            if (self.config.plan_uploaded_missions and int(msg.type) == mavlink.MAV_MISSION_ACCEPTED
+                    and int(msg.target_system) != self.config.system_id):
+                self._background(self._plan_uploaded((int(msg.target_system), int(msg.target_component))))
 
     def _autopilot_alive(self, src: tuple[int, int], now: float) -> None:
         """A frame from the autopilot: its link is up. Any frame counts, not only heartbeats, so a
@@ -427,11 +434,51 @@ class Daemon:
     async def _run_job(self, job: PlanJob) -> None:
         try:
             outcome = await self.pipeline.run(job, self._job_context(job))
+            if job.clear_on_failure and not outcome.ok:  # the drawn mission failed before any upload, too
+                outcome = dataclasses.replace(outcome, text=f"{outcome.text}; {await self._clear_uploaded(outcome.reason.name)}")
         finally:
             self._job_task = None
             self._job_id = None
         self.requests_served += 1
         self.apply(self.state.on_job_done(job.job_id, outcome, self.now()))
+
+    # ------------------------------------------------------------ plan_uploaded_missions
+
+    def _background(self, coro: Any) -> None:
+        task = asyncio.create_task(coro)
+        self._tasks.append(task)
+        task.add_done_callback(lambda t: self._tasks.remove(t) if t in self._tasks else None)
+
+    async def _plan_uploaded(self, uploader: tuple[int, int]) -> None:
+        """A GCS's mission upload to the autopilot was ACCEPTED: read the mission back as the autopilot
+        holds it and hand it to the state machine (it plans the legs, or refuses and clears)."""
+        if self.state.busy:
+            self.apply(self.state.on_uploaded_mission((), uploader, self.now()))  # BUSY, in words
+            return
+        if not self.mavsdk.ready:
+            event("warning", "uploaded_mission_unread", uploader=list(uploader), error="no MAVSDK system yet")
+            return
+        try:
+            raw = await asyncio.wait_for(self.mavsdk.download(), self.config.upload_deadline_s)
+        except (asyncio.TimeoutError, TransportError) as exc:
+            event("warning", "uploaded_mission_unread", uploader=list(uploader), error=getattr(exc, "result", "timeout"))
+            return
+        items = tuple(from_raw_item(i) for i in raw)
+        if self._autopilot_kind == "ardupilot":
+            items = tuple(i for i in items if i.seq != 0)  # seq 0 is ArduPilot's home, not a drawn point
+        event("info", "uploaded_mission", uploader=list(uploader), items=len(items))
+        if items:
+            self.apply(self.state.on_uploaded_mission(items, uploader, self.now()))
+
+    async def _clear_uploaded(self, why: str) -> str:
+        """Clear the autopilot's mission (an uploaded mission that is not flown); what happened, in words."""
+        if not self.mavsdk.ready:
+            return "the autopilot's mission could not be cleared (no MAVSDK system)"
+        recovery = await clear_verified(self.mavsdk, UploadPolicy(tolerance=Tolerance.for_autopilot(
+            self._autopilot_kind or "px4")))
+        event("info" if recovery.ok else "error", "uploaded_mission_cleared", why=why, ok=recovery.ok,
+              detail=recovery.detail)
+        return recovery.text
 
     def _on_warming(self, note: str | None) -> None:
         """The planner's warm-up moved on (`note` says to what) or ended (None). Meanwhile requests

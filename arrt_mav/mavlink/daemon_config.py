@@ -81,6 +81,10 @@ class DaemonConfig:
     # a mission being flown (PX4 AUTO.MISSION, ArduPilot AUTO) is replaced only when the request asks
     # (param2 = 1; "on_request"), "never", or "always" (also sparse missions, which carry no param2)
     replace_in_flight: str = "on_request"
+    # a mission a GCS uploads to the autopilot (QGroundControl's "Upload") is read back, planned leg by
+    # leg between its waypoints and replaced by the checked mission; one that cannot be made safe is
+    # cleared and refused in a STATUSTEXT (docs/daemon.md, "QGroundControl")
+    plan_uploaded_missions: bool = False
     # upload
     upload_deadline_s: float = 30.0
     upload_attempts: int = 5  # inside upload_deadline_s; a lossy link stalls whole MAVSDK transfers
@@ -131,6 +135,8 @@ class DaemonConfig:
         if not (_is_int(self.component_id) and 2 <= self.component_id <= 255):
             raise DaemonConfigError(f"component_id: must be a whole number 2..255 (195 MAV_COMP_ID_PATHPLANNER, or 191 "
                                     f"MAV_COMP_ID_ONBOARD_COMPUTER; 1 is the autopilot), got {self.component_id!r}")
+        if not isinstance(self.plan_uploaded_missions, bool):
+            raise DaemonConfigError(f"plan_uploaded_missions: expected true or false, got {self.plan_uploaded_missions!r}")
         choices = {"autopilot": ("auto", "px4", "ardupilot"), "worker": ("process", "thread"),
                    "end_action": ("land", "loiter", "rtl", "none"), "log_format": ("json", "text"),
                    "on_failure": ("restore", "clear"), "replace_in_flight": ("on_request", "never", "always"),

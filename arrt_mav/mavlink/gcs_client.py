@@ -341,27 +341,35 @@ class GcsClient:
 
         frame 6: (lat_deg, lon_deg, alt_rel_m) each; frame 1: (north_m, east_m, down_m).
         """
-        items = []
-        for seq, (a, b, c) in enumerate(waypoints):
-            scale = 1e4 if frame == mavlink.MAV_FRAME_LOCAL_NED else 1e7
-            items.append(mavlink.MAVLink_mission_item_int_message(
-                self.target_system, self.target_component, seq, frame, mavlink.MAV_CMD_NAV_WAYPOINT, int(seq == 0), 1,
-                0.0, 0.0, 0.0, math.nan, int(round(a * scale)), int(round(b * scale)), float(c), 0))
-        self.drain()
         mark = len(self.statustexts)
         t0 = time.monotonic()
-        count = mavlink.MAVLink_mission_count_message(self.target_system, self.target_component, len(items), 0)
-        self.send(count)
-        ack_type = self._serve_items(items, count, deadline=t0 + min(timeout_s, 20.0))
-        if ack_type != mavlink.MAV_MISSION_ACCEPTED and ack_type is not None:
-            # Refused: the daemon also sends the final COMMAND_ACK with the reason.
-            pass
+        commands = [mavlink.MAV_CMD_NAV_WAYPOINT] * len(waypoints)
+        # Refused: the MISSION_ACK says so, and the daemon also sends the final COMMAND_ACK with the reason.
+        ack_type = self.upload_mission(waypoints, commands, frame=frame, timeout_s=min(timeout_s, 20.0))
         result = self._wait_final(t0, timeout_s, on_progress, None, mark)
         result.mission_ack = ack_type
         return result
 
-    def _serve_items(self, items: list[Any], count_msg: Any, deadline: float) -> int | None:
-        tc = self.target_component
+    def upload_mission(self, points: Sequence[Sequence[float]], commands: Sequence[int], *,
+                       frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, target_component: int | None = None,
+                       timeout_s: float = 20.0) -> int | None:
+        """Upload one item per point with its command (a drawn mission, as QGroundControl's Upload) to
+        `target_component` (default the daemon's; 1 = the autopilot, routed through the daemon); the
+        final MISSION_ACK type, or None when none came."""
+        component = self.target_component if target_component is None else target_component
+        items = []
+        for seq, ((a, b, c), command) in enumerate(zip(points, commands)):
+            scale = 1e4 if frame == mavlink.MAV_FRAME_LOCAL_NED else 1e7
+            items.append(mavlink.MAVLink_mission_item_int_message(
+                self.target_system, component, seq, frame, int(command), int(seq == 0), 1,
+                0.0, 0.0, 0.0, math.nan, int(round(a * scale)), int(round(b * scale)), float(c), 0))
+        self.drain()
+        count = mavlink.MAVLink_mission_count_message(self.target_system, component, len(items), 0)
+        self.send(count)
+        return self._serve_items(items, count, deadline=time.monotonic() + timeout_s, component=component)
+
+    def _serve_items(self, items: list[Any], count_msg: Any, deadline: float, component: int | None = None) -> int | None:
+        tc = self.target_component if component is None else component
         while time.monotonic() < deadline:
             msg = self._recv(lambda m: m.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
                              and m.get_srcComponent() == tc, 0.5)
@@ -372,7 +380,7 @@ class GcsClient:
                 return int(msg.type)
             if 0 <= msg.seq < len(items):
                 self.send(items[msg.seq])
-        raise GcsError("sparse mission upload did not finish")
+        raise GcsError("mission upload did not finish")
 
     def download_mission(self, target_component: int = mavlink.MAV_COMP_ID_AUTOPILOT1, timeout_s: float = 20.0,
                          mission_type: int = 0) -> list[Any]:

@@ -287,7 +287,7 @@ class JobPipeline:
     async def execute(self, job: PlanJob, ctx: JobContext) -> JobOutcome:
         """Plan, build, upload and verify `job`; raises JobFailed with the reason. The vehicle's
         mission, to restore after a failed upload, is downloaded while the job plans."""
-        backup = self.start_backup(ctx)
+        backup = None if job.clear_on_failure else self.start_backup(ctx)  # nothing to restore
         try:
             return await self._execute(job, ctx, backup)
         finally:
@@ -483,7 +483,8 @@ class JobPipeline:
         if transport is None:
             raise JobFailed(Reason.NO_VEHICLE, "autopilot not discovered yet")
         policy = UploadPolicy(deadline_s=self.config.upload_deadline_s, attempts=self.config.upload_attempts,
-                              max_items=self.config.max_items, tolerance=tolerance, on_failure=self.config.on_failure)
+                              max_items=self.config.max_items, tolerance=tolerance,
+                              on_failure="clear" if job.clear_on_failure else self.config.on_failure)
         ctx.progress(62, "uploading")
 
         async def backed_up_upload() -> Any:

@@ -231,7 +231,7 @@ class VehicleState:
     home_alt_amsl_m: float | None = None  # from HOME_POSITION; None = not reported (taken to be the origin's)
 
 
-RequestKind = Literal["command", "mission"]
+RequestKind = Literal["command", "mission", "uploaded"]  # "uploaded": a GCS's mission to the autopilot
 
 
 @dataclass(frozen=True)
@@ -249,6 +249,9 @@ class PlanJob:
     home_z_m: float = 0.0  # map z of the vehicle's home: item altitudes are map z - home_z_m
     replaces_flown_mission: bool = False  # a mission is being flown: start it at the new route (MISSION_SET_CURRENT)
     command: int = MAV_CMD_USER_1  # what the request was (COMMAND_ACK.command of the replies)
+    #: A mission a GCS uploaded to the autopilot (plan_uploaded_missions): after any failure the
+    #: autopilot's mission is cleared, never restored (it is the unchecked drawn one).
+    clear_on_failure: bool = False
 
 
 @dataclass(frozen=True)
@@ -278,13 +281,20 @@ class CancelJob:
 
 
 @dataclass(frozen=True)
+class ClearMission:
+    """Clear the autopilot's mission and read it back empty (a refused uploaded mission)."""
+
+    why: str
+
+
+@dataclass(frozen=True)
 class Log:
     level: str  # debug | info | warning | error
     event: str
     fields: dict = field(default_factory=dict)
 
 
-Action = Send | StartJob | CancelJob | Log
+Action = Send | StartJob | CancelJob | ClearMission | Log
 
 
 def statustext(severity: int, text: str, chunk_id: int = 0) -> list[Any]:
@@ -596,6 +606,28 @@ class RequestServer:
         return self._start(src, "command", request_id, start, (goal,), on_ground, now_s, fingerprint, home, in_flight,
                            command=command)
 
+    def on_uploaded_mission(self, items: tuple[MissionItemInt, ...], uploader: tuple[int, int],
+                            now_s: float) -> list[Action]:
+        """A mission `uploader` (a GCS) uploaded to the autopilot, as the autopilot holds it
+        (plan_uploaded_missions): its legs are planned like a sparse mission's, and the checked
+        mission is uploaded in its place. Refused (in words): the autopilot's mission is cleared,
+        except when BUSY (the running request replaces it anyway)."""
+        try:
+            refused = self._sender_refused(uploader)
+            if refused:
+                raise RequestRefused(Reason.SENDER_NOT_ALLOWED, refused)
+            self._check_available()
+            start, on_ground, home = self._vehicle_start(now_s)
+            goals = self._sparse_goals(items, home)
+            self._check_leg(start, goals[0])
+            in_flight = self._check_replace(asked=self._config.replace_in_flight == "always")
+        except RequestRefused as exc:
+            clear = exc.reason != Reason.BUSY
+            what = "the autopilot's mission is cleared" if clear else "upload it again later"
+            out = self._refuse(uploader, 0, exc.reason, f"uploaded mission not flown: {exc.text}; {what}", now_s)
+            return out + ([ClearMission(exc.reason.name)] if clear else [])
+        return self._start(uploader, "uploaded", 0, start, goals, on_ground, now_s, home=home, in_flight=in_flight)
+
     def _sender_refused(self, src: tuple[int, int]) -> str | None:
         """Why requests from `src` are not served (None: they are)."""
         cfg = self._config
@@ -677,12 +709,15 @@ class RequestServer:
             home_z_m=home.home_z_m if home is not None else 0.0,
             replaces_flown_mission=in_flight,
             command=command,
+            clear_on_failure=kind == "uploaded",
         )
         self._next_job_id += 1
         run = _Running(job, fingerprint)
         self._running = run
         self._finals.pop((src[0], src[1], request_id), None)
         text = f"req {request_id}: planning {len(goals)} leg{'s' if len(goals) > 1 else ''}"
+        if kind == "uploaded":
+            text += " of the uploaded mission"
         return [
             self._progress_ack(run, now_s),
             *self._text(mavlink.MAV_SEVERITY_INFO, text),
@@ -860,7 +895,7 @@ def _request_id(value: Any) -> int | None:
 
 
 __all__ = [
-    "Action", "CancelJob", "JobOutcome", "Log", "PlanJob", "REASON_MISSION_RESULT", "REASON_RESULT", "Reason",
+    "Action", "CancelJob", "ClearMission", "JobOutcome", "Log", "PlanJob", "REASON_MISSION_RESULT", "REASON_RESULT", "Reason",
     "RequestConfig", "RequestRefused", "RequestServer", "Send", "StartJob", "TRANSIENT_REASONS", "VehicleState",
     "check_goal",
     "command_ack", "format_point", "goal_to_map", "statustext",

@@ -597,6 +597,17 @@ async def download_mission(transport: MissionTransport, timeout_s: float) -> lis
         raise
 
 
+async def clear_verified(transport: MissionTransport, policy: UploadPolicy = UploadPolicy()) -> Recovery:
+    """Clear the vehicle's mission and read it back empty, retried within ``policy.recovery_deadline_s``
+    (as after a failed upload with on_failure "clear"); never raises."""
+    return await _recover(transport, dataclasses.replace(policy, on_failure="clear"), None, "")
+
+
+def from_raw_item(item: Any) -> WireItem:
+    """A MAVSDK MissionRaw item (or anything with the MISSION_ITEM_INT fields) as a WireItem."""
+    return _wire(item)
+
+
 def _one_current(items: Sequence[WireItem]) -> list[WireItem]:
     """The downloaded items with exactly one current flag (MAVSDK's MissionRaw requires one)."""
     currents = [i.seq for i in items if i.current]
@@ -785,5 +796,5 @@ __all__ = [
     "ON_FAILURE", "MavsdkMissionTransport", "MissionTransport", "ReadbackMismatchError", "Recovery", "Tolerance",
     "TransferAbortedError", "TransportError", "UploadError",
     "UploadPolicy", "UploadPrecheckError", "UploadReport", "UploadTimeoutError", "VehicleNackError", "WireItem",
-    "compare_items", "download_mission", "from_wire", "precheck", "to_wire", "upload_verified",
+    "clear_verified", "compare_items", "from_raw_item", "download_mission", "from_wire", "precheck", "to_wire", "upload_verified",
 ]
