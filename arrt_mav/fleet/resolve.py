@@ -78,7 +78,7 @@ class FleetSettings:
     max_rounds: int = 300  # delay rounds per route before giving up on holds
     max_reorders: int = 5  # times a blocked vehicle may go before its blocker (equal priorities only)
     restarts: int = 4  # orders tried beyond the first (candidate_orders); the best makespan, then sum of arrivals, wins
-    detour_if_wait_s: float = 10.0  # a vehicle that must wait longer also tries a route around what it met
+    detour_if_wait_s: float = 10.0  # a vehicle that must wait longer (and over a fifth of its flight) also tries a route around what it met
     max_detour_boxes: int = 200
     work_budget_pairs: int = 20_000_000  # no new order once this many exact pair tests were made (deterministic, unlike time)
     piece_m: float = DEFAULT_PIECE_M
@@ -381,6 +381,8 @@ def deconflict(
             continue
         if best is None or plan.score < best.score:
             best = plan
+        if not best.grounded and best.makespan_s <= best.independent_makespan_s + 1e-6:
+            break  # the makespan is at its bound: no order can do better on it
     if best is None:
         assert first_error is not None
         raise first_error
@@ -431,6 +433,12 @@ def _deconflict_reordering(
             order.insert(order.index(early), late)
             last = exc
     raise last
+
+
+def _detour_threshold_s(independent: TimedRoute, settings: FleetSettings) -> float:
+    """A wait worth trying a route around: longer than detour_if_wait_s and than a fifth of the flight
+    (a detour rarely saves more than that; each costs a route planning)."""
+    return max(settings.detour_if_wait_s, 0.2 * (independent.end_time_s - independent.start_time_s))
 
 
 def _detour(
@@ -529,7 +537,7 @@ def _plan_vehicle(
             replan_world = replace(replan_world, boxes=replan_world.boxes + tuple(extra))
             break
     timed, delay_s = found
-    if replans < settings.max_replans and delay_s > settings.detour_if_wait_s and len(first_hits):
+    if replans < settings.max_replans and delay_s > _detour_threshold_s(independent, settings) and len(first_hits):
         detour = _detour(vehicle, index, route, first_hits, others, checker, world, plan_route, settings)
         if detour is not None and detour[0].end_time_s < timed.end_time_s - 1e-6:
             (timed, delay_s), replans = detour, replans + 1
