@@ -1,8 +1,12 @@
 """Prioritised planning: each vehicle in turn is made conflict-free against those before it.
 
-Order: the highest `priority` first (default 0), ties in file order. Vehicles not planned yet are
-taken to stand at their start for ever (they have not left), so a route planned earlier never
-runs over a start the later vehicle cannot leave in time.
+Order: every higher `priority` before a lower one (default 0); within a priority the planner
+tries several orders (`candidate_orders`: the longest flight first, the file's order, the shortest
+first, seeded shuffles) and keeps the plan with the fewest grounded vehicles, then the smallest
+makespan, then the smallest sum of arrivals, within a budget of exact pair tests (work, not time:
+the same input gives the same plan). Vehicles not planned yet are taken to stand at their start
+for ever (they have not left), so a route planned earlier never runs over a start the later
+vehicle cannot leave in time; vehicles that failed to plan (`standing`) stand there all along.
 
 For each vehicle, on its own (independent) route:
 1. Delay. Repeatedly take the earliest conflict with a fixed vehicle and add the smallest hold
@@ -15,10 +19,13 @@ For each vehicle, on its own (independent) route:
    never leave (others' goals, starts not planned yet) within 3 x the
    separation of the route (dropped again when they leave no way through); boxes over the
    vehicle's own start or goal are left out. The route is planned again with the leg planner and
-   step 1 runs on the new route. Up to `max_replans` times.
+   step 1 runs on the new route. Up to `max_replans` times. A vehicle that must wait long
+   (`_detour_threshold_s`) also tries a route around what its own schedule met, and flies
+   whichever arrives first.
 3. Reorder: when neither works and the two have the same priority, the blocked vehicle goes just
    before the one that blocked it and the fleet is planned again (up to `max_reorders` times).
-4. Fail with `FleetConflictError` naming the pair and the place.
+4. Fail with `FleetConflictError` naming the pair and the place (or, with `ground_unresolved`,
+   keep the vehicle at its start and name it in `FleetPlan.grounded`).
 """
 
 from __future__ import annotations
