@@ -80,8 +80,10 @@ def run_case(name: str, settings: FleetSettings, algorithm: str, seed: int, draw
     t0 = time.perf_counter()
     routes = independent_routes(sc.world, sc.vehicles, plan_route)
     t1 = time.perf_counter()
+    print(f"  {name}: {len(routes)} vehicles planned alone in {t1 - t0:.1f} s; deconflicting", file=sys.stderr, flush=True)
     plan = deconflict(sc.world, sc.vehicles, routes, plan_route, settings)
     t2 = time.perf_counter()
+    print(f"  {name}: deconflicted in {t2 - t1:.1f} s; flying the plan", file=sys.stderr, flush=True)
     flying = {o.vehicle_id for o in plan.outcomes}
     speeds = {v.id: v.speed for v in sc.vehicles}
     timed = [o.route for o in plan.outcomes]
