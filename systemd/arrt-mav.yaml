@@ -59,6 +59,9 @@ max_home_offset_m: 1000.0    # home farther than this above or below the origin:
 
 # A mission being flown (PX4 AUTO.MISSION, ArduPilot AUTO) is replaced only:
 replace_in_flight: on_request  # on_request (param2 = 1) | never | always (also sparse missions)
+# A mission a GCS uploads to the autopilot (QGroundControl's "Upload"): read back, planned between its
+# waypoints and replaced by the checked mission; one that cannot be made safe is cleared and refused.
+plan_uploaded_missions: false
 
 # Upload to the autopilot
 upload_deadline_s: 30     # everything: all attempts, uploads and read-backs

@@ -123,3 +123,14 @@ def test_the_unit_is_refused_for_an_arrt_mav_the_service_cannot_see(capsys):
     assert "ProtectHome=yes" in capsys.readouterr().err
     assert main(["systemd-unit", "--exec", "/opt/arrt-mav/bin/arrt-mav"]) == 0
     assert "ExecStart=/opt/arrt-mav/bin/arrt-mav serve --config /etc/arrt-mav/arrt-mav.yaml" in capsys.readouterr().out
+
+
+def test_serve_takes_a_shipped_map_by_name(tmp_path):
+    from arrt_mav.mavlink.daemon_config import load_daemon_config
+    from arrt_mav.resources import shipped_mission
+
+    config = load_daemon_config(None, autopilot_url="udpin://127.0.0.1:14599", map_path="paper-small")
+    assert config.map_path == str(shipped_mission("paper-small"))
+    own = tmp_path / "own.yaml"
+    own.write_text("x")
+    assert load_daemon_config(None, autopilot_url="udpin://127.0.0.1:14599", map_path=str(own)).map_path == str(own)

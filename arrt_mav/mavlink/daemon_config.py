@@ -254,6 +254,10 @@ def load_daemon_config(path: str | os.PathLike | None, **overrides: Any) -> Daem
     for name in ("autopilot_url", "map_path"):
         if name not in data:
             raise DaemonConfigError(f"{name}: missing; give it in the config file or on the command line")
+    if isinstance(data.get("map_path"), str):  # a shipped map's name (`arrt-mav maps`) works as for `plan`
+        from arrt_mav.resources import mission_path
+
+        data["map_path"] = str(mission_path(Path(data["map_path"])))
     data.setdefault("gcs_url", None)
     if "allowed_gcs_system_ids" in data:
         data["allowed_gcs_system_ids"] = parse_system_ids(data["allowed_gcs_system_ids"])
