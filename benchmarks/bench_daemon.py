@@ -1,5 +1,6 @@
 """Daemon benchmark on loopback: request -> ACCEPTED latency, a 200-item upload + verify beside
-bare MAVSDK MissionRaw, and the success rate on a lossy vehicle link.
+plain MAVSDK (mission_raw.upload_mission + download_mission of its asyncio API), and the success
+rate on a lossy vehicle link.
 
     .venv/bin/python benchmarks/bench_daemon.py [--requests 50] [--lossy-requests 30] [--planner NAME]
                                                 [--upload-runs 10] [--losses 0.2,0.4] [--upload-deadline S]
@@ -16,7 +17,8 @@ bare MAVSDK MissionRaw, and the success rate on a lossy vehicle link.
    build, upload and read-back included; the backup download runs beside planning, and what
    the upload still waited for it is read from the daemon's log, `backup_wait_s`).
 2. Uploads a 200-item mission straight to a mock vehicle, `--upload-runs` times, alternating
-   the daemon's upload stage and bare MAVSDK MissionRaw (upload + download of the same items,
+   the daemon's upload stage and plain MAVSDK (``MissionRawAsync.upload_mission`` +
+   ``download_mission``, as a MAVSDK user calls them: the same items,
    nothing else), and reports both and their ratio. The daemon's stage is what it does: the
    backup download (`download_mission`, which the job pipeline runs beside planning; timed on
    its own) then `upload_verified(backup=...)` (MissionRaw upload, download, compare; timed as
@@ -145,13 +147,20 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
     wire = precheck(items, n_items)
     port = free_udp_port()
     vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{port}")).start()
-    sdk = Mavsdk(Configuration.create_manual(1, 191, True))
+    from mavsdk.asyncio.plugins.mission_raw.mission_raw import MissionRawAsync
+    from mavsdk.plugins.mission_raw import MissionItem as RawItem
+
+    sdk = Mavsdk(Configuration.create_manual(1, 195, True))
     totals, uploads, verifies, backups, bare, bare_uploads = [], [], [], [], [], []
     policy = UploadPolicy(deadline_s=60, tolerance=Tolerance.for_autopilot("px4"))
     try:
         await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
         system = await sdk.first_autopilot(timeout_s=30)
         transport = MavsdkMissionTransport(system)
+        plain = MissionRawAsync(system)  # plain MAVSDK, as a user of its asyncio API calls it
+        raw_items = [RawItem(**{k: getattr(w, k) for k in ("seq", "frame", "command", "current", "autocontinue",
+                                                           "param1", "param2", "param3", "param4", "x", "y", "z",
+                                                           "mission_type")}) for w in wire]
         try:
             await transport.upload(wire)  # the vehicle holds a 200-item mission from here on (the backup's size)
             for _ in range(runs):
@@ -165,9 +174,9 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
                 uploads.append(report.upload_s)
                 verifies.append(report.verify_s)
                 t0 = time.perf_counter()
-                await transport.upload(wire)
+                await plain.upload_mission(raw_items)
                 t1 = time.perf_counter()
-                got = await transport.download()
+                got = await plain.download_mission()
                 bare.append(time.perf_counter() - t0)
                 bare_uploads.append(t1 - t0)
                 assert len(got) == n_items
@@ -180,8 +189,8 @@ async def _bench_upload(runs: int, n_items: int) -> dict:
             "total_p50_ms": 1e3 * percentile(totals, 50), "total_p95_ms": 1e3 * percentile(totals, 95),
             "upload_p50_ms": 1e3 * percentile(uploads, 50), "verify_p50_ms": 1e3 * percentile(verifies, 50),
             "backup_p50_ms": 1e3 * percentile(backups, 50),
-            "bare_p50_ms": 1e3 * percentile(bare, 50), "bare_p95_ms": 1e3 * percentile(bare, 95),
-            "bare_upload_p50_ms": 1e3 * percentile(bare_uploads, 50),
+            "plain_mavsdk_p50_ms": 1e3 * percentile(bare, 50), "plain_mavsdk_p95_ms": 1e3 * percentile(bare, 95),
+            "plain_mavsdk_upload_p50_ms": 1e3 * percentile(bare_uploads, 50),
             "ratio_p50": percentile(totals, 50) / percentile(bare, 50),
             "ratio_with_backup_in_line_p50": percentile([b + t for b, t in zip(backups, totals)], 50)
             / percentile(bare, 50)}
@@ -196,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--upload-deadline", type=float, default=None, metavar="S",
                         help="the daemon's upload_deadline_s in the lossy runs (default: its own, 30 s)")
     parser.add_argument("--losses", default="0.2,0.4", help="loss rates of the lossy runs (default 0.2,0.4)")
-    parser.add_argument("--upload-runs", type=int, default=10)
+    parser.add_argument("--upload-runs", type=int, default=30)
     parser.add_argument("--fault-seed", type=int, default=11,
                         help="seed of the first lossy run's packet drops (the next runs count up; default 11)")
     parser.add_argument("--out", default=str(ROOT / "out" / "bench_daemon.json"), metavar="OUT.json",
@@ -218,8 +227,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  daemon's upload + verify stage (upload_verified with the backup given) p50 {up['total_p50_ms']:.1f} ms"
               f"  p95 {up['total_p95_ms']:.1f} ms  (upload p50 {up['upload_p50_ms']:.1f} ms,"
               f" read-back p50 {up['verify_p50_ms']:.1f} ms)")
-        print(f"  bare MAVSDK MissionRaw upload + download p50 {up['bare_p50_ms']:.1f} ms  p95 {up['bare_p95_ms']:.1f} ms"
-              f"  (upload p50 {up['bare_upload_p50_ms']:.1f} ms)")
+        print(f"  plain MAVSDK mission_raw.upload_mission + download_mission p50 {up['plain_mavsdk_p50_ms']:.1f} ms  "
+              f"p95 {up['plain_mavsdk_p95_ms']:.1f} ms  (upload p50 {up['plain_mavsdk_upload_p50_ms']:.1f} ms)")
         print(f"  ratio (p50) {up['ratio_p50']:.2f}x")
         print(f"  backup download (the daemon runs it beside planning) p50 {up['backup_p50_ms']:.1f} ms; were it in line "
               f"before the upload, the ratio would be {up['ratio_with_backup_in_line_p50']:.2f}x")
