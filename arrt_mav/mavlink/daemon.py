@@ -366,7 +366,8 @@ class Daemon:
         self._last_hb_s = now
         if first or self._link_lost.is_set():
             self._link_lost.clear()
-            self.notify.notify(f"STATUS=serving; autopilot {self._autopilot_kind} sysid {src[0]}")
+            if self.state.warming_up is None:  # while warming up, STATUS= names the step (READY=1 says serving)
+                self.notify.notify(f"STATUS=serving; autopilot {self._autopilot_kind} sysid {src[0]}")
         self.apply(self.state.on_vehicle_link(True, now))
 
     def _take_mission_acks(self) -> list[int]:
