@@ -38,7 +38,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 CGROUP_CPU = Path("/sys/fs/cgroup/cpu")
 CGROUP_PERIOD_US = 100_000
-GOALS_ENU_M = ((50.0, 50.0, 50.0), (46.0, 10.0, 10.0), (15.0, 40.0, 20.0), (5.0, 45.0, 10.0), (25.0, 25.0, 45.0))  # free
+GOALS_ENU_M = ((50.0, 50.0, 50.0), (46.0, 10.0, 10.0), (15.0, 40.0, 20.0), (5.0, 45.0, 10.0), (48.0, 30.0, 20.0))  # free, room to land below
 
 
 @dataclass
@@ -169,6 +169,13 @@ def _cpu_s(pid: int) -> float:
     return total
 
 
+def daemon_component(tree: Path) -> int:
+    """The MAVLink component id the tree's daemon answers as (195 now, 191 in older trees)."""
+    text = (tree / "arrt_mav" / "mavlink" / "links.py").read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("COMPONENT_ID"))
+    return 195 if "PATHPLANNER" in line else 191
+
+
 def daemon_figures(tree: Path, quota_percent: int, requests: int, idle_s: float, wait_s: float) -> DaemonRun:
     from arrt_mav.frames import enu_to_geodetic
     from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
@@ -211,8 +218,9 @@ def daemon_figures(tree: Path, quota_percent: int, requests: int, idle_s: float,
         return result.ready_s is not None
 
     try:
-        with GcsClient(f"udpout://127.0.0.1:{gcs_port}") as gcs:
-            gcs.wait_heartbeat(1, 191, wait_s)
+        component = daemon_component(tree)
+        with GcsClient(f"udpout://127.0.0.1:{gcs_port}", target_component=component) as gcs:
+            gcs.wait_heartbeat(1, component, wait_s)
             first = gcs.request_plan(goals[0], timeout_s=wait_s)
             result.first_reply = f"{first.result_name} {first.reason_name()}"
             result.first_reply_s = first.latency_s
@@ -265,7 +273,7 @@ def _fmt(v: float | None, unit: str = "") -> str:
 def table(results: dict) -> str:
     trees = list(results)
     lines = ["| figure | " + " | ".join(trees) + " |", "|---|" + "---|" * len(trees)]
-    for label in results[trees[0]]["cli"]:
+    for label in results[trees[0]]["cli"] if all(results[t]["cli"] for t in trees) else []:
         cells = []
         for t in trees:
             r = results[t]["cli"][label]
@@ -299,6 +307,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--requests", type=int, default=20, help="requests in a row after the first accepted one")
     parser.add_argument("--idle-s", type=float, default=10.0, help="idle seconds over which CPU is measured")
     parser.add_argument("--wait-s", type=float, default=900.0, help="longest wait for the daemon (hang guard)")
+    parser.add_argument("--no-cli", action="store_true", help="the daemon figures only")
     parser.add_argument("--json", type=Path, default=ROOT / "out" / "bench-companion.json")
     args = parser.parse_args(argv)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a stop still removes the cgroup and the processes
@@ -308,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     results: dict = {}
     for name, tree in trees.items():
         print(f"== {name}", flush=True)
-        results[name] = {"cli": cli_figures(tree), "daemon": []}
+        results[name] = {"cli": {} if args.no_cli else cli_figures(tree), "daemon": []}
         for label, r in results[name]["cli"].items():
             print(f"  {label}: {r}", flush=True)
         for q in args.quota:
