@@ -73,7 +73,7 @@ def test_lazy_astar_gives_up_once_its_deadline_has_passed():
     world = World(case.bounds_min_m, case.bounds_max_m, case.boxes, case.clearance_m)
     start, goal = np.array(v.start_m, float), np.array(v.goal_m, float)
     assert graph_path_m(world, start, goal, **COARSE) is not None
-    # the clock is read every POPS_PER_SLICE pops: a search that pops fewer never looks
+    # the clock is read every DEADLINE_POPS_PER_SLICE pops: a search that pops fewer never looks
     nodes_kw = dict(edge_spacing_m=5.0, gap_reach_m=0.0, max_pair_length_m=400.0)
     assert graph_path_m(world, start, goal, deadline_s=0.0, **nodes_kw) is None
     assert graph_path_m(world, start, goal, deadline_s=float("inf"), **nodes_kw) is not None

@@ -156,6 +156,7 @@ def _grown(array, used, capacity):
 
 
 POPS_PER_SLICE = 20_000  # the search runs in slices of this many pops; the clock is read between them
+DEADLINE_POPS_PER_SLICE = 500  # with a deadline: a pop on a dense map may test a long pair (~1 ms)
 
 
 @njit(cache=True)
@@ -277,7 +278,7 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, w
     """(bends, pops): bend nodes (indices into points) of a shortest graph path start -> goal, in
     order, and the pairs popped; bends [-1] when the graph does not connect them, [-2] when
     `deadline_s` (a perf_counter instant; None: none) passed first (the clock is read every
-    POPS_PER_SLICE pops), [-3] when `max_pops` pops (None: no limit) did not reach the goal.
+    DEADLINE_POPS_PER_SLICE pops), [-3] when `max_pops` pops (None: no limit) did not reach the goal.
 
     The graph is `visible_pairs`' over the nodes plus start and goal (joined to every visible,
     tangency-screened node at any length). Lazy A* with the straight-line distance to the goal
@@ -297,7 +298,8 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, w
     size = 1
     pops = 0
     while True:
-        slice_pops = POPS_PER_SLICE if max_pops is None else min(POPS_PER_SLICE, max_pops - pops)
+        per_slice = POPS_PER_SLICE if deadline_s is None else DEADLINE_POPS_PER_SLICE
+        slice_pops = per_slice if max_pops is None else min(per_slice, max_pops - pops)
         if slice_pops <= 0:
             return np.full(1, -3, dtype=np.int64), pops
         status, keys, pairs, size = _astar_run(
