@@ -49,7 +49,7 @@ def plan(tree: Path, mission: str, cache: Path, slow: SlowCpu | None = None, tim
                                    "reason": v["reason"]} for v in doc["vehicles"]}}
 
 
-def conditions(tree: Path, mission: str) -> dict:
+def conditions(tree: Path, mission: str, cold: bool = True) -> dict:
     warm_cache = Path(tempfile.mkdtemp(prefix="numba-warm-"))
     plan(tree, mission, warm_cache)  # fills the cache for the warm conditions
     out = {"quiet": plan(tree, mission, warm_cache)}
@@ -69,10 +69,11 @@ def conditions(tree: Path, mission: str) -> dict:
             out["30 % of a core"] = plan(tree, mission, warm_cache, slow)
         finally:
             slow.close()
-    cold_cache = Path(tempfile.mkdtemp(prefix="numba-cold-"))
-    out["empty numba cache"] = plan(tree, mission, cold_cache)
-    for cache in (warm_cache, cold_cache):
-        shutil.rmtree(cache, ignore_errors=True)
+    if cold:
+        cold_cache = Path(tempfile.mkdtemp(prefix="numba-cold-"))
+        out["empty numba cache"] = plan(tree, mission, cold_cache)
+        shutil.rmtree(cold_cache, ignore_errors=True)
+    shutil.rmtree(warm_cache, ignore_errors=True)
     return out
 
 
@@ -80,12 +81,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--mission", default="missions/hard-warehouse.yaml")
     parser.add_argument("--old", type=Path, help="another checkout to run beside this one")
+    parser.add_argument("--no-cold", action="store_true", help="leave out the empty-cache condition")
     parser.add_argument("--json", type=Path, default=ROOT / "out" / "bench-determinism.json")
     args = parser.parse_args(argv)
     trees = {"this tree": ROOT, **({f"old ({args.old})": args.old.resolve()} if args.old else {})}
     results = {}
     for name, tree in trees.items():
-        results[name] = conditions(tree, args.mission)
+        results[name] = conditions(tree, args.mission, cold=not args.no_cold)
         print(name, json.dumps(results[name], indent=1), flush=True)
     lines = [f"`arrt-mav plan {args.mission} --json`, routes compared by digest", "",
              "| condition | " + " | ".join(trees) + " |", "|---|" + "---|" * len(trees)]
