@@ -105,7 +105,11 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {cond} | " + " | ".join(cells) + " |")
     for name in trees:
         digests = {r["digest"] for r in results[name].values() if "digest" in r}
-        lines.append(f"\n{name}: {'the same route in every condition' if len(digests) == 1 else f'{len(digests)} different routes'}")
+        if None in digests:
+            verdict = "no route in some condition (see the table)"
+        else:
+            verdict = "the same route in every condition" if len(digests) == 1 else f"{len(digests)} different routes"
+        lines.append(f"\n{name}: {verdict}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(results, indent=1))
     args.json.with_suffix(".md").write_text("\n".join(lines) + "\n")
