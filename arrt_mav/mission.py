@@ -43,6 +43,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as _common  # the enums alone; mavutil loads far more
 
 from arrt_mav.frames import enu_to_geodetic, geodetic_to_enu, ned_to_enu
+from arrt_mav.safe_yaml import read_regular_file
 from arrt_mav.world import Origin
 
 _MAV = _common
@@ -656,22 +657,15 @@ PLAN_FILE_MAX_BYTES = 8 * 1024 * 1024  # as for YAML files (arrt_mav.safe_yaml);
 def load_plan_json(path: str | os.PathLike) -> dict:
     """A `.plan` file's JSON document, or PlanFileError saying in one line why it cannot be read."""
     path = Path(path)
-    if path.is_dir():
-        raise PlanFileError(f"{path}: is a folder, not a .plan file")
+    data = read_regular_file(path, PLAN_FILE_MAX_BYTES, ".plan file", PlanFileError)
     try:
-        size = path.stat().st_size
-        if size > PLAN_FILE_MAX_BYTES:
-            raise PlanFileError(f"{path}: {size:,} bytes is above the limit of {PLAN_FILE_MAX_BYTES:,} bytes for a "
-                                ".plan file")
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise PlanFileError(f"{path}: file not found") from None
+        return json.loads(data.decode("utf-8"))
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
     except RecursionError:
         raise PlanFileError(f"{path}: JSON nested too deep to be a .plan file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PlanFileError(f"{path}: cannot read: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise PlanFileError(f"{path}: not UTF-8 text (byte {exc.start})") from None
 
 
 def commands_summary(items: Iterable[MissionItem]) -> list[str]:

@@ -100,24 +100,36 @@ class _Resolver(_Loader):  # type: ignore[misc, valid-type]
         return self.yaml_constructors[tag](self, node)
 
 
-def _open_limited(path: Path, limits: YamlLimits) -> str:
-    if path.is_dir():
-        raise YamlInputError(f"{path}: is a folder, not a YAML file")
+def read_regular_file(path: Path, max_bytes: int, kind: str, error: type[ValueError]) -> bytes:
+    """The bytes of `path` (a `kind`, e.g. "YAML file"), or `error` saying in one line why not.
+
+    The file is checked with stat() BEFORE it is opened: opening a named pipe to read waits for a
+    writer (forever), so a pipe or device must be refused without opening it. It is then opened
+    non-blocking and checked again, in case it was swapped in between."""
     try:
-        with open(path, "rb") as f:
-            info = os.fstat(f.fileno())
-            if not stat.S_ISREG(info.st_mode):
-                raise YamlInputError(f"{path}: not a regular file")
-            if info.st_size > limits.max_bytes:
-                raise YamlInputError(f"{path}: {info.st_size:,} bytes is above the limit of {limits.max_bytes:,} bytes "
-                                     "for a YAML file")
-            data = f.read(limits.max_bytes + 1)
+        info = os.stat(path)
+        if stat.S_ISDIR(info.st_mode):
+            raise error(f"{path}: is a folder, not a {kind}")
+        if not stat.S_ISREG(info.st_mode):
+            raise error(f"{path}: not a regular file (a pipe or device); give a {kind}")
+        if info.st_size > max_bytes:
+            raise error(f"{path}: {info.st_size:,} bytes is above the limit of {max_bytes:,} bytes for a {kind}")
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        with os.fdopen(fd, "rb") as f:
+            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+                raise error(f"{path}: not a regular file (a pipe or device); give a {kind}")
+            data = f.read(max_bytes + 1)
     except FileNotFoundError:
-        raise YamlInputError(f"{path}: file not found") from None
+        raise error(f"{path}: file not found") from None
     except OSError as exc:
-        raise YamlInputError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    if len(data) > limits.max_bytes:  # grew while read
-        raise YamlInputError(f"{path}: above the limit of {limits.max_bytes:,} bytes for a YAML file")
+        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if len(data) > max_bytes:  # grew while read
+        raise error(f"{path}: above the limit of {max_bytes:,} bytes for a {kind}")
+    return data
+
+
+def _open_limited(path: Path, limits: YamlLimits) -> str:
+    data = read_regular_file(path, limits.max_bytes, "YAML file", YamlInputError)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

@@ -8,6 +8,7 @@ case, timed and measured).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +24,7 @@ class HostileCase:
     argv: tuple[str, ...]  # {dir} stands for the case's folder
     expect: tuple[str, ...]  # fragments the one stderr line holds ({dir} likewise)
     big_file: tuple[str, int] | None = None  # (name, bytes) written as a comment block: a file over the size limit
+    fifo: str | None = None  # a named pipe made under this name: opening it to read would wait for a writer
 
     def materialise(self, folder: Path) -> tuple[list[str], list[str]]:
         """Write the files into `folder`; the command line and the expected fragments with it filled in."""
@@ -35,6 +37,8 @@ class HostileCase:
                 line = "# " + "x" * 1021 + "\n"
                 for _ in range(size // len(line) + 1):
                     f.write(line)
+        if self.fifo:
+            os.mkfifo(folder / self.fifo)
         return [fill(a) for a in self.argv], [fill(e) for e in self.expect]
 
 
@@ -180,6 +184,12 @@ def hostile_cases(seed: int = 19) -> list[HostileCase]:
                                  (*PLAN, "--plan-in", "{dir}/p.plan"), expect))
     cases.append(HostileCase("show: a .plan over 8 MiB", {}, ("show", "{dir}/p.plan"), ("{dir}/p.plan", "bytes is above"),
                              ("p.plan", 9 * 1024 * 1024)))
+    cases.append(HostileCase("plan: a named pipe", {}, PLAN, ("{dir}/m.yaml", "not a regular file"), fifo="m.yaml"))
+    cases.append(HostileCase("show: a named pipe .plan", {}, ("show", "{dir}/p.plan"), ("{dir}/p.plan", "not a regular file"),
+                             fifo="p.plan"))
+    cases.append(HostileCase("plan --plan-in: a named pipe", {"m.yaml": mission()}, (*PLAN, "--plan-in", "{dir}/p.plan"),
+                             ("{dir}/p.plan", "not a regular file"), fifo="p.plan"))
+    cases.append(HostileCase("serve: a named pipe config", {}, SERVE, ("{dir}/d.yaml", "not a regular file"), fifo="d.yaml"))
     for name, files, expect in daemon_cases(rng):
         big = ("d.yaml", 9 * 1024 * 1024) if "d.yaml" not in files else None
         cases.append(HostileCase(f"serve: {name}", files, SERVE, expect, big))

@@ -18,7 +18,7 @@ def test_the_cases_cover_every_command_and_kind():
     assert commands == {"plan", "show", "bench", "serve"}
     names = " ".join(c.name for c in CASES)
     for kind in ("alias bomb", "deep nesting", "over 8 MiB", "duplicate", "is a list", "huge", "--png a device",
-                 "--out a file", "state_dir"):
+                 "--out a file", "state_dir", "named pipe"):
         assert kind in names, kind
 
 
