@@ -184,6 +184,7 @@ def _run_plan(args: argparse.Namespace) -> int:
     # the input and the outputs are checked before the planners are even imported
     _check_plan_outputs(args)
     mission = load_mission(_mission_path(args.mission))
+    _check_vehicle_plan_files(args, mission)
     height_m = mission.world.bounds_max_m[2] - mission.world.bounds_min_m[2]
     if args.takeoff_alt > height_m:
         raise BadInput(f"--takeoff-alt: {args.takeoff_alt:g} m is above the map's height of {height_m:g} m "
@@ -304,6 +305,17 @@ def _check_plan_outputs(args: argparse.Namespace) -> None:
         args.png = check_output_file(png_path(args.png), "--png")
     if args.intents_out:
         check_output_file(args.intents_out, "--intents-out")
+
+
+def _check_vehicle_plan_files(args: argparse.Namespace, mission) -> None:
+    """`--plan-out FILE` with several vehicles writes FILE-<id>.plan for each: every one checked before planning."""
+    from arrt_mav.output_paths import check_output_file, plan_file_path
+
+    if not args.plan_out or args.plan_in:
+        return
+    chosen = [v.id for v in mission.vehicles if not args.vehicle or v.id in args.vehicle]
+    for vehicle_id in chosen:
+        check_output_file(plan_file_path(args.plan_out, vehicle_id, len(chosen)), "--plan-out")
 
 
 def _plan_drawn(args: argparse.Namespace, mission, algorithm: str, settings, flight) -> tuple[list, list[Path]]:
@@ -572,13 +584,14 @@ def _run_maps(args: argparse.Namespace) -> int:
     if args.export:
         import yaml
 
-        from arrt_mav.output_paths import check_output_file
+        from arrt_mav.output_paths import check_output_file, write_atomically
         from arrt_mav.world import load_mission, self_contained_document
 
         source, target = Path(args.export[0]), check_output_file(Path(args.export[1]), "--export")
         document = self_contained_document(load_mission(_mission_path(source)))
+        text = f"# arrt-mav map, from {source}\n" + yaml.safe_dump(document, sort_keys=False, default_flow_style=None)
         with writing("--export", target):
-            target.write_text(f"# arrt-mav map, from {source}\n" + yaml.safe_dump(document, sort_keys=False, default_flow_style=None))
+            write_atomically([(target, lambda temporary: temporary.write_text(text))])
         print(f"wrote {target}", file=sys.stderr)
         return EXIT_OK
     print(f"{data_dir('missions')}:")

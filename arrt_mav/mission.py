@@ -33,7 +33,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, fields, replace
 from enum import Enum
 from pathlib import Path
@@ -43,6 +42,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as _common  # the enums alone; mavutil loads far more
 
 from arrt_mav.frames import enu_to_geodetic, geodetic_to_enu, ned_to_enu
+from arrt_mav.output_paths import write_atomically
 from arrt_mav.safe_yaml import read_regular_file
 from arrt_mav.world import Origin
 
@@ -527,28 +527,10 @@ def plan_json(document: dict) -> str:
     return json.dumps(document, indent=4, allow_nan=False) + "\n"
 
 
-def _current_umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
 def write_plan(path: str | os.PathLike, document: dict) -> None:
     """Write a `.plan` document atomically (a partly written file never replaces a good one)."""
-    path = Path(path)
     text = plan_json(document)
-    folder = path.parent or Path(".")
-    if not folder.is_dir():
-        raise FileNotFoundError(2, "folder does not exist", str(folder))
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.chmod(tmp, 0o666 & ~_current_umask())  # mkstemp makes 0600; a plan is an ordinary file
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomically([(Path(path), lambda temporary: temporary.write_text(text, encoding="utf-8"))])
 
 
 _PLAN_FRAME_TO_UPLOAD_FRAME = {

@@ -9,16 +9,18 @@ Folders (`bench --out`, `demo --out`, the daemon's `state_dir`):
 - an existing file is an error; the folder itself is created if missing, its parent must exist.
 
 A write that fails later (disk full, removed folder) raises OutputPathError naming the option
-and the path, which the CLI prints as its one line with exit 2.
+and the path that failed, which the CLI prints as its one line with exit 2. Files are written
+atomically (`write_atomically`): a failed write never truncates the file it was to replace.
 """
 
 from __future__ import annotations
 
 import os
 import stat
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 
 class OutputPathError(ValueError):
@@ -69,13 +71,54 @@ def check_output_dir(path: Path, option: str) -> Path:
     return path
 
 
+def plan_file_path(target: Path, vehicle_id: str, vehicles: int) -> Path:
+    """`--plan-out FILE`: FILE.plan for one vehicle, FILE-<id>.plan for each of several."""
+    return target if vehicles == 1 else target.with_name(f"{target.stem}-{vehicle_id}{target.suffix}")
+
+
+def _current_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def write_atomically(files: Sequence[tuple[Path, Callable[[Path], None]]]) -> None:
+    """Write each (path, write) pair: `write(temporary)` fills a temporary file in the path's own folder,
+    and only when every one is written are they renamed into place. A failure leaves every existing file
+    as it was and no temporary behind; the OSError raised names the path (not the temporary)."""
+    temporaries: list[tuple[Path, Path]] = []
+    try:
+        for path, write in files:
+            folder = path.absolute().parent
+            try:
+                if not folder.is_dir():
+                    raise FileNotFoundError(2, "folder does not exist")
+                fd, name = tempfile.mkstemp(prefix=f".{path.name}.", dir=folder)
+                os.close(fd)
+                temporaries.append((Path(name), path))
+                write(Path(name))
+                os.chmod(name, 0o666 & ~_current_umask())  # mkstemp makes 0600; an output is an ordinary file
+            except OSError as exc:
+                raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+        for temporary, path in temporaries:
+            try:
+                os.replace(temporary, path)
+            except OSError as exc:
+                raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+    finally:
+        for temporary, _ in temporaries:
+            temporary.unlink(missing_ok=True)
+
+
 @contextmanager
 def writing(option: str, path: Path) -> Iterator[None]:
-    """Turn an OSError while writing `path` into OutputPathError naming the option and the path."""
+    """Turn an OSError while writing into OutputPathError naming the option and the path that failed
+    (`path`, or the file of several it stands for, e.g. FILE-uav2.plan of `--plan-out FILE`)."""
     try:
         yield
     except OSError as exc:
-        raise OutputPathError(f"{option}: {path}: cannot write: {exc.strerror or exc}") from None
+        failed = exc.filename or path
+        raise OutputPathError(f"{option}: {failed}: cannot write: {exc.strerror or exc}") from None
 
 
 def _suffix(option: str) -> str:

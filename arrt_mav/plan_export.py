@@ -20,9 +20,10 @@ from arrt_mav.mission import (
     MissionItem,
     bounds_fence_deg,
     plan_document,
+    plan_json,
     stations_to_items,
-    write_plan,
 )
+from arrt_mav.output_paths import plan_file_path, write_atomically
 from arrt_mav.planning import VehiclePlan
 from arrt_mav.world import Mission
 
@@ -36,11 +37,6 @@ class PlanFileStyle:
     fence: bool = False  # the map bounds as an inclusion geofence
 
 
-def plan_file_path(target: Path, vehicle_id: str, vehicles: int) -> Path:
-    """FILE.plan for one vehicle, FILE-<id>.plan for each of several."""
-    return target if vehicles == 1 else target.with_name(f"{target.stem}-{vehicle_id}{target.suffix}")
-
-
 def _fence(mission: Mission, style: PlanFileStyle) -> list[tuple[float, float]] | None:
     if not style.fence:
         return None
@@ -52,11 +48,11 @@ def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_a
                  schedule: Callable[[str, list[MissionItem]], list[MissionItem]] | None = None,
                  speed_mps: Callable[[str], float | None] | None = None,
                  ) -> tuple[list[VehiclePlan], list[Path]]:
-    """Write a .plan per vehicle with a route; returns (the plans, failed ones marked so, the files written).
+    """Write a .plan per vehicle with a route (every file, or none when a write fails); returns (the plans, failed ones marked so, the files written).
 
     `schedule(vehicle_id, items)` adds a fleet's timing items (arrt_mav.fleet.plan_command.fleet_items);
     `speed_mps(vehicle_id)` is the vehicle's cruise speed for the file's header (None: QGC's defaults)."""
-    written, checked = [], []
+    written, checked, files = [], [], []
     for plan in plans:
         if not plan.ok:
             checked.append(plan)
@@ -76,11 +72,13 @@ def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_a
         path = plan_file_path(target, plan.vehicle.id, len(plans))
         speed = speed_mps(plan.vehicle.id) if speed_mps is not None else None
         header = {} if speed is None else {"cruise_speed_m_s": speed, "hover_speed_m_s": speed}
-        write_plan(path, plan_document(items, mission.origin, firmware=style.firmware or "px4",
+        text = plan_json(plan_document(items, mission.origin, firmware=style.firmware or "px4",
                                        vehicle_type=style.vehicle_type or "multirotor",
                                        fence_polygon_deg=_fence(mission, style), **header))
+        files.append((path, lambda temporary, text=text: temporary.write_text(text, encoding="utf-8")))
         written.append(path)
         checked.append(plan)
+    write_atomically(files)  # all of the set or none of it
     return checked, written
 
 

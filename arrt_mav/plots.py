@@ -27,6 +27,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
+from arrt_mav.output_paths import write_atomically  # noqa: E402
 from arrt_mav.world import Box, World  # noqa: E402
 
 OBSTACLE_FACE_RGBA = (0.45, 0.50, 0.58, 0.16)
@@ -261,8 +262,10 @@ def save_figure(fig: Figure, path_png: str | Path, dpi: int = 110) -> Path:
     """Write `fig` as a PNG (creating folders) and close it; returns the file written (see `png_path`)."""
     path = png_path(path_png)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, bbox_inches="tight", format="png")
-    plt.close(fig)
+    try:  # atomically: a failed write keeps the PNG it was to replace
+        write_atomically([(path, lambda temporary: fig.savefig(temporary, dpi=dpi, bbox_inches="tight", format="png"))])
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -19,6 +19,7 @@ from typing import Callable, Sequence
 from arrt_mav.fleet.mission_fleet import MissionFleet, fleet_for_mission, fleet_json, fleet_vehicle_json, replanner
 from arrt_mav.fleet.resolve import FleetConflictError
 from arrt_mav.mission import MissionItem
+from arrt_mav.output_paths import write_atomically
 from arrt_mav.planners.base import PlannerSettings
 from arrt_mav.planning import FlightOptions, VehiclePlan
 from arrt_mav.world import Mission
@@ -156,7 +157,8 @@ def write_intents(path: Path, run: FleetRun, mission: Mission, args: argparse.Na
     s = run.fleet.settings
     document = operational_intents(list(run.fleet.routes.values()), mission.origin, s.separation_m, s.time_margin_s, mission.name,
                                    launch_time=args.launch_time, geoid_height_m=args.geoid_height_m)
-    path.write_text(json.dumps(document, indent=1) + "\n")
+    text = json.dumps(document, indent=1) + "\n"
+    write_atomically([(path, lambda temporary: temporary.write_text(text))])  # a failed write keeps the old file
     lines = [f"wrote {path}"]
     meeting = intersecting_volumes(document)
     if meeting:
