@@ -185,10 +185,9 @@ def _run_plan(args: argparse.Namespace) -> int:
     _check_plan_outputs(args)
     mission = load_mission(_mission_path(args.mission))
     _check_vehicle_plan_files(args, mission)
-    height_m = mission.world.bounds_max_m[2] - mission.world.bounds_min_m[2]
-    if args.takeoff_alt > height_m:
-        raise BadInput(f"--takeoff-alt: {args.takeoff_alt:g} m is above the map's height of {height_m:g} m "
-                       f"({mission.source}: bounds)")
+    problem = mission.takeoff_alt_problem(args.takeoff_alt)
+    if problem:
+        raise BadInput(f"--takeoff-alt: {problem}")
 
     from rich.console import Console
 

@@ -143,6 +143,14 @@ class Mission:
     # the file's parsed YAML, read once (the fleet keys are read from it); not part of the value
     document: Mapping[str, Any] | None = field(default=None, compare=False, repr=False)
 
+    def takeoff_alt_problem(self, takeoff_alt_m: float) -> str | None:
+        """Why a takeoff climb of `takeoff_alt_m` cannot be flown on this map (None: it can); the one rule of
+        `plan --takeoff-alt` and the daemon's takeoff_alt_m. Lowering under an obstacle is the flown route's."""
+        height_m = float(self.world.bounds_max_m[2] - self.world.bounds_min_m[2])
+        if takeoff_alt_m > height_m:
+            return f"{takeoff_alt_m:g} m is above the map's height of {height_m:g} m ({self.source}: bounds)"
+        return None
+
     @property
     def map_name(self) -> str:
         """The map part of the name: 'paper-small' -> 'small'."""

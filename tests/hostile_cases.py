@@ -152,6 +152,16 @@ def daemon_cases(rng: np.random.Generator) -> list[tuple[str, dict[str, str], tu
                                      "m.yaml": good}, ("autopilot link", "/dev/ttyNOPE0 does not exist")),
         ("state_dir is a file", {"d.yaml": _config("state_dir: {dir}/m.yaml\n"), "m.yaml": good}, ("state_dir", "is a file")),
         ("a config over 8 MiB", {"m.yaml": good}, (d, "bytes is above the limit")),
+        # the daemon's limits are the CLI's (--takeoff-alt), and every numeric setting has a maximum
+        ("takeoff_alt_m 1e9", {"d.yaml": _config("takeoff_alt_m: 1.0e9\n"), "m.yaml": good},
+         (d, "takeoff_alt_m", "within (0, 1000]")),
+        ("takeoff_alt_m above the map", {"d.yaml": _config("takeoff_alt_m: 50\n"), "m.yaml": good},
+         ("takeoff_alt_m", "50 m is above the map's height of 10 m", "{dir}/m.yaml")),
+        ("plan_timeout_s 1e9", {"d.yaml": _config("plan_timeout_s: 1.0e9\n"), "m.yaml": good},
+         (d, "plan_timeout_s", "within (0, 3600]")),
+        ("upload_attempts 1e9", {"d.yaml": _config("upload_attempts: 1000000000\n"), "m.yaml": good},
+         (d, "upload_attempts", "1..100")),
+        ("max_items 1e6", {"d.yaml": _config("max_items: 1000000\n"), "m.yaml": good}, (d, "max_items", "1..65535")),
     ]
 
 

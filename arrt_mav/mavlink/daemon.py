@@ -621,6 +621,9 @@ def run_daemon(config: DaemonConfig) -> int:
     except MissionError as exc:  # one line, as for every bad input
         print(f"arrt-mav serve: {exc}", file=sys.stderr)
         return 2
+    if problem := mission.takeoff_alt_problem(config.takeoff_alt_m):  # as `plan --takeoff-alt`: refused, not clamped
+        print(f"arrt-mav serve: takeoff_alt_m: {problem}", file=sys.stderr)
+        return 2
     for name, url in (("autopilot", config.autopilot_url), ("gcs", config.gcs_url)):
         spec = parse_link_url(url) if url else None
         if spec is not None and spec.scheme == "serial" and not os.path.exists(spec.path):  # before any start-up

@@ -21,6 +21,12 @@ from arrt_mav.world import LIMITS
 MAX_POPULATION = LIMITS.population
 MAX_ITERATIONS = LIMITS.iterations
 MAX_STATIONS = LIMITS.stations
+# Upper bounds of the other numeric settings (README "Limits"): a typo such as 1.0e9 is refused, not
+# waited out; takeoff_alt_m is `plan --takeoff-alt`'s bound (the map's height is checked with the map).
+NUMBER_MAXIMA = {"plan_timeout_s": 3600.0, "upload_deadline_s": 3600.0, "progress_interval_s": 60.0,
+                 "link_timeout_s": 600.0, "takeoff_alt_m": LIMITS.takeoff_alt_m, "acceptance_radius_m": 100.0,
+                 "replay_window_s": 3600.0}
+COUNT_MAXIMA = {"upload_attempts": 100, "max_items": 65535, "max_sparse_items": 65535}  # 65535: MAVLink's uint16 count
 # The planner's own deadline when none is configured, as a share of plan_timeout_s: it returns its
 # best path at the deadline, and the rest is for the refine under way, the final check and the
 # reply, so the worker is stopped only when something hangs.
@@ -66,7 +72,7 @@ class DaemonConfig:
     worker: str = "process"  # process | thread
     # mission items
     end_action: str = "land"  # land | loiter | rtl | none
-    takeoff_alt_m: float = 5.0  # climb above the start when on the ground (lowered to fit, min 2.5)
+    takeoff_alt_m: float = 5.0  # climb above the start when on the ground, <= the map's height (lowered under an obstacle, min 2.5)
     acceptance_radius_m: float = 1.0
     planning_margin_m: float = 0.1  # extra clearance while planning, so 1e-7 deg rounding cannot graze a box
     # the airframe (arrt_mav.airframe): every flown leg and corner cut keeps radius + uncertainty
@@ -144,11 +150,10 @@ class DaemonConfig:
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise DaemonConfigError(f"{name}: expected one of {', '.join(allowed)}, got {getattr(self, name)!r}")
-        for name in ("plan_timeout_s", "upload_deadline_s", "progress_interval_s", "link_timeout_s", "takeoff_alt_m",
-                     "acceptance_radius_m", "replay_window_s"):
+        for name, high in NUMBER_MAXIMA.items():
             value = getattr(self, name)
-            if not (_is_number(value) and value > 0):
-                raise DaemonConfigError(f"{name}: must be a positive number, got {value!r}")
+            if not (_is_number(value) and 0 < value <= high):
+                raise DaemonConfigError(f"{name}: must be a number within (0, {high:g}], got {value!r}")
         if not (_is_number(self.planning_margin_m) and 0 <= self.planning_margin_m < 10):
             raise DaemonConfigError(f"planning_margin_m: must be within [0, 10) m, got {self.planning_margin_m!r}")
         for name, low, high in (("vehicle_radius_m", 0.0, 50.0), ("position_uncertainty_m", 0.0, 50.0),
@@ -160,9 +165,9 @@ class DaemonConfig:
         if self.min_acceptance_radius_m > self.acceptance_radius_m:
             raise DaemonConfigError(f"min_acceptance_radius_m: {self.min_acceptance_radius_m!r} exceeds "
                                     f"acceptance_radius_m {self.acceptance_radius_m!r}")
-        for name in ("upload_attempts", "max_items", "max_sparse_items"):
-            if not (_is_int(getattr(self, name)) and getattr(self, name) >= 1):
-                raise DaemonConfigError(f"{name}: must be a whole number >= 1, got {getattr(self, name)!r}")
+        for name, high in COUNT_MAXIMA.items():
+            if not (_is_int(getattr(self, name)) and 1 <= getattr(self, name) <= high):
+                raise DaemonConfigError(f"{name}: must be a whole number 1..{high}, got {getattr(self, name)!r}")
         for name, low, high in (("population", 4, MAX_POPULATION), ("iterations", 1, MAX_ITERATIONS),
                                 ("stations", 1, MAX_STATIONS)):
             value = getattr(self, name)
