@@ -35,6 +35,13 @@ def readme_steps() -> list[str]:
     return [line.split("  #")[0].strip() for line in block.group(1).splitlines() if line.strip()]
 
 
+def readme_wheel_folder() -> str:
+    """The folder the README's build step (`pip wheel ... -w FOLDER .`) writes the wheel to."""
+    build = re.search(r"pip wheel .*?-w (\S+) \.", (ROOT / "README.md").read_text())
+    assert build, "README: the wheel build step is missing"
+    return build.group(1)
+
+
 def under(root: Path, command: str) -> str:
     """The command with its absolute system paths moved under `root`."""
     return re.sub(r"(?<![\w./-])/(opt|etc|var)/", lambda m: f"{root}/{m.group(1)}/", command)
@@ -60,8 +67,10 @@ def test_the_readme_steps_build_a_layout_systemd_accepts(tmp_path):
             install_wheel(wheel, Path(under(root, words[3])))
             continue
         if words[0].endswith("/pip") and words[1] == "install":
-            assert words[2] == wheel.name  # installed with the venv above
-            continue
+            # the path as written, from the clone where the README's build step put the wheel (here tmp_path)
+            assert readme_wheel_folder() == wheel.parent.name
+            assert (tmp_path / words[2]).resolve() == wheel.resolve(), (step, "is not where the build step writes")
+            continue  # installed with the venv above
         if words[0] == "systemd-analyze":
             continue  # below, with --root
         command = under(root, step)
