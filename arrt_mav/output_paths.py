@@ -55,13 +55,16 @@ def check_output_file(path: Path, option: str) -> Path:
     return path
 
 
-def check_output_dir(path: Path, option: str) -> Path:
-    """`path` as a folder, created if missing (its parent must exist); raises OutputPathError."""
+def check_output_dir(path: Path, option: str, create: bool = True) -> Path:
+    """`path` as a folder, created if missing and `create` (its parent must exist); raises OutputPathError.
+    create=False checks only, for a command that has more of its input to check before it writes."""
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputPathError(f"{option}: {path} is a file; give a folder")
     if not path.is_dir():
         _writable_folder(path.absolute().parent, option, path)
+        if not create:
+            return path
         try:
             path.mkdir()
         except OSError as exc:

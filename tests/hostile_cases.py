@@ -180,6 +180,11 @@ def hostile_cases(seed: int = 19) -> list[HostileCase]:
                              tuple(a if a != "{dir}/bench" else "{dir}/m.yaml" for a in BENCH), ("--out", "is a file")))
     cases.append(HostileCase("bench: --out in a missing folder", {"m.yaml": mission()},
                              tuple(a if a != "{dir}/bench" else "{dir}/no/bench" for a in BENCH), ("--out", "does not exist")))
+    cases.append(HostileCase("bench: --runs 0", {"m.yaml": mission()},
+                             tuple(a if a != "1" or i != BENCH.index("--runs") + 1 else "0" for i, a in enumerate(BENCH)),
+                             ("--runs", "got 0")))
+    cases.append(HostileCase("bench: --maps nosuch", {}, tuple(a if a != "{dir}/m.yaml" else "nosuch" for a in BENCH),
+                             ("nosuch", "not found")))
     depth = int(rng.choice([10_000, 100_000]))
     plans = [
         ("a .plan nested deep", {"p.plan": "[" * depth + "]" * depth}, ("{dir}/p.plan", "nested too deep")),

@@ -38,3 +38,5 @@ def test_hostile_input_is_one_line_and_exit_2(case, tmp_path, capsys):
     for fragment in expect:
         assert fragment in lines[0], (fragment, lines[0])
     assert len(lines[0]) < 400
+    if argv[0] == "bench":  # a refused run creates no output folder
+        assert not (tmp_path / "bench").exists()

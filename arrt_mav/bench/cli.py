@@ -104,16 +104,19 @@ def resolve_maps(items: list[str], out_dir: Path = Path("out/bench")) -> list[Mi
     """Mission files of --maps; the hard suite's generated cases go under out_dir/maps."""
     from arrt_mav.maps import hard
 
-    paths: list[Path] = []
+    suites = ("paper", "hard", "hard-small")
+    # every named file is read (and so checked) before a suite's generated maps are written under out_dir
+    named = {item: load_mission(mission_path(Path(item))) for item in items if item not in suites}
+    missions: list[Mission] = []
     for item in items:
         if item == "paper":
-            paths += paper_mission_paths()
+            missions += [load_mission(p) for p in paper_mission_paths()]
         elif item in ("hard", "hard-small"):
             names = [c.name for c in hard.hard_cases(small_only=True)] if item == "hard-small" else list(hard.CASE_NAMES)
-            paths += hard.ensure_mission_files(names, Path(out_dir) / "maps")
+            missions += [load_mission(p) for p in hard.ensure_mission_files(names, Path(out_dir) / "maps")]
         else:
-            paths.append(mission_path(Path(item)))
-    return [load_mission(p) for p in paths]
+            missions.append(named[item])
+    return missions
 
 
 def resolve_configs(text: str) -> list[Config]:
@@ -126,7 +129,7 @@ def resolve_configs(text: str) -> list[Config]:
 def bench_main(args: argparse.Namespace) -> int:
     """Run the grid from parsed arguments; 0 on success, 2 on bad input (message on stderr)."""
     try:
-        check_output_dir(args.out, "--out")  # before any run, not after all of them
+        check_output_dir(args.out, "--out", create=False)  # before any run, not after all of them
         if args.runs < 1:
             raise BenchInputError(f"--runs must be >= 1, got {args.runs}")
         if args.jobs < 1:
@@ -137,6 +140,7 @@ def bench_main(args: argparse.Namespace) -> int:
         import_planner_modules(tuple(args.plugin))
         algorithms = resolve_algorithms(args.algorithms)
         missions = resolve_maps(args.maps, args.out)
+        check_output_dir(args.out, "--out")  # created only now, when every argument has been checked
         result = run_bench(
             missions, algorithms, configs, runs=args.runs, jobs=args.jobs, out_dir=args.out,
             refine=False if args.paper else None, time_limit_s=args.time_limit,
