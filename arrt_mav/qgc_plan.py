@@ -125,10 +125,8 @@ class DrawnItem:
             return "altitude calculated above terrain by QGC (null in the file), which the map cannot do"
         if lat is None or lon is None or alt is None:
             return "no latitude, longitude or altitude"
-        if not -90.0 <= lat <= 90.0:
-            return f"latitude {lat:g} is not within -90..90 degrees"
-        if not -180.0 <= lon <= 180.0:
-            return f"longitude {lon:g} is not within -180..180 degrees"
+        if (problem := _lat_lon_problem(lat, lon)):
+            return problem
         if self.frame not in _RELATIVE | _ABSOLUTE:
             return f"frame {self.frame} ({frame_name(self.frame)}) is not a global frame"
         return None
@@ -175,6 +173,32 @@ def refused_items_error(source: str, problems: list[str], what: str) -> str:
     shown = "; ".join(problems[:MAX_LISTED_PROBLEMS])
     more = f"; and {len(problems) - MAX_LISTED_PROBLEMS} more" if len(problems) > MAX_LISTED_PROBLEMS else ""
     return f"{source}: {len(problems)} item{'s' if len(problems) != 1 else ''} {what}: {shown}{more}"
+
+
+def _lat_lon_problem(lat: float | None, lon: float | None) -> str | None:
+    if lat is not None and not -90.0 <= lat <= 90.0:
+        return f"latitude {lat:g} is not within -90..90 degrees"
+    if lon is not None and not -180.0 <= lon <= 180.0:
+        return f"longitude {lon:g} is not within -180..180 degrees"
+    return None
+
+
+_PARAM_NAMES = ("param1", "param2", "param3", "param4", "latitude", "longitude", "altitude")
+
+
+def _value_problem(raw: dict, params: list, command: int, frame: int) -> str | None:
+    """Why the values of a readable item are wrong (a param that is no number, e.g. "x" or NaN; a
+    position off the globe), as 'field: what'; None when they are fine. `show` and `--plan-in` both
+    read a plan through this, so `show` lists what `--plan-in` would refuse."""
+    for k, value in enumerate(params):
+        if value is not None and _number_or_none(value) is None:
+            field_name = "coordinate" if k >= 4 and "coordinate" in raw else "params"
+            return f"{field_name}: {_PARAM_NAMES[k]} expected a number or null, got {excerpt(value)}"
+    if frame != FRAME_MISSION and command in POSITIONAL_COMMANDS:
+        problem = _lat_lon_problem(_number_or_none(params[4]), _number_or_none(params[5]))
+        if problem:
+            return f"{'coordinate' if 'coordinate' in raw else 'params'}: {problem}"
+    return None
 
 
 def _coordinate(value: Any) -> list | None:
@@ -264,6 +288,8 @@ def parse_drawn_plan(document: Any, source: str = "<plan>") -> DrawnPlan:
             continue
         command, frame = raw.get("command"), raw.get("frame")
         params, problem = _simple_params(raw)
+        if problem is None and isinstance(command, int) and isinstance(frame, int):
+            problem = _value_problem(raw, params, command, frame)
         if not isinstance(command, int) or isinstance(command, bool):
             refuse(".command", f"expected a MAV_CMD number, got {excerpt(command)}")
         elif not isinstance(frame, int) or isinstance(frame, bool):

@@ -192,6 +192,16 @@ def hostile_cases(seed: int = 19) -> list[HostileCase]:
         ("a .plan with bad items", {"p.plan": '{"fileType": "Plan", "mission": {"plannedHomePosition": [47, 8, 400], '
                                     '"items": [{"type": "SimpleItem", "command": 16, "frame": 3, "params": []}, 7]}}'},
          ("{dir}/p.plan", "2 items cannot be read", "item 1 (mission.items[0].params)", "item 2 (mission.items[1])")),
+        ("a .plan with bad values", {"p.plan": '{"fileType": "Plan", "mission": {"plannedHomePosition": [47, 8, 400], '
+                                     '"items": [{"type": "SimpleItem", "command": 22, "frame": 3, "params": [0, 0, 0, 0], '
+                                     '"coordinate": [47.0, 8.0, 10]}, '
+                                     '{"type": "SimpleItem", "command": 16, "frame": 3, "params": [0, 0, 0, 0], '
+                                     '"coordinate": [47.0001, 8.0, "x"]}, '
+                                     '{"type": "SimpleItem", "command": 16, "frame": 3, "params": [0, 0, 0, 0], '
+                                     '"coordinate": [47.0001, 8.0, NaN]}, '
+                                     '{"type": "SimpleItem", "command": 16, "frame": 3, "params": [0, 0, 0, 0, 470.0, 8.0, 10]}]}}'},
+         ("{dir}/p.plan", "3 items cannot be read", "item 2 (mission.items[1].coordinate): altitude expected a number",
+          "item 3 (mission.items[2].coordinate): altitude", "item 4 (mission.items[3].params): latitude 470 is not within")),
     ]
     for name, files, expect in plans:
         cases.append(HostileCase(f"show: {name}", files, ("show", "{dir}/p.plan"), expect))

@@ -80,7 +80,9 @@ def test_a_position_off_the_globe_is_refused_with_its_item_number(tmp_path, caps
     path.write_text(json.dumps(document))
     assert main(["plan", SMALL, "--vehicle", "uav1", "--plan-in", str(path)]) == 2
     err = capsys.readouterr().err.strip()
-    assert f"item {number} (WAYPOINT): {fragment}" in err and len(err.splitlines()) == 1, err
+    assert f"item {number} (mission.items[{number - 1}].params): {fragment}" in err and len(err.splitlines()) == 1, err
+    assert main(["show", str(path)]) == 2  # show reads the plan through the same checks
+    assert capsys.readouterr().err.strip().endswith(err.split(": ", 1)[1])
 
 
 def test_several_vehicles_need_one_named(capsys):
