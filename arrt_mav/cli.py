@@ -155,9 +155,10 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                         "a rover neither takes off nor lands")
     p.add_argument("--fence", action="store_true",
                    help="add the map bounds as a QGC inclusion geofence to the .plan")
-    p.add_argument("--takeoff-alt", type=_bounded_float(0.0, LIMITS.takeoff_alt_m, low_open=True), default=5.0,
+    p.add_argument("--takeoff-alt", type=_bounded_float(0.0, LIMITS.takeoff_alt_m, low_open=True), default=None,
                    metavar="M", help="climb above a start on the ground when that is free, else the 2.5 m minimum; "
-                   f"at most {LIMITS.takeoff_alt_m:g} and no more than the map's height (default 5)")
+                   f"at most {LIMITS.takeoff_alt_m:g} and no more than the map's height (default 5, or the map's "
+                   "height on a lower map)")
     p.add_argument("--airborne", action="store_true",
                    help="the vehicle is already in the air at the start: no takeoff, plan from the start itself")
     p.add_argument("--margin", type=_bounded_float(0.0, 10.0), default=0.1, metavar="M",
@@ -185,6 +186,10 @@ def _run_plan(args: argparse.Namespace) -> int:
     _check_plan_outputs(args)
     mission = load_mission(_mission_path(args.mission))
     _check_vehicle_plan_files(args, mission)
+    if args.takeoff_alt is None:  # the default fits every map; only a height the user asked for is refused
+        from arrt_mav.flown_route import DEFAULT_TAKEOFF_ALT_M
+
+        args.takeoff_alt = min(DEFAULT_TAKEOFF_ALT_M, float(mission.world.bounds_max_m[2] - mission.world.bounds_min_m[2]))
     problem = mission.takeoff_alt_problem(args.takeoff_alt)
     if problem:
         raise BadInput(f"--takeoff-alt: {problem}")

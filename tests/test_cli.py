@@ -336,3 +336,18 @@ def test_version_help_and_a_mistyped_command_import_nothing_heavy(args):
             " if m in sys.modules), file=sys.stderr)")
     proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120)
     assert proc.stderr.strip().splitlines()[-1] == "[]", proc.stderr
+
+
+def test_default_takeoff_fits_a_map_lower_than_it(tmp_path, capsys):
+    # A 3 m tall map: the default 5 m takeoff is lowered to the map's height, never refused; a height the
+    # user asks for above the map is bad input.
+    mission_file = tmp_path / "low.yaml"
+    mission_file.write_text(
+        "name: low\norigin: {lat: 47.3977419, lon: 8.5455938, alt: 488.0}\n"
+        "bounds: {min: [0, 0, 0], max: [40, 20, 3]}\nobstacles: []\n"
+        "vehicles:\n  - {id: u, start: [2, 2, 0], goal: [30, 15, 1.5]}\n")
+    assert main(["plan", str(mission_file), "--json", "--iterations", "3"]) == 0
+    vehicle = json.loads(capsys.readouterr().out)["vehicles"][0]
+    assert vehicle["status"] == "ok" and 2.5 <= vehicle["takeoff_climb_m"] <= 3.0
+    assert main(["plan", str(mission_file), "--takeoff-alt", "4"]) == 2
+    assert "above the map's height of 3 m" in capsys.readouterr().err
