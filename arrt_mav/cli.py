@@ -187,9 +187,7 @@ def _run_plan(args: argparse.Namespace) -> int:
     mission = load_mission(_mission_path(args.mission))
     _check_vehicle_plan_files(args, mission)
     if args.takeoff_alt is None:  # the default fits every map; only a height the user asked for is refused
-        from arrt_mav.flown_route import DEFAULT_TAKEOFF_ALT_M
-
-        args.takeoff_alt = min(DEFAULT_TAKEOFF_ALT_M, float(mission.world.bounds_max_m[2] - mission.world.bounds_min_m[2]))
+        args.takeoff_alt = mission.default_takeoff_alt_m()
     problem = mission.takeoff_alt_problem(args.takeoff_alt)
     if problem:
         raise BadInput(f"--takeoff-alt: {problem}")

@@ -46,9 +46,8 @@ from arrt_mav.mission import (
     items_to_stations,
 )
 from arrt_mav.planners.base import PlanResult, no_path_words
-from arrt_mav.world import Origin, World
+from arrt_mav.world import DEFAULT_TAKEOFF_ALT_M, Origin, World
 
-DEFAULT_TAKEOFF_ALT_M = 5.0
 """Climb above the start when it is free (the daemon's `takeoff_alt_m` default)."""
 BOUNDS_TOLERANCE_M = 0.05
 """How far outside the map edge a flown point may be (lat/lon x 1e7 rounding moves points ~1 cm)."""

@@ -51,6 +51,7 @@ class Limits:
 
 
 LIMITS = Limits()
+DEFAULT_TAKEOFF_ALT_M = 5.0  # the climb above a start on the ground when none is asked for
 
 # Keys a mission file may hold, per section. The fleet keys are read by arrt_mav.fleet.config.
 TOP_LEVEL_KEYS = ("name", "origin", "bounds", "obstacles", "vehicles", "planner", "separation_m", "time_margin_s")
@@ -142,6 +143,11 @@ class Mission:
     source: str = "<inline>"
     # the file's parsed YAML, read once (the fleet keys are read from it); not part of the value
     document: Mapping[str, Any] | None = field(default=None, compare=False, repr=False)
+
+    def default_takeoff_alt_m(self) -> float:
+        """The takeoff climb when none is asked for: DEFAULT_TAKEOFF_ALT_M, or the map's height on a lower map
+        (a default must fit every shipped map; only a climb the user asks for above the map is refused)."""
+        return min(DEFAULT_TAKEOFF_ALT_M, float(self.world.bounds_max_m[2] - self.world.bounds_min_m[2]))
 
     def takeoff_alt_problem(self, takeoff_alt_m: float) -> str | None:
         """Why a takeoff climb of `takeoff_alt_m` cannot be flown on this map (None: it can); the one rule of

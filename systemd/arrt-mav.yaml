@@ -45,7 +45,7 @@ worker: process           # process | thread
 
 # Mission items
 end_action: land          # land | loiter | rtl | none
-takeoff_alt_m: 5.0        # climb above the start when the vehicle is on the ground
+takeoff_alt_m: null       # climb above the start when on the ground; null: 5 m, or the map's height on a lower map
 acceptance_radius_m: 1.0  # NAV_WAYPOINT param2 (PX4); on ArduPilot corners use max(this, 2 m = WPNAV_RADIUS default)
 
 # The airframe: every flown leg and corner cut keeps radius + uncertainty beyond the map's clearance

@@ -351,3 +351,14 @@ def test_default_takeoff_fits_a_map_lower_than_it(tmp_path, capsys):
     assert vehicle["status"] == "ok" and 2.5 <= vehicle["takeoff_climb_m"] <= 3.0
     assert main(["plan", str(mission_file), "--takeoff-alt", "4"]) == 2
     assert "above the map's height of 3 m" in capsys.readouterr().err
+
+
+def test_the_daemon_default_takeoff_fits_a_low_map_and_a_set_one_above_it_is_refused():
+    from arrt_mav.mavlink.daemon_config import DaemonConfig
+    from arrt_mav.world import load_mission
+
+    low = load_mission(ROOT / "missions/hard-corridors.yaml")  # 3 m tall
+    assert DaemonConfig("udpin://127.0.0.1:14540", None, "m.yaml").takeoff_alt_m is None  # resolved with the map
+    assert low.default_takeoff_alt_m() == 3.0 and low.takeoff_alt_problem(low.default_takeoff_alt_m()) is None
+    assert "above the map's height of 3 m" in low.takeoff_alt_problem(4.0)
+    assert load_mission(ROOT / "missions/paper-small.yaml").default_takeoff_alt_m() == 5.0

@@ -621,7 +621,8 @@ def run_daemon(config: DaemonConfig) -> int:
     except MissionError as exc:  # one line, as for every bad input
         print(f"arrt-mav serve: {exc}", file=sys.stderr)
         return 2
-    if problem := mission.takeoff_alt_problem(config.takeoff_alt_m):  # as `plan --takeoff-alt`: refused, not clamped
+    # as `plan --takeoff-alt`: a climb set above the map is refused, not clamped (None: the map's default)
+    if config.takeoff_alt_m is not None and (problem := mission.takeoff_alt_problem(config.takeoff_alt_m)):
         print(f"arrt-mav serve: takeoff_alt_m: {problem}", file=sys.stderr)
         return 2
     for name, url in (("autopilot", config.autopilot_url), ("gcs", config.gcs_url)):

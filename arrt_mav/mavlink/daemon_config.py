@@ -72,7 +72,9 @@ class DaemonConfig:
     worker: str = "process"  # process | thread
     # mission items
     end_action: str = "land"  # land | loiter | rtl | none
-    takeoff_alt_m: float = 5.0  # climb above the start when on the ground, <= the map's height (lowered under an obstacle, min 2.5)
+    # climb above the start when on the ground, <= the map's height (lowered under an obstacle, min 2.5);
+    # None: 5 m, or the map's height on a lower map (resolved with the map at start-up)
+    takeoff_alt_m: float | None = None
     acceptance_radius_m: float = 1.0
     planning_margin_m: float = 0.1  # extra clearance while planning, so 1e-7 deg rounding cannot graze a box
     # the airframe (arrt_mav.airframe): every flown leg and corner cut keeps radius + uncertainty
@@ -152,6 +154,8 @@ class DaemonConfig:
                 raise DaemonConfigError(f"{name}: expected one of {', '.join(allowed)}, got {getattr(self, name)!r}")
         for name, high in NUMBER_MAXIMA.items():
             value = getattr(self, name)
+            if name == "takeoff_alt_m" and value is None:
+                continue  # the default, resolved with the map (Mission.default_takeoff_alt_m)
             if not (_is_number(value) and 0 < value <= high):
                 raise DaemonConfigError(f"{name}: must be a number within (0, {high:g}], got {value!r}")
         if not (_is_number(self.planning_margin_m) and 0 <= self.planning_margin_m < 10):

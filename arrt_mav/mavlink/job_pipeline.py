@@ -358,7 +358,9 @@ class JobPipeline:
         takeoff = None
         if job.takeoff:  # the climb off a roof goes up out of the roof's own clearance
             try:
-                takeoff = takeoff_point(_without(world, pad), start, self.config.takeoff_alt_m)
+                climb_m = self.config.takeoff_alt_m
+                climb_m = mission.default_takeoff_alt_m() if climb_m is None else climb_m
+                takeoff = takeoff_point(_without(world, pad), start, climb_m)
             except NoRoomError as exc:
                 raise JobFailed(Reason.START_INVALID, exc.reason) from None
         first = takeoff.point_m if takeoff is not None else start
