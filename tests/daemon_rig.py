@@ -43,6 +43,19 @@ def spawn_daemon(args: list[str], log_path: Path, env: dict[str, str] | None = N
                             env=dict(os.environ) if env is None else env)
 
 
+def spawn_loopback_daemon(tmp_path: Path, settings: dict, ap_port: int, gcs_port: int,
+                          map_path: Path) -> tuple[subprocess.Popen, Path]:
+    """The daemon on loopback (autopilot udpin `ap_port`, GCS udpin `gcs_port`) with `settings` as its config
+    file, state in tmp_path/state; returns the process and its log file."""
+    import yaml
+
+    config = tmp_path / "daemon.yaml"
+    config.write_text(yaml.safe_dump({"state_dir": str(tmp_path / "state"), **settings}))
+    log_path = tmp_path / "daemon.log"
+    return spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--gcs", f"udpin://127.0.0.1:{gcs_port}",
+                         "--map", str(map_path), "--config", str(config)], log_path), log_path
+
+
 def log_events(log_path: Path, name: str | None = None) -> list[dict]:
     """The daemon's JSON log lines (those named `name`, or all); lines that are not JSON skipped."""
     out = []

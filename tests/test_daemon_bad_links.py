@@ -4,8 +4,7 @@ is uploaded, verified and ACCEPTED within a short (8 s) upload deadline."""
 
 from __future__ import annotations
 
-import yaml
-from daemon_rig import ROOT, differences, log_events, map_goal, spawn_daemon, stop_daemon
+from daemon_rig import ROOT, differences, log_events, map_goal, spawn_loopback_daemon, stop_daemon
 
 from arrt_mav.mavlink.faults import FaultSettings
 from arrt_mav.mavlink.gcs_client import GcsClient
@@ -20,13 +19,9 @@ TIMEOUT_S = 60.0
 def test_a_link_that_duplicates_every_frame_still_gets_each_mission_verified(tmp_path):
     ap_port, gcs_port = free_udp_port(), free_udp_port()
     vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap_port}")).start()
-    config = tmp_path / "daemon.yaml"
     state_dir = tmp_path / "state"
-    config.write_text(yaml.safe_dump({"state_dir": str(state_dir), "upload_deadline_s": 8.0, "log_format": "json",
-                                      "worker": "thread", "planner": "visibility"}))
-    log_path = tmp_path / "daemon.log"
-    daemon = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--gcs", f"udpin://127.0.0.1:{gcs_port}",
-                           "--map", str(MAP), "--config", str(config)], log_path)
+    settings = {"upload_deadline_s": 8.0, "log_format": "json", "worker": "thread", "planner": "visibility"}
+    daemon, log_path = spawn_loopback_daemon(tmp_path, settings, ap_port, gcs_port, MAP)
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     try:
         gcs.wait_heartbeat(1, 195, TIMEOUT_S)

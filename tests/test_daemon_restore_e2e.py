@@ -8,8 +8,7 @@ mission flown before back on the vehicle (read back equal).
 from __future__ import annotations
 
 import pytest
-import yaml
-from daemon_rig import ROOT, map_goal, spawn_daemon, stop_daemon
+from daemon_rig import ROOT, map_goal, spawn_loopback_daemon, stop_daemon
 
 from arrt_mav.mavlink.gcs_client import GcsClient
 from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
@@ -31,12 +30,8 @@ def goal(enu):
 def test_corrupted_readback_fails_and_the_previous_mission_is_restored(tmp_path, autopilot):
     ap_port, gcs_port = free_udp_port(), free_udp_port()
     vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{ap_port}", autopilot=autopilot)).start()
-    config = tmp_path / "daemon.yaml"
-    config.write_text(yaml.safe_dump({"state_dir": str(tmp_path / "state"), "upload_deadline_s": 40.0,
-                                      "upload_attempts": ATTEMPTS, "log_format": "json", "worker": "thread"}))
-    log_path = tmp_path / "daemon.log"
-    daemon = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--gcs", f"udpin://127.0.0.1:{gcs_port}",
-                           "--map", str(MAP), "--config", str(config)], log_path)
+    settings = {"upload_deadline_s": 40.0, "upload_attempts": ATTEMPTS, "log_format": "json", "worker": "thread"}
+    daemon, log_path = spawn_loopback_daemon(tmp_path, settings, ap_port, gcs_port, MAP)
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     try:
         gcs.wait_heartbeat(1, 195, TIMEOUT_S)

@@ -14,8 +14,7 @@ import math
 import threading
 
 import pytest
-import yaml
-from daemon_rig import ROOT, map_goal, spawn_daemon, stop_daemon
+from daemon_rig import ROOT, map_goal, spawn_loopback_daemon, stop_daemon
 
 from arrt_mav.mavlink.gcs_client import GcsClient
 from arrt_mav.mavlink.mock_vehicle import free_udp_port
@@ -91,12 +90,8 @@ def test_daemon_mission_is_accepted_after_readback_through_mavsdk_vehicle(tmp_pa
     ap_port, gcs_port = free_udp_port(), free_udp_port()
     origin = MISSION.origin
     vehicle = MavsdkVehicle(f"udpout://127.0.0.1:{ap_port}", (origin.lat_deg, origin.lon_deg, origin.alt_amsl_m))
-    config = tmp_path / "daemon.yaml"
-    config.write_text(yaml.safe_dump({"state_dir": str(tmp_path / "state"), "upload_deadline_s": 40.0,
-                                      "log_format": "json", "worker": "thread"}))
-    log_path = tmp_path / "daemon.log"
-    daemon = spawn_daemon(["--autopilot", f"udpin://127.0.0.1:{ap_port}", "--gcs", f"udpin://127.0.0.1:{gcs_port}",
-                           "--map", str(MAP), "--config", str(config)], log_path)
+    daemon, log_path = spawn_loopback_daemon(tmp_path, {"upload_deadline_s": 40.0, "log_format": "json",
+                                                        "worker": "thread"}, ap_port, gcs_port, MAP)
     gcs = GcsClient(f"udpout://127.0.0.1:{gcs_port}").start()
     try:
         if daemon.poll() is not None or not _heard(gcs, (1, 195)):
