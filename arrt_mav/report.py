@@ -65,6 +65,24 @@ def print_plan_table(console: Console, mission_name: str, algorithm: str, plans:
     console.print(table)
 
 
+def _obstacle_count(world) -> str:
+    boxes = f"{len(world.boxes)} box{'es' if len(world.boxes) != 1 else ''}"
+    if not world.prisms:
+        return boxes
+    return f"{boxes} and {len(world.prisms)} prism{'s' if len(world.prisms) != 1 else ''}"
+
+
+def _prism_words(prism) -> str:
+    """'prism of 6 vertices (1 hole), 120.5 m², z 0..12 m, x 3..20 y -4..9 m'."""
+    from arrt_mav.prism_geometry import footprint
+
+    holes = f", {len(prism.holes_m)} hole{'s' if len(prism.holes_m) != 1 else ''}" if prism.holes_m else ""
+    (x0, y0, _), (x1, y1, _) = prism.bbox_min_m, prism.bbox_max_m
+    area = footprint(prism.polygon_m, prism.holes_m).area
+    return (f"prism of {len(prism.polygon_m)} vertices{holes}, {area:.6g} m², z {prism.z_min_m:g}..{prism.z_max_m:g} m, "
+            f"within x {x0:g}..{x1:g}, y {y0:g}..{y1:g} m")
+
+
 def mission_summary_lines(mission, max_boxes: int = 10) -> list[str]:
     """What `arrt-mav show MAP` prints: the map in words (origin, bounds, obstacles, planner, vehicles)."""
     world, origin, planner = mission.world, mission.origin, mission.planner
@@ -75,14 +93,20 @@ def mission_summary_lines(mission, max_boxes: int = 10) -> list[str]:
         f"{mission.name}  ({mission.source})",
         f"  origin     {lat}, {lon}, {origin.alt_amsl_m:g} m AMSL (map (0, 0, 0); x east, y north, z up, metres)",
         f"  bounds     x {lo[0]:g}..{hi[0]:g} m, y {lo[1]:g}..{hi[1]:g} m, z {lo[2]:g}..{hi[2]:g} m",
-        f"  obstacles  {len(world.boxes)} box{'es' if len(world.boxes) != 1 else ''}, clearance {world.clearance_m:g} m",
+        f"  obstacles  {_obstacle_count(world)}, clearance {world.clearance_m:g} m (prisms: mitred offset)"
+        if world.prisms else
+        f"  obstacles  {_obstacle_count(world)}, clearance {world.clearance_m:g} m",
     ]
     for box in world.boxes[:max_boxes]:
         size = " x ".join(f"{b - a:g}" for a, b in zip(box.min_m, box.max_m))
         corner = ", ".join(f"{a:g}" for a in box.min_m)
         lines.append(f"    {box.name:<12} {size} m from ({corner})")
     if len(world.boxes) > max_boxes:
-        lines.append(f"    ... and {len(world.boxes) - max_boxes} more")
+        lines.append(f"    ... and {len(world.boxes) - max_boxes} more boxes")
+    for prism in world.prisms[:max_boxes]:
+        lines.append(f"    {prism.name:<12} {_prism_words(prism)}")
+    if len(world.prisms) > max_boxes:
+        lines.append(f"    ... and {len(world.prisms) - max_boxes} more prisms")
     lines.append(f"  planner    {planner.algorithm}, population {planner.population}, iterations {planner.iterations}, "
                  f"stations {planner.stations}")
     lines.append(f"  vehicles   {len(mission.vehicles)}")

@@ -1,8 +1,13 @@
-"""World model: map bounds, box obstacles, clearance, and loading of mission / obstacle YAML.
+"""World model: map bounds, obstacles (boxes and vertical prisms), clearance, and loading of mission /
+obstacle YAML.
 
 Everything is in the map frame: ENU metres from the mission origin (x east, y north, z up).
 Boxes are closed (touching is a collision) and their corners are normalised per axis, so a
 reversed box in a file is read as the box it spans and a zero-thickness plate still blocks.
+Prisms (`{name, polygon: [[x, y], ...], holes: [[[x, y], ...]], z_min_m, z_max_m}`) are simple
+polygon footprints at any orientation, convex or not, with holes, between two heights; their rings
+are validated and normalised when read (`prism_geometry.py`: outer counter-clockwise, holes
+clockwise, no closing vertex) and they are closed too.
 Errors in input files raise `MissionError` with one line naming the file, the field and what
 to fix; the CLI prints that line and exits 2. Unknown keys are errors too (with a "did you mean"
 suggestion), so is a box lying entirely outside the bounds (a box partly outside is fine: only
@@ -41,7 +46,9 @@ class Limits:
     population: int = 1000  # search agents
     iterations: int = 10_000
     vehicles: int = 1000  # per mission file (a fleet; arrt_mav.fleet deconflicts up to this many)
-    boxes: int = 200_000  # per mission (inline or obstacle file; a YAML file holds fewer, see safe_yaml)
+    boxes: int = 200_000  # obstacles (boxes + prisms) per mission (a YAML file holds fewer, see safe_yaml)
+    ring_vertices: int = 10_000  # per prism ring (an OSM building has at most 2,000 nodes per way)
+    holes: int = 1_000  # per prism
     coordinate_m: float = 100_000.0  # |x|, |y|, |z| of bounds, boxes, starts and goals
     clearance_m: float = 100.0
     takeoff_alt_m: float = 1_000.0
@@ -58,11 +65,12 @@ TOP_LEVEL_KEYS = ("name", "origin", "bounds", "obstacles", "vehicles", "planner"
 ORIGIN_KEYS = ("lat", "lon", "alt")
 BOUNDS_KEYS = ("min", "max")
 BOX_KEYS = ("name", "min", "max")
-OBSTACLE_FILE_KEYS = ("boxes",)
+PRISM_KEYS = ("name", "polygon", "holes", "z_min_m", "z_max_m")
+OBSTACLE_FILE_KEYS = ("boxes", "prisms")
 VEHICLE_KEYS = ("id", "start", "goal", "speed_mps", "climb_mps", "accel_mps2", "speed_error", "start_time_s", "priority")
 PLANNER_KEYS = ("algorithm", "population", "iterations", "stations", "clearance_m")
 _ALL_SECTIONS = {"": TOP_LEVEL_KEYS, "origin.": ORIGIN_KEYS, "bounds.": BOUNDS_KEYS, "obstacles[i].": BOX_KEYS,
-                 "vehicles[i].": VEHICLE_KEYS, "planner.": PLANNER_KEYS}
+                 "prisms[i].": PRISM_KEYS, "vehicles[i].": VEHICLE_KEYS, "planner.": PLANNER_KEYS}
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,44 @@ class Box:
     name: str
     min_m: Vec3
     max_m: Vec3
+
+
+Ring = tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class Prism:
+    """A vertical prism: a simple polygon footprint between `z_min_m` < `z_max_m`, closed.
+
+    `polygon_m`: the outer ring, counter-clockwise, no closing vertex; `holes_m`: inner rings,
+    clockwise (normalised when read, see `prism_geometry`)."""
+
+    name: str
+    polygon_m: Ring
+    holes_m: tuple[Ring, ...]
+    z_min_m: float
+    z_max_m: float
+
+    @property
+    def bbox_min_m(self) -> Vec3:
+        """Corner of the axis-aligned bounding box (for indexing and bounds checks, never as the obstacle)."""
+        return (min(p[0] for p in self.polygon_m), min(p[1] for p in self.polygon_m), self.z_min_m)
+
+    @property
+    def bbox_max_m(self) -> Vec3:
+        return (max(p[0] for p in self.polygon_m), max(p[1] for p in self.polygon_m), self.z_max_m)
+
+    def contains(self, point_m: np.ndarray, inflate_m: float = 0.0) -> bool:
+        """The closed prism, inflated by `inflate_m` (mitred, `prism_geometry.offset_footprint`), holds the point."""
+        from arrt_mav.prism_geometry import footprint_covers
+
+        p = np.asarray(point_m, dtype=float)
+        if not self.z_min_m - inflate_m <= p[2] <= self.z_max_m + inflate_m:
+            return False
+        return footprint_covers(self.polygon_m, self.holes_m, inflate_m, float(p[0]), float(p[1]))
+
+
+Obstacle = Box | Prism
 
 
 @dataclass(frozen=True)
@@ -90,6 +136,12 @@ class World:
     bounds_max_m: Vec3
     boxes: tuple[Box, ...] = ()
     clearance_m: float = 0.0
+    prisms: tuple[Prism, ...] = ()
+
+    @property
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        """Boxes first, then prisms: the order obstacle indices count in."""
+        return self.boxes + self.prisms
 
     def box_arrays(self, inflate_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi) arrays of shape (n, 3), inflated by `inflate_m` (default: the clearance)."""
@@ -110,12 +162,13 @@ class World:
     def with_clearance(self, clearance_m: float) -> "World":
         return replace(self, clearance_m=float(clearance_m))
 
-    def boxes_containing(self, point_m: np.ndarray) -> list[Box]:
-        """Boxes (inflated by the clearance) that contain the point, closed."""
+    def boxes_containing(self, point_m: np.ndarray) -> list[Obstacle]:
+        """Obstacles (boxes, then prisms; inflated by the clearance) that contain the point, closed."""
         p = np.asarray(point_m, dtype=float)
         lo, hi = self.box_arrays()
         inside = np.all((p >= lo) & (p <= hi), axis=1)
-        return [b for b, hit in zip(self.boxes, inside) if hit]
+        return [b for b, hit in zip(self.boxes, inside) if hit] + [
+            prism for prism in self.prisms if prism.contains(p, self.clearance_m)]
 
 
 @dataclass(frozen=True)
@@ -269,30 +322,88 @@ def read_yaml(path: Path) -> Any:
     return data
 
 
-def parse_boxes(entries: Any, where: _Where, field_name: str) -> tuple[Box, ...]:
+def _parse_box(entry: dict, where: _Where, name_field: str, i: int) -> Box:
+    where.known_keys(entry, BOX_KEYS, name_field)
+    a = np.array(where.vec3(where.key(entry, "min", name_field), f"{name_field}.min"))
+    b = np.array(where.vec3(where.key(entry, "max", name_field), f"{name_field}.max"))
+    name = where.text(entry.get("name", f"box{i + 1}"), f"{name_field}.name", LIMITS.name_chars)
+    return Box(name, tuple(np.minimum(a, b).tolist()), tuple(np.maximum(a, b).tolist()))
+
+
+def _parse_ring(value: Any, where: _Where, field_name: str) -> Ring:
+    """[[x, y], ...] in metres, each within LIMITS.coordinate_m; repeated and closing vertices dropped."""
+    from arrt_mav.prism_geometry import distinct_ring
+
+    if not isinstance(value, list):
+        raise where.fail(field_name, f"expected a list of [x, y] vertices, got {excerpt(value)}")
+    if len(value) > LIMITS.ring_vertices:
+        raise where.fail(field_name, f"{len(value)} vertices are above the limit of {LIMITS.ring_vertices}")
+    points = []
+    for k, vertex in enumerate(value):
+        if not isinstance(vertex, (list, tuple)) or len(vertex) != 2:
+            raise where.fail(f"{field_name}[{k}]", f"expected [x, y] (2 numbers, metres), got {excerpt(vertex)}")
+        points.append(tuple(where.number(v, f"{field_name}[{k}][{axis}]", LIMITS.coordinate_m)
+                            for axis, v in enumerate(vertex)))
+    return distinct_ring(points)
+
+
+def _parse_prism(entry: dict, where: _Where, name_field: str, i: int) -> Prism:
+    from arrt_mav.prism_geometry import footprint_problem, oriented
+
+    where.known_keys(entry, PRISM_KEYS, name_field)
+    outer = _parse_ring(where.key(entry, "polygon", name_field), where, f"{name_field}.polygon")
+    raw_holes = entry.get("holes", []) or []
+    if not isinstance(raw_holes, list):
+        raise where.fail(f"{name_field}.holes", f"expected a list of rings [[[x, y], ...], ...], got {excerpt(raw_holes)}")
+    if len(raw_holes) > LIMITS.holes:
+        raise where.fail(f"{name_field}.holes", f"{len(raw_holes)} holes are above the limit of {LIMITS.holes}")
+    holes = tuple(_parse_ring(h, where, f"{name_field}.holes[{j}]") for j, h in enumerate(raw_holes))
+    problem = footprint_problem(outer, holes)
+    if problem:
+        raise where.fail(f"{name_field}.{problem[0]}", problem[1])
+    z_min = where.number(where.key(entry, "z_min_m", name_field), f"{name_field}.z_min_m", LIMITS.coordinate_m)
+    z_max = where.number(where.key(entry, "z_max_m", name_field), f"{name_field}.z_max_m", LIMITS.coordinate_m)
+    if not z_min < z_max:
+        raise where.fail(f"{name_field}.z_min_m", f"{z_min:g} must be below z_max_m = {z_max:g}")
+    name = where.text(entry.get("name", f"prism{i + 1}"), f"{name_field}.name", LIMITS.name_chars)
+    return Prism(name, oriented(outer, True), tuple(oriented(h, False) for h in holes), z_min, z_max)
+
+
+def parse_obstacles(entries: Any, where: _Where, field_name: str, kind: str = "any") -> tuple[Obstacle, ...]:
+    """A list of obstacles; `kind` 'box' or 'prism' takes that kind only, 'any' tells each entry by its keys
+    (`polygon`: a prism, else a box)."""
+    what = {"box": "boxes", "prism": "prisms", "any": "obstacles"}[kind]
     if not isinstance(entries, list):
-        raise where.fail(field_name, f"expected a list of boxes, got {type(entries).__name__}")
+        raise where.fail(field_name, f"expected a list of {what}, got {type(entries).__name__}")
     if len(entries) > LIMITS.boxes:
-        raise where.fail(field_name, f"{len(entries)} boxes are above the limit of {LIMITS.boxes}")
-    boxes = []
+        raise where.fail(field_name, f"{len(entries)} {what} are above the limit of {LIMITS.boxes}")
+    out: list[Obstacle] = []
     for i, entry in enumerate(entries):
         name_field = f"{field_name}[{i}]"
         entry = where.mapping(entry, name_field)
-        where.known_keys(entry, BOX_KEYS, name_field)
-        a = np.array(where.vec3(where.key(entry, "min", name_field), f"{name_field}.min"))
-        b = np.array(where.vec3(where.key(entry, "max", name_field), f"{name_field}.max"))
-        name = where.text(entry.get("name", f"box{i + 1}"), f"{name_field}.name", LIMITS.name_chars)
-        boxes.append(Box(name, tuple(np.minimum(a, b).tolist()), tuple(np.maximum(a, b).tolist())))
-    return tuple(boxes)
+        is_prism = kind == "prism" or (kind == "any" and "polygon" in entry)
+        out.append(_parse_prism(entry, where, name_field, i) if is_prism else _parse_box(entry, where, name_field, i))
+    return tuple(out)
 
 
-def load_obstacles(path: str | Path) -> tuple[Box, ...]:
+def parse_boxes(entries: Any, where: _Where, field_name: str) -> tuple[Box, ...]:
+    return parse_obstacles(entries, where, field_name, "box")  # type: ignore[return-value]
+
+
+def load_obstacles(path: str | Path) -> tuple[Obstacle, ...]:
+    """An obstacle file's `boxes:` then `prisms:` (either may be left out, not both)."""
     path = Path(path)
     data = read_yaml(path)
     where = _Where(str(path))
     data = where.mapping(data, "(top level)")
     where.known_keys(data, OBSTACLE_FILE_KEYS, "")
-    return parse_boxes(where.key(data, "boxes", ""), where, "boxes")
+    if not any(key in data for key in OBSTACLE_FILE_KEYS):
+        raise where.fail("boxes", "missing; add a list of boxes and/or prisms")
+    obstacles = parse_obstacles(data.get("boxes") or [], where, "boxes", "box")
+    obstacles += parse_obstacles(data.get("prisms") or [], where, "prisms", "prism")
+    if len(obstacles) > LIMITS.boxes:
+        raise where.fail("prisms", f"{len(obstacles)} obstacles are above the limit of {LIMITS.boxes}")
+    return obstacles
 
 
 def _parse_bounds(data: dict, where: _Where) -> tuple[Vec3, Vec3]:
@@ -365,7 +476,7 @@ def _plain(point_m: Vec3) -> list[float]:
     return [round(float(v), 3) for v in point_m]
 
 
-def _load_obstacle_file(reference: str, where: _Where, base_dir: Path) -> tuple[Box, ...]:
+def _load_obstacle_file(reference: str, where: _Where, base_dir: Path) -> tuple[Obstacle, ...]:
     path = base_dir / reference
     if not path.is_file():
         what = "is a folder" if path.is_dir() else "not found"
@@ -373,12 +484,21 @@ def _load_obstacle_file(reference: str, where: _Where, base_dir: Path) -> tuple[
     return load_obstacles(path)
 
 
-def _check_boxes_in_bounds(boxes: tuple[Box, ...], lo: Vec3, hi: Vec3, where: _Where, field_name: str) -> None:
-    """A box entirely outside the bounds is an error: it would silently never matter (a typo in its corners)."""
-    for i, box in enumerate(boxes):
-        if any(box.max_m[k] < lo[k] or box.min_m[k] > hi[k] for k in range(3)):
-            raise where.fail(f"{field_name}[{i}]", f"box '{box.name}' {list(box.min_m)}..{list(box.max_m)} lies entirely "
-                             f"outside the map bounds {list(lo)}..{list(hi)}; fix its corners or the bounds")
+def _check_boxes_in_bounds(obstacles: tuple[Obstacle, ...], lo: Vec3, hi: Vec3, where: _Where,
+                           field_name: str | dict[str, str]) -> None:
+    """An obstacle entirely outside the bounds is an error: it would silently never matter (a typo in its
+    corners). `field_name`: the list's name, or a mapping from obstacle kind to list name."""
+    counters = {"box": 0, "prism": 0}
+    for i, obstacle in enumerate(obstacles):
+        kind = "prism" if isinstance(obstacle, Prism) else "box"
+        index = i if isinstance(field_name, str) else counters[kind]
+        counters[kind] += 1
+        low, high = (obstacle.bbox_min_m, obstacle.bbox_max_m) if kind == "prism" else (obstacle.min_m, obstacle.max_m)
+        if any(high[k] < lo[k] or low[k] > hi[k] for k in range(3)):
+            name = field_name if isinstance(field_name, str) else field_name[kind]
+            what = "its vertices or heights" if kind == "prism" else "its corners"
+            raise where.fail(f"{name}[{index}]", f"{kind} '{obstacle.name}' {_plain(low)}..{_plain(high)} lies entirely "
+                             f"outside the map bounds {list(lo)}..{list(hi)}; fix {what} or the bounds")
 
 
 def parse_mission(data: Any, source: str, base_dir: Path) -> Mission:
@@ -390,14 +510,16 @@ def parse_mission(data: Any, source: str, base_dir: Path) -> Mission:
     lo, hi = _parse_bounds(data, where)
     obstacles = data.get("obstacles", [])
     if isinstance(obstacles, str):
-        boxes = _load_obstacle_file(obstacles, where, base_dir)
-        _check_boxes_in_bounds(boxes, lo, hi, _Where(str(base_dir / obstacles)), "boxes")
+        found = _load_obstacle_file(obstacles, where, base_dir)
+        _check_boxes_in_bounds(found, lo, hi, _Where(str(base_dir / obstacles)), {"box": "boxes", "prism": "prisms"})
     elif obstacles is None:
-        boxes = ()
+        found = ()
     else:
-        boxes = parse_boxes(obstacles, where, "obstacles")
-        _check_boxes_in_bounds(boxes, lo, hi, where, "obstacles")
-    world = World(lo, hi, boxes, _parse_clearance(data, where))
+        found = parse_obstacles(obstacles, where, "obstacles")
+        _check_boxes_in_bounds(found, lo, hi, where, "obstacles")
+    boxes = tuple(o for o in found if isinstance(o, Box))
+    prisms = tuple(o for o in found if isinstance(o, Prism))
+    world = World(lo, hi, boxes, _parse_clearance(data, where), prisms)
     raw_vehicles = where.key(data, "vehicles", "")
     if not isinstance(raw_vehicles, list) or not raw_vehicles:
         raise where.fail("vehicles", "expected a non-empty list of {id, start, goal}")
@@ -437,5 +559,16 @@ def self_contained_document(mission: Mission) -> dict:
     if mission.document is None:
         raise MissionError(f"{mission.source}: not read from a file")
     document = dict(mission.document)
-    document["obstacles"] = [{"name": b.name, "min": list(b.min_m), "max": list(b.max_m)} for b in mission.world.boxes]
+    document["obstacles"] = [obstacle_document(o) for o in mission.world.obstacles]
     return document
+
+
+def obstacle_document(obstacle: Obstacle) -> dict:
+    """One obstacle in the file form `parse_obstacles` reads back to an equal value."""
+    if isinstance(obstacle, Box):
+        return {"name": obstacle.name, "min": list(obstacle.min_m), "max": list(obstacle.max_m)}
+    entry: dict = {"name": obstacle.name, "polygon": [list(p) for p in obstacle.polygon_m]}
+    if obstacle.holes_m:
+        entry["holes"] = [[list(p) for p in hole] for hole in obstacle.holes_m]
+    entry.update(z_min_m=obstacle.z_min_m, z_max_m=obstacle.z_max_m)
+    return entry

@@ -148,7 +148,7 @@ def test_too_many_vehicles_and_boxes_are_refused_before_parsing_them(tmp_path):
     # boxes: the count is checked first, so even entries that are not boxes never get parsed
     data = {"name": "t", "bounds": {"min": [0, 0, 0], "max": [10, 10, 10]}, "obstacles": ["x"] * (LIMITS.boxes + 1),
             "vehicles": [{"id": "u", "start": [0, 0, 0], "goal": [9, 9, 9]}]}
-    with pytest.raises(MissionError, match=f"obstacles: {LIMITS.boxes + 1} boxes are above the limit"):
+    with pytest.raises(MissionError, match=f"obstacles: {LIMITS.boxes + 1} obstacles are above the limit"):
         parse_mission(data, "m.yaml", tmp_path)
     # in a file, the YAML reader stops at its own limit of items in one list, while reading
     text = "name: t\nbounds: {min: [0, 0, 0], max: [10, 10, 10]}\nobstacles: [" + ", ".join(["x"] * (LIMITS.boxes + 1)) \

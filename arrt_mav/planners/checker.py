@@ -26,7 +26,7 @@ from functools import cached_property
 import numpy as np
 
 from arrt_mav.collision import GridChecker, cached_per_world, path_collision_free
-from arrt_mav.world import World
+from arrt_mav.world import MissionError, World
 
 PLANNING_MARGIN_M = 1e-6
 """ε: how far outside every clearance box each returned leg stays (at least)."""
@@ -38,6 +38,8 @@ class WorldChecker:
     def __init__(self, world: World) -> None:
         from arrt_mav.planners.edge_geometry import compute_planning_boxes
 
+        if world.prisms:  # until every checker and planner handles them exactly, refuse rather than ignore them
+            raise MissionError(f"prism obstacles ('{world.prisms[0].name}') are not planned around yet; write them as boxes")
         self.world = world
         self.bounds_lo_m = np.asarray(world.bounds_min_m, dtype=float)
         self.bounds_hi_m = np.asarray(world.bounds_max_m, dtype=float)
