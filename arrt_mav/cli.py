@@ -423,8 +423,9 @@ def _add_mock_vehicle(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_mock_vehicle(args: argparse.Namespace) -> int:
-    from arrt_mav.mavlink.faults import FaultSettings
-    from arrt_mav.mavlink.mock_vehicle import DEFAULT_HOME, MockVehicleConfig, parse_home, run_mock_vehicle
+    from arrt_mav.sim.config import DEFAULT_HOME, MockVehicleConfig, parse_home
+    from arrt_mav.sim.faults import FaultSettings
+    from arrt_mav.sim.run import run_mock_vehicle
 
     faults = FaultSettings(seed=args.seed, drop_in=args.drop_in, drop_out=args.drop_out, capacity=args.capacity)
     config = MockVehicleConfig(connect_url=args.connect, autopilot=args.autopilot, sysid=args.sysid,
@@ -489,8 +490,8 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    from arrt_mav.mavlink.demo import run_demo
     from arrt_mav.output_paths import check_output_dir
+    from arrt_mav.sim.demo import run_demo
 
     return run_demo(check_output_dir(args.out, "--out"), autopilot=args.autopilot)
 

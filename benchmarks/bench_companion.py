@@ -179,8 +179,8 @@ def daemon_component(tree: Path) -> int:
 def daemon_figures(tree: Path, quota_percent: int, requests: int, idle_s: float, wait_s: float) -> DaemonRun:
     from arrt_mav.frames import enu_to_geodetic
     from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
-    from arrt_mav.mavlink.mock_vehicle import free_udp_port
     from arrt_mav.mavlink.requests import Reason
+    from arrt_mav.sim.endpoint import free_udp_port
     from arrt_mav.world import load_mission
 
     import numpy as np

@@ -52,7 +52,9 @@ sys.path.insert(0, str(ROOT))
 
 from arrt_mav.frames import enu_to_geodetic  # noqa: E402
 from arrt_mav.mavlink.gcs_client import GcsClient  # noqa: E402
-from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port  # noqa: E402
+from arrt_mav.sim.config import MockVehicleConfig  # noqa: E402
+from arrt_mav.sim.endpoint import free_udp_port  # noqa: E402
+from arrt_mav.sim.vehicle import MockVehicle  # noqa: E402
 from arrt_mav.world import load_mission  # noqa: E402
 
 MAP = ROOT / "missions" / "paper-small.yaml"
@@ -65,7 +67,7 @@ def percentile(values: list[float], q: float) -> float:
 
 def bench_requests(n: int, planner: str | None, loss: float = 0.0, seed: int = 0,
                    upload_deadline_s: float | None = None) -> dict:
-    from arrt_mav.mavlink.faults import FaultSettings
+    from arrt_mav.sim.faults import FaultSettings
 
     mission = load_mission(MAP)
     ap, gcs_port = free_udp_port(), free_udp_port()

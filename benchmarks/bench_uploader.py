@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
+from arrt_mav.sim.config import MockVehicleConfig
+from arrt_mav.sim.endpoint import free_udp_port
+from arrt_mav.sim.vehicle import MockVehicle
 from arrt_mav.world import load_mission
 
 ROOT = Path(__file__).resolve().parents[1]

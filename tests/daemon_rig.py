@@ -1,5 +1,5 @@
 """What the daemon's end-to-end tests share: start `arrt-mav serve` as a process (stopped with the
-demo's :func:`~arrt_mav.mavlink.demo.stop_daemon`) and read its JSON log, so each test says only what
+demo's :func:`~arrt_mav.sim.demo.stop_daemon`) and read its JSON log, so each test says only what
 it checks. Waiting until the daemon knows the vehicle is
 :meth:`~arrt_mav.mavlink.gcs_client.GcsClient.request_plan_when_vehicle_known`."""
 
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from arrt_mav.frames import enu_to_geodetic
-from arrt_mav.mavlink.demo import stop_daemon  # noqa: F401  (re-exported for the tests)
+from arrt_mav.sim.demo import stop_daemon  # noqa: F401  (re-exported for the tests)
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -8,9 +8,9 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.mavlink.autopilot_readback import refused_params
-from arrt_mav.mavlink.autopilot_storage import ArduPilotCopterStorage, Px4Storage, storage_for
 from arrt_mav.mavlink.mission_protocol import MISSION, MissionItemInt, MissionProtocol, MissionProtocolConfig
 from arrt_mav.mavlink.uploader import Tolerance, compare_items
+from arrt_mav.sim.storage import ArduPilotCopterStorage, Px4Storage, storage_for
 
 NAN = math.nan
 HOME = (47.3977419, 8.5455938, 488.0)

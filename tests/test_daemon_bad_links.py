@@ -6,9 +6,11 @@ from __future__ import annotations
 
 from daemon_rig import ROOT, differences, log_events, map_goal, spawn_loopback_daemon, stop_daemon
 
-from arrt_mav.mavlink.faults import FaultSettings
 from arrt_mav.mavlink.gcs_client import GcsClient
-from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
+from arrt_mav.sim.config import MockVehicleConfig
+from arrt_mav.sim.endpoint import free_udp_port
+from arrt_mav.sim.faults import FaultSettings
+from arrt_mav.sim.vehicle import MockVehicle
 from arrt_mav.world import load_mission
 
 MAP = ROOT / "missions" / "paper-small.yaml"

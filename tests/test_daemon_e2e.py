@@ -28,10 +28,12 @@ from pymavlink.dialects.v20 import common as mavlink
 from arrt_mav.collision import path_collision_free
 from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.gcs_client import GcsClient
-from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
 from arrt_mav.mavlink.requests import Reason
 from arrt_mav.mavlink.uploader import Tolerance, compare_items, from_wire, to_wire
 from arrt_mav.mission import MissionItem, items_to_stations
+from arrt_mav.sim.config import MockVehicleConfig
+from arrt_mav.sim.endpoint import free_udp_port
+from arrt_mav.sim.vehicle import MockVehicle
 from arrt_mav.world import World, load_mission
 
 MAP = ROOT / "missions" / "paper-small.yaml"

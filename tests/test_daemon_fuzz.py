@@ -18,8 +18,10 @@ from daemon_rig import ROOT, differences, log_events, map_goal, spawn_daemon, st
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
-from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
 from arrt_mav.mavlink.requests import Reason
+from arrt_mav.sim.config import MockVehicleConfig
+from arrt_mav.sim.endpoint import free_udp_port
+from arrt_mav.sim.vehicle import MockVehicle
 from arrt_mav.world import load_mission
 
 MAP = ROOT / "missions" / "paper-small.yaml"

@@ -15,12 +15,12 @@ from test_uploader import ScriptedTransport
 
 from arrt_mav.collision import path_collision_free
 from arrt_mav.frames import enu_to_geodetic
-from arrt_mav.mavlink.autopilot_storage import storage_for
 from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline
 from arrt_mav.mavlink.requests import PlanJob, Reason, RequestConfig, RequestServer, StartJob, VehicleState
 from arrt_mav.mavlink.uploader import from_wire
 from arrt_mav.mission import CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT
+from arrt_mav.sim.storage import storage_for
 from arrt_mav.world import Box, Mission, Origin, World, load_mission
 
 ORIGIN = Origin(47.3977419, 8.5455938, 488.0)
@@ -166,7 +166,7 @@ def _e2e_rig(autopilot, tmp_path, home_offset_m, roof):
     import yaml
     from test_daemon_e2e import MAP, start_rig
 
-    from arrt_mav.mavlink.mock_vehicle import DEFAULT_HOME
+    from arrt_mav.sim.config import DEFAULT_HOME
 
     map_path = MAP
     if roof:

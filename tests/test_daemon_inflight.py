@@ -150,9 +150,9 @@ def test_e2e_mission_being_flown_is_replaced_only_when_asked_and_flown_from_the_
 
     from test_daemon_e2e import start_rig, stop_rig
 
-    from arrt_mav.mavlink.flight_model import MISSION_MODE
     from arrt_mav.mavlink.uploader import from_wire
     from arrt_mav.mission import CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, items_to_stations
+    from arrt_mav.sim.flight_model import MISSION_MODE
 
     rig = start_rig(autopilot, tmp_path, vehicle_config={"speed_m_s": 2.0})  # (46, 10, 10) already uploaded
     try:

@@ -11,9 +11,11 @@ import pytest
 from daemon_rig import ROOT, map_goal, spawn_loopback_daemon, stop_daemon
 
 from arrt_mav.mavlink.gcs_client import GcsClient
-from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
 from arrt_mav.mavlink.requests import Reason
 from arrt_mav.mavlink.uploader import Tolerance, compare_items
+from arrt_mav.sim.config import MockVehicleConfig
+from arrt_mav.sim.endpoint import free_udp_port
+from arrt_mav.sim.vehicle import MockVehicle
 from arrt_mav.world import load_mission
 
 MAP = ROOT / "missions" / "paper-small.yaml"

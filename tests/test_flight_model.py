@@ -7,8 +7,8 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from arrt_mav.mavlink.flight_model import MODES, FlightModel, FlightSettings, base_mode, mode_name
 from arrt_mav.mavlink.mission_protocol import MissionItemInt
+from arrt_mav.sim.flight_model import MODES, FlightModel, FlightSettings, base_mode, mode_name
 
 HOME = (47.3977419, 8.5455938, 488.0)
 M_PER_DEG_LAT = math.radians(1) * 6378137.0
@@ -131,7 +131,7 @@ def test_mission_mode_needs_a_mission_and_leaving_it_pauses():
 
 
 def test_px4_feasibility_rejects_a_takeoff_not_above_home_and_will_not_fly_it():
-    from arrt_mav.mavlink.flight_model import px4_feasibility
+    from arrt_mav.sim.flight_model import px4_feasibility
 
     low = route()
     low[0] = item(0, mavlink.MAV_CMD_NAV_TAKEOFF, z=0.0)  # FeasibilityChecker::checkTakeoff: not above home

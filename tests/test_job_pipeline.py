@@ -11,10 +11,10 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from test_uploader import ScriptedTransport
 
-from arrt_mav.mavlink.autopilot_storage import storage_for
 from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline, upload_failure
 from arrt_mav.mavlink.requests import PlanJob, Reason
+from arrt_mav.sim.storage import storage_for
 from arrt_mav.mavlink.uploader import (
     ReadbackMismatchError,
     TransportError,

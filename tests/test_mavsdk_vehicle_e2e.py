@@ -17,10 +17,10 @@ import pytest
 from daemon_rig import ROOT, map_goal, spawn_loopback_daemon, stop_daemon
 
 from arrt_mav.mavlink.gcs_client import GcsClient
-from arrt_mav.mavlink.mock_vehicle import free_udp_port
 from arrt_mav.mavlink.requests import Reason
 from arrt_mav.mavlink.uploader import Tolerance, compare_items, to_wire
 from arrt_mav.mission import MissionItem
+from arrt_mav.sim.endpoint import free_udp_port
 from arrt_mav.world import load_mission
 
 mavsdk = pytest.importorskip("mavsdk")

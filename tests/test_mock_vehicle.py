@@ -23,17 +23,12 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from arrt_mav.mavlink.faults import INCOMING, OUTGOING, FaultSettings, LinkFaults
 from arrt_mav.mavlink.mission_protocol import MissionItemInt
-from arrt_mav.mavlink.mock_vehicle import (
-    DEFAULT_HOME,
-    MockVehicle,
-    MockVehicleConfig,
-    free_udp_port,
-    parse_connect_url,
-    parse_home,
-    run_mock_vehicle,
-)
+from arrt_mav.sim.config import DEFAULT_HOME, MockVehicleConfig, parse_home
+from arrt_mav.sim.endpoint import free_udp_port, parse_connect_url
+from arrt_mav.sim.faults import INCOMING, OUTGOING, FaultSettings, LinkFaults
+from arrt_mav.sim.run import run_mock_vehicle
+from arrt_mav.sim.vehicle import MockVehicle
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -286,8 +281,8 @@ def test_run_mock_vehicle_refuses_a_port_in_use():
 
 def test_runs_as_a_process_and_stops_on_sigterm():
     gcs = RawGcs()
-    code = ("import sys; from arrt_mav.mavlink.mock_vehicle import MockVehicleConfig, "
-            "run_mock_vehicle; sys.exit(run_mock_vehicle(MockVehicleConfig("
+    code = ("import sys; from arrt_mav.sim.config import MockVehicleConfig; "
+            "from arrt_mav.sim.run import run_mock_vehicle; sys.exit(run_mock_vehicle(MockVehicleConfig("
             f"connect_url='udpout://127.0.0.1:{gcs.port}', autopilot='ardupilot')))")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen([sys.executable, "-c", code], env=env, cwd=ROOT,
@@ -567,7 +562,7 @@ def test_mavsdk_fence_rally_and_clear():
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_flies_a_mission_commanded_over_mavlink(autopilot):
-    from arrt_mav.mavlink.flight_model import MODES
+    from arrt_mav.sim.flight_model import MODES
 
     gcs = RawGcs()
     vehicle = MockVehicle(MockVehicleConfig(connect_url=f"udpout://127.0.0.1:{gcs.port}", autopilot=autopilot,

@@ -241,8 +241,10 @@ async def with_vehicle(autopilot, fn, faults=None):
     from mavsdk import log_subscribe
     from mavsdk.asyncio import Configuration, Mavsdk
 
-    from arrt_mav.mavlink.faults import FaultSettings
-    from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
+    from arrt_mav.sim.config import MockVehicleConfig
+    from arrt_mav.sim.endpoint import free_udp_port
+    from arrt_mav.sim.faults import FaultSettings
+    from arrt_mav.sim.vehicle import MockVehicle
 
     log_subscribe(lambda *a: True)  # keep MAVSDK's console quiet
     port = free_udp_port()
@@ -281,7 +283,7 @@ def test_mavsdk_upload_verified_against_mock(mission, autopilot):
 
 
 def test_mavsdk_nack_no_space(mission):
-    from arrt_mav.mavlink.faults import FaultSettings
+    from arrt_mav.sim.faults import FaultSettings
 
     async def go(vehicle, transport):
         with pytest.raises(VehicleNackError) as exc:
@@ -385,7 +387,7 @@ def test_restore_is_tried_again_until_its_share_of_the_deadline(mission):
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_mavsdk_corrupted_readback_fails_and_restores_the_previous_mission(mission, autopilot):
-    from arrt_mav.mavlink.faults import FaultSettings
+    from arrt_mav.sim.faults import FaultSettings
 
     ap = autopilot == "ardupilot"
     previous = items_for(mission, n=3, ardupilot_home=ap)

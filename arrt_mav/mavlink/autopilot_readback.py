@@ -2,7 +2,7 @@
 
 A read-back is compared only where the autopilot keeps what was sent; every preserved field
 must equal (a difference there is still a mismatch). The rules, from the firmware sources
-(see :mod:`arrt_mav.mavlink.autopilot_storage` for the details of each):
+(see :mod:`arrt_mav.sim.storage` for the details of each):
 
 * ``generic``: every field exactly (within float32 carriage), frame included.
 * ``px4``: seq, command, mission_type, autocontinue; the frame's meaning (relative /

@@ -4,7 +4,7 @@
 ``now_s`` and returns the messages to send in reply; :meth:`MissionProtocol.tick`
 drives re-requests and timeouts. It does no I/O and never reads a clock itself,
 so tests drive it with scripted messages and a fake clock, and the mock vehicle
-(:mod:`arrt_mav.mavlink.mock_vehicle`) wraps it with a UDP socket.
+(:mod:`arrt_mav.sim.vehicle`) wraps it with a UDP socket.
 
 Covered, for each of the mission types MISSION, FENCE and RALLY (stored separately):
 
@@ -31,8 +31,8 @@ Fault injection lives in the config: ``forced_result`` answers uploads with any
 with ``MAV_MISSION_UNSUPPORTED_FRAME`` (PX4 rejects local frames this way).
 
 What the vehicle keeps of each item, and what a download reports, is the job of a
-:class:`~arrt_mav.mavlink.autopilot_storage.MissionStorage` passed in (default: every field
-as received; ``autopilot_storage`` has PX4's and ArduPilot's). A storage that is not
+:class:`MissionStorage` passed in (default :class:`EchoStorage`: every field as received;
+:mod:`arrt_mav.sim.storage` has PX4's and ArduPilot's). A storage that is not
 ``atomic`` (ArduPilot) truncates the list at MISSION_COUNT and writes each item as it
 arrives, so an upload that fails half-way leaves a mix of new and old items, as ArduPilot
 does. :meth:`MissionProtocol.stored_items` gives the items as received,
@@ -52,12 +52,9 @@ import collections
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
-
-if TYPE_CHECKING:
-    from arrt_mav.mavlink.autopilot_storage import Home, MissionStorage
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
@@ -177,6 +174,50 @@ class MissionItemInt:
             target_system, target_component, self.seq, self.frame, self.command,
             self.current, self.autocontinue, self.param1, self.param2, self.param3,
             self.param4, self.x, self.y, self.z, self.mission_type)
+
+
+#: Home as an autopilot holds it: latitude, longitude (degrees), altitude (m AMSL).
+Home = tuple[float, float, float]
+
+
+class MissionStorage(Protocol):
+    """What an autopilot keeps of an uploaded item and reports back (see arrt_mav.sim.storage)."""
+
+    name: str
+    #: True: an upload replaces the list only once complete; False: items are written as they arrive.
+    atomic: bool
+    #: True: seq 0 is the vehicle's home, whatever was uploaded there.
+    home_at_seq0: bool
+    #: A download's ``current`` flag: "as_received", "seq" (the item being flown) or
+    #: "command" (ArduPilot compares the item's command id with the current index).
+    current_field: str
+
+    def store(self, item: MissionItemInt, *, legacy: bool = False) -> tuple[int, MissionItemInt | None]:
+        """Take an uploaded item (``legacy``: it came as MISSION_ITEM): (ACCEPTED, stored) or (refusal, None)."""
+
+    def report(self, stored: MissionItemInt, *, int_request: bool = True,
+               home: Home | None = None) -> MissionItemInt | None:
+        """The item a download sends for a stored one (None: the autopilot answers MAV_MISSION_ERROR)."""
+
+
+@dataclass(frozen=True)
+class EchoStorage:
+    """Every field kept as received; items in frames outside `supported_frames` refused."""
+
+    supported_frames: frozenset[int] | None = None
+    name: str = "echo"
+    atomic: bool = True
+    home_at_seq0: bool = False
+    current_field: str = "as_received"
+
+    def store(self, item: MissionItemInt, *, legacy: bool = False) -> tuple[int, MissionItemInt | None]:
+        if self.supported_frames is not None and item.frame not in self.supported_frames:
+            return mavlink.MAV_MISSION_UNSUPPORTED_FRAME, None
+        return mavlink.MAV_MISSION_ACCEPTED, item
+
+    def report(self, stored: MissionItemInt, *, int_request: bool = True,
+               home: Home | None = None) -> MissionItemInt | None:
+        return stored
 
 
 @dataclass(frozen=True)
@@ -301,11 +342,9 @@ class MissionProtocol:
     """Vehicle side of the mission protocol (see the module docstring)."""
 
     def __init__(self, config: MissionProtocolConfig | None = None,
-                 storage: "MissionStorage | None" = None) -> None:
-        from arrt_mav.mavlink.autopilot_storage import EchoStorage
-
+                 storage: MissionStorage | None = None) -> None:
         self._config = config or MissionProtocolConfig()
-        #: What the vehicle keeps of an item and reports back (see autopilot_storage).
+        #: What the vehicle keeps of an item and reports back (see MissionStorage).
         self.storage: MissionStorage = storage or EchoStorage()
         #: The vehicle's home, for a storage that reports seq 0 as home (ArduPilot).
         self.home: Home | None = None
@@ -435,7 +474,7 @@ class MissionProtocol:
         rule = self.storage.current_field
         if reported is None or rule == "as_received":
             return reported
-        # Real autopilots mark the item being flown (ArduPilot: see autopilot_storage), not the upload's.
+        # Real autopilots mark the item being flown (ArduPilot: see arrt_mav.sim.storage), not the upload's.
         key = reported.command if rule == "command" else item.seq
         return dataclasses.replace(reported, current=int(key == self._current_seq))
 

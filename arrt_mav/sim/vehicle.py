@@ -20,14 +20,14 @@ the ground at ``home`` and:
 * answers PING, TIMESYNC and the parameter protocol (a few typical parameters);
 * runs the mission protocol of :mod:`arrt_mav.mavlink.mission_protocol` for MISSION,
   FENCE and RALLY, re-requesting lost items every 0.35 s, and stores and reports the
-  mission as the firmware does (:mod:`arrt_mav.mavlink.autopilot_storage`): ``px4`` as
+  mission as the firmware does (:mod:`arrt_mav.sim.storage`): ``px4`` as
   PX4 (local frames UNSUPPORTED_FRAME, frames 6/5 read back, params PX4 drops read 0),
   ``ardupilot`` as ArduPilot Copter (frame 3/0 read back, altitude in cm, params rebuilt,
   NaN refused where ``sanity_check_params`` refuses it, seq 0 = home, items written as
   they arrive). ``storage="echo"`` keeps every field exactly as received instead;
   :meth:`MockVehicle.stored_items` is what was received, :meth:`MockVehicle.reported_items`
   what a download returns;
-* flies (:mod:`arrt_mav.mavlink.flight_model`): armed state and flight mode encoded in
+* flies (:mod:`arrt_mav.sim.flight_model`): armed state and flight mode encoded in
   HEARTBEAT base_mode / custom_mode as PX4 or ArduPilot Copter do, and in AUTO.MISSION /
   AUTO it flies the stored mission at ``speed_m_s`` on the real clock, sending
   MISSION_CURRENT on each new item and MISSION_ITEM_REACHED; MISSION_SET_CURRENT and
@@ -36,7 +36,7 @@ the ground at ``home`` and:
   :meth:`MockVehicle.set_mode` and :meth:`MockVehicle.start_mission` do the same as the
   MAVLink commands, for tests.
 
-Faults (:class:`~arrt_mav.mavlink.faults.FaultSettings`): drop / duplicate / delay of
+Faults (:class:`~arrt_mav.sim.faults.FaultSettings`): drop / duplicate / delay of
 incoming and outgoing packets, seeded; a forced MAV_MISSION_* result; a capacity;
 ``silent`` (send nothing). All can be changed while running.
 
@@ -48,9 +48,9 @@ Use it in-process::
 
 ``start()``/``stop()`` are synchronous and quick (one background thread; ``stop``
 joins it), so they can be called from async code too. ``run_mock_vehicle(config)``
-runs one until SIGINT/SIGTERM, for the CLI.
+(:mod:`arrt_mav.sim.run`) runs one until SIGINT/SIGTERM, for the CLI.
 
-``connect_url`` is given in MAVSDK's form and maps onto pymavlink's device strings:
+``connect_url`` is given in MAVSDK's form (:mod:`arrt_mav.sim.endpoint`) and maps onto pymavlink's device strings:
 ``udpout://127.0.0.1:P`` (pymavlink ``udpout:127.0.0.1:P``): the vehicle sends to port P,
 where the client listens with MAVSDK ``udpin://127.0.0.1:P``; ``udpin://127.0.0.1:P``
 (pymavlink ``udpin:127.0.0.1:P``): the vehicle listens on P (0 picks a free port, see
@@ -107,26 +107,18 @@ from __future__ import annotations
 import collections
 import dataclasses
 import heapq
-import ipaddress
 import itertools
 import logging
 import math
 import select
-import signal
 import socket
 import struct
-import sys
 import threading
 import time
-from dataclasses import dataclass, field
 from typing import Any, Callable
-from urllib.parse import urlsplit
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from arrt_mav.mavlink.autopilot_storage import STORAGE_MODELS, storage_for
-from arrt_mav.mavlink.faults import INCOMING, OUTGOING, FaultSettings, LinkFaults, LinkStats
-from arrt_mav.mavlink.flight_model import MODES, FlightModel, FlightSettings
 from arrt_mav.mavlink.mission_protocol import (
     GLOBAL_FRAMES,
     MISSION,
@@ -136,48 +128,20 @@ from arrt_mav.mavlink.mission_protocol import (
     MissionProtocolConfig,
     MissionStats,
 )
+from arrt_mav.sim import firmware
+from arrt_mav.sim.config import MockVehicleConfig, check_home
+from arrt_mav.sim.endpoint import bind_ephemeral_except
+from arrt_mav.sim.faults import INCOMING, OUTGOING, FaultSettings, LinkFaults, LinkStats
+from arrt_mav.sim.firmware import FLAVOURS
+from arrt_mav.sim.flight_model import MODES, FlightModel, FlightSettings
+from arrt_mav.sim.parameters import ParameterTable
+from arrt_mav.sim.storage import storage_for
 
-__all__ = [
-    "AUTOPILOTS", "DEFAULT_HOME", "Endpoint", "FaultSettings", "MockVehicle", "MockVehicleConfig",
-    "free_udp_port", "parse_connect_url", "parse_home", "run_mock_vehicle",
-]
+__all__ = ["MockVehicle"]
 
 log = logging.getLogger(__name__)
 
-#: PX4 SITL's home: latitude, longitude (degrees), altitude (m AMSL).
-DEFAULT_HOME: tuple[float, float, float] = (47.3977419, 8.5455938, 488.0)
-AUTOPILOTS = ("px4", "ardupilot")
-
 _LOOP_PERIOD_S = 0.01
-
-_CAPABILITIES = (
-    mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-    | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
-)
-
-_SENSORS = (
-    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    | mavlink.MAV_SYS_STATUS_SENSOR_GPS
-    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | mavlink.MAV_SYS_STATUS_AHRS
-    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
-)
 
 # Commands that would make a real vehicle move: this one stays on the ground.
 _FLIGHT_COMMANDS = frozenset({
@@ -185,197 +149,6 @@ _FLIGHT_COMMANDS = frozenset({
     mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
     mavlink.MAV_CMD_DO_PAUSE_CONTINUE, mavlink.MAV_CMD_NAV_WAYPOINT,
 })
-
-
-def _sw_version(major: int, minor: int, patch: int) -> int:
-    return (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
-
-
-@dataclass(frozen=True)
-class _Flavour:
-    autopilot: int
-    sw_version: int
-    int_param_encoding: str  # "bytewise" (PX4) or "c_cast" (ArduPilot)
-    params: tuple[tuple[str, float, int], ...]  # name, value, MAV_PARAM_TYPE
-
-
-_REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
-_INT32 = mavlink.MAV_PARAM_TYPE_INT32
-_INT16 = mavlink.MAV_PARAM_TYPE_INT16
-_INT8 = mavlink.MAV_PARAM_TYPE_INT8
-
-_FLAVOURS = {
-    # The flight mode (PX4 Hold, ArduCopter LOITER at start) is the flight model's.
-    "px4": _Flavour(mavlink.MAV_AUTOPILOT_PX4, _sw_version(1, 15, 4),
-                    "bytewise",
-                    (("MIS_TAKEOFF_ALT", 2.5, _REAL32), ("NAV_ACC_RAD", 10.0, _REAL32),
-                     ("MPC_XY_CRUISE", 5.0, _REAL32), ("MIS_DIST_1WP", 900.0, _REAL32),
-                     ("SYS_AUTOSTART", 4001, _INT32), ("MAV_SYS_ID", -1, _INT32))),
-    "ardupilot": _Flavour(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, _sw_version(4, 5, 7),
-                          "c_cast",
-                          (("WPNAV_SPEED", 500.0, _REAL32), ("WPNAV_RADIUS", 200.0, _REAL32),
-                           ("RTL_ALT", 1500, _INT16), ("FRAME_CLASS", 1, _INT8),
-                           ("SYSID_THISMAV", -1, _INT16))),
-}
-
-
-# --------------------------------------------------------------------------- config
-
-
-@dataclass(frozen=True)
-class Endpoint:
-    """Where the vehicle's socket goes: ``udpout`` sends to host:port, ``udpin`` binds it."""
-
-    mode: str
-    host: str
-    port: int
-
-    @property
-    def pymavlink_device(self) -> str:
-        """The same endpoint as a pymavlink ``mavlink_connection`` device string."""
-        return f"{self.mode}:{self.host}:{self.port}"
-
-    @property
-    def peer_url(self) -> str:
-        """The MAVSDK URL the other side uses to meet this endpoint."""
-        other = "udpin" if self.mode == "udpout" else "udpout"
-        return f"{other}://{self.host}:{self.port}"
-
-
-def parse_connect_url(url: str) -> Endpoint:
-    """``udpout://127.0.0.1:PORT`` or ``udpin://127.0.0.1:PORT`` -> :class:`Endpoint`.
-
-    Only loopback hosts are accepted (``localhost`` is taken as 127.0.0.1).
-    """
-    if not isinstance(url, str) or "://" not in url:
-        raise ValueError(
-            f"connect URL must look like udpout://127.0.0.1:PORT or udpin://127.0.0.1:PORT, "
-            f"got {url!r}")
-    parts = urlsplit(url)
-    mode = parts.scheme.lower()
-    if mode not in ("udpout", "udpin"):
-        raise ValueError(
-            f"connect URL scheme must be udpout:// (vehicle sends to PORT) or udpin:// "
-            f"(vehicle listens on PORT), got {url!r}")
-    try:
-        port = parts.port
-    except ValueError as exc:
-        raise ValueError(f"connect URL has a bad port: {url!r}") from exc
-    host = parts.hostname or ""
-    if port is None or not host:
-        raise ValueError(f"connect URL needs a host and a port, e.g. {mode}://127.0.0.1:14540, "
-                         f"got {url!r}")
-    if host == "localhost":
-        host = "127.0.0.1"
-    try:
-        addr = ipaddress.ip_address(host)
-    except ValueError as exc:
-        raise ValueError(f"connect URL host must be a loopback IP address such as 127.0.0.1, "
-                         f"got {host!r}") from exc
-    if not addr.is_loopback or addr.version != 4:
-        raise ValueError(f"the mock vehicle only talks over IPv4 loopback (127.0.0.1), "
-                         f"got {host!r}")
-    if mode == "udpout" and port == 0:
-        raise ValueError(f"udpout needs the client's port, not 0: {url!r}")
-    return Endpoint(mode, host, port)
-
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that is free now (the OS picks it), for a vehicle, daemon or GCS link."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _bind_ephemeral_except(sock: socket.socket, host: str, peer_port: int) -> socket.socket:
-    """Bind `sock` to an OS-chosen port other than `peer_port`.
-
-    The peer's port is often one `free_udp_port()` just released, and the OS may hand that
-    very port out again as our source port; the listener meant to bind it would then fail
-    (BIND_ERROR). Re-binding a fresh socket until the port differs keeps it free."""
-    for attempt in range(8):
-        if attempt:
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.bind((host, 0))
-        if sock.getsockname()[1] != peer_port:
-            return sock
-        sock.close()
-    raise OSError(f"could not pick a source port other than the peer's {peer_port}")
-
-
-def parse_home(text: str) -> tuple[float, float, float]:
-    """``"LAT,LON,ALT"`` (degrees, degrees, m AMSL) -> a checked tuple (for ``--home``)."""
-    parts = [p.strip() for p in str(text).split(",")]
-    if len(parts) != 3:
-        raise ValueError(f"home must be LAT,LON,ALT (degrees, degrees, metres AMSL), got {text!r}")
-    try:
-        lat, lon, alt = (float(p) for p in parts)
-    except ValueError as exc:
-        raise ValueError(f"home must be three numbers LAT,LON,ALT, got {text!r}") from exc
-    return _check_home((lat, lon, alt))
-
-
-def _check_home(home: Any) -> tuple[float, float, float]:
-    try:
-        lat, lon, alt = (float(v) for v in home)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"home must be (lat_deg, lon_deg, alt_m_amsl), got {home!r}") from exc
-    if not (math.isfinite(lat) and -90.0 <= lat <= 90.0):
-        raise ValueError(f"home latitude must be in [-90, 90] degrees, got {lat}")
-    if not (math.isfinite(lon) and -180.0 <= lon <= 180.0):
-        raise ValueError(f"home longitude must be in [-180, 180] degrees, got {lon}")
-    if not (math.isfinite(alt) and -500.0 <= alt <= 10000.0):
-        raise ValueError(f"home altitude must be in [-500, 10000] m AMSL, got {alt}")
-    return (lat, lon, alt)
-
-
-@dataclass(frozen=True)
-class MockVehicleConfig:
-    """Settings of a :class:`MockVehicle` (see the module docstring for the URL forms)."""
-
-    connect_url: str = "udpout://127.0.0.1:14540"
-    autopilot: str = "px4"
-    home: tuple[float, float, float] = DEFAULT_HOME
-    sysid: int = 1
-    compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1
-    faults: FaultSettings = field(default_factory=FaultSettings)
-    #: Rate of GLOBAL_POSITION_INT and ATTITUDE; the rest goes at 1 Hz.
-    telemetry_hz: float = 4.0
-    #: Re-request a missing upload item after this long (real autopilots: 0.25-1 s).
-    rerequest_interval_s: float = 0.35
-    #: Abandon an upload after this long without a new item.
-    transfer_timeout_s: float = 5.0
-    #: How missions are stored and reported: None = as the autopilot does ("px4" or
-    #: "ardupilot"), "echo" = every field as received.
-    storage: str | None = None
-    #: Flight speed when flying a mission.
-    speed_m_s: float = 5.0
-
-    def __post_init__(self) -> None:
-        parse_connect_url(self.connect_url)
-        if self.autopilot not in AUTOPILOTS:
-            raise ValueError(f"autopilot must be one of {AUTOPILOTS}, got {self.autopilot!r}")
-        if self.storage is not None and self.storage not in STORAGE_MODELS:
-            raise ValueError(f"storage must be one of {STORAGE_MODELS} or None, got {self.storage!r}")
-        FlightSettings(self.autopilot, speed_m_s=self.speed_m_s)
-        object.__setattr__(self, "home", _check_home(self.home))
-        for name in ("sysid", "compid"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or not 1 <= value <= 255:
-                raise ValueError(f"{name} must be an integer in 1..255, got {value!r}")
-        if not isinstance(self.faults, FaultSettings):
-            raise ValueError(f"faults must be a FaultSettings, got {type(self.faults).__name__}")
-        if not (0.1 <= self.telemetry_hz <= 50.0):
-            raise ValueError(f"telemetry_hz must be in [0.1, 50], got {self.telemetry_hz}")
-        MissionProtocolConfig(rerequest_interval_s=self.rerequest_interval_s,
-                              transfer_timeout_s=self.transfer_timeout_s)
-
-    @property
-    def endpoint(self) -> Endpoint:
-        return parse_connect_url(self.connect_url)
-
-
-# -------------------------------------------------------------------------- vehicle
 
 
 class _Capture:
@@ -388,12 +161,6 @@ class _Capture:
         self.buf = bytes(buf)
 
 
-@dataclass
-class _Param:
-    name: str
-    value: float
-    type: int
-
 
 class MockVehicle:
     """The mock autopilot. ``start()`` it (or use ``with``), ``stop()`` it when done."""
@@ -401,7 +168,7 @@ class MockVehicle:
     def __init__(self, config: MockVehicleConfig | None = None) -> None:
         self.config = config or MockVehicleConfig()
         self._endpoint = self.config.endpoint
-        self._flavour = _FLAVOURS[self.config.autopilot]
+        self._flavour = FLAVOURS[self.config.autopilot]
         self._home = self.config.home
         self._lock = threading.RLock()
         self._link = LinkFaults(self.config.faults)
@@ -418,9 +185,7 @@ class MockVehicle:
         self._corrupt_left = self.config.faults.corrupt_uploads
         self._flown_version: int | None = None
         self._flown_items: tuple[Any, ...] = ()
-        self._params = [
-            _Param(name, float(self.config.sysid if value == -1 else value), ptype)
-            for name, value, ptype in self._flavour.params]
+        self._params = ParameterTable(self._flavour, self.config.sysid)
         self._capture = _Capture()
         self._tx = mavlink.MAVLink(self._capture, srcSystem=self.config.sysid,
                                    srcComponent=self.config.compid)
@@ -459,7 +224,7 @@ class MockVehicle:
             if ep.mode == "udpin":
                 sock.bind((ep.host, ep.port))
             else:
-                sock = _bind_ephemeral_except(sock, ep.host, ep.port)
+                sock = bind_ephemeral_except(sock, ep.host, ep.port)
                 self._peer = (ep.host, ep.port)
             sock.setblocking(False)
         except OSError:
@@ -586,7 +351,7 @@ class MockVehicle:
     def set_home(self, lat_deg: float, lon_deg: float, alt_m_amsl: float) -> None:
         """Move home (and the vehicle, when it stands on the ground)."""
         with self._lock:
-            self._home = _check_home((lat_deg, lon_deg, alt_m_amsl))
+            self._home = check_home((lat_deg, lon_deg, alt_m_amsl))
             self._protocol.home = self._home
             self._flight.set_home(self._home)
 
@@ -676,6 +441,9 @@ class MockVehicle:
 
     def _now_ms(self, now: float) -> int:
         return int((now - self._t0) * 1000) & 0xFFFFFFFF
+
+    def _now_us(self, now: float) -> int:
+        return int((now - self._t0) * 1e6)
 
     def _run(self) -> None:
         sock = self._sock
@@ -772,40 +540,22 @@ class MockVehicle:
     # ------------------------------------------------------------ telemetry
 
     def _heartbeat(self) -> Any:
-        flight = self._flight
-        state = mavlink.MAV_STATE_ACTIVE if flight.armed else mavlink.MAV_STATE_STANDBY
-        return mavlink.MAVLink_heartbeat_message(
-            mavlink.MAV_TYPE_QUADROTOR, self._flavour.autopilot, flight.base_mode(),
-            flight.custom_mode, state, 3)
+        return firmware.heartbeat(self._flavour, self._flight)
 
     def _home_position(self, now: float) -> Any:
-        lat, lon, alt = self._home
-        return mavlink.MAVLink_home_position_message(
-            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-            0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
-            int((now - self._t0) * 1e6))
+        return firmware.home_position(self._home, self._now_us(now))
 
     def _autopilot_version(self) -> Any:
-        uid = (0x4D4F434B << 32) | self.config.sysid  # "MOCK"
-        return mavlink.MAVLink_autopilot_version_message(
-            _CAPABILITIES, self._flavour.sw_version, 0, 0, 0,
-            [0] * 8, [0] * 8, [0] * 8, 0, 0, uid)
+        return firmware.autopilot_version(self._flavour, self.config.sysid)
 
     def _global_position(self, now: float) -> Any:
-        lat, lon, alt = self._flight.position()
-        return mavlink.MAVLink_global_position_int_message(
-            self._now_ms(now), int(round(lat * 1e7)), int(round(lon * 1e7)),
-            int(round(alt * 1000)), int(round(self._flight.up_m * 1000)), 0, 0, 0, 0)
+        return firmware.global_position(self._flight, self._now_ms(now))
 
     def _gps_raw(self, now: float) -> Any:
-        lat, lon, alt = self._home
-        return mavlink.MAVLink_gps_raw_int_message(
-            int((now - self._t0) * 1e6), mavlink.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
-            int(round(lon * 1e7)), int(round(alt * 1000)), 80, 120, 0, 0, 12)
+        return firmware.gps_raw(self._home, self._now_us(now))
 
     def _sys_status(self) -> Any:
-        return mavlink.MAVLink_sys_status_message(
-            _SENSORS, _SENSORS, _SENSORS, 100, 12600, -1, 100, 0, 0, 0, 0, 0, 0)
+        return firmware.sys_status()
 
     def _message_by_id(self, msgid: int, now: float) -> Any | None:
         makers: dict[int, Callable[[], Any]] = {
@@ -822,8 +572,7 @@ class MockVehicle:
         return maker() if maker else None
 
     def _extended_sys_state(self) -> Any:
-        landed = mavlink.MAV_LANDED_STATE_ON_GROUND if self._flight.landed else mavlink.MAV_LANDED_STATE_IN_AIR
-        return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
+        return firmware.extended_sys_state(self._flight)
 
     def _send_slow(self, now: float) -> None:
         for msg in (self._heartbeat(), self._sys_status(), self._gps_raw(now),
@@ -878,7 +627,7 @@ class MockVehicle:
         elif kind == "TIMESYNC":
             out = self._on_timesync(msg, now)
         elif kind.startswith("PARAM_"):
-            out = self._on_param(msg)
+            out = self._params.handle(msg) if self._addressed_to_us(msg) else []
         else:
             out = []
         return out
@@ -966,98 +715,3 @@ class MockVehicle:
         return int(param2)
 
     # ---------------------------------------------------------------- params
-
-    def _encode(self, p: _Param) -> float:
-        if p.type == _REAL32:
-            return p.value
-        if self._flavour.int_param_encoding == "bytewise":
-            return struct.unpack("<f", struct.pack("<i", int(p.value)))[0]
-        return float(int(p.value))
-
-    def _decode(self, value: float, ptype: int) -> float:
-        if ptype == _REAL32:
-            return float(value)
-        if self._flavour.int_param_encoding == "bytewise":
-            return float(struct.unpack("<i", struct.pack("<f", value))[0])
-        return float(int(value))
-
-    def _param_value(self, index: int) -> Any:
-        p = self._params[index]
-        return mavlink.MAVLink_param_value_message(p.name.encode(), self._encode(p), p.type,
-                                                   len(self._params), index)
-
-    def _param_index(self, name: Any) -> int | None:
-        if isinstance(name, bytes):
-            name = name.decode(errors="replace")
-        name = str(name).rstrip("\x00")
-        for i, p in enumerate(self._params):
-            if p.name == name:
-                return i
-        return None
-
-    def _on_param(self, msg: Any) -> list[Any]:
-        kind = msg.get_type()
-        if kind not in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
-            return []
-        if not self._addressed_to_us(msg):
-            return []
-        if kind == "PARAM_REQUEST_LIST":
-            return [self._param_value(i) for i in range(len(self._params))]
-        if kind == "PARAM_REQUEST_READ":
-            index = msg.param_index if msg.param_index >= 0 else self._param_index(msg.param_id)
-            if index is None or not 0 <= index < len(self._params):
-                return []
-            return [self._param_value(index)]
-        index = self._param_index(msg.param_id)
-        if index is None:
-            return []
-        p = self._params[index]
-        p.value = self._decode(msg.param_value, p.type)
-        return [self._param_value(index)]
-
-
-# ------------------------------------------------------------------------------ CLI
-
-
-def run_mock_vehicle(config: MockVehicleConfig, *, stop_event: threading.Event | None = None) -> int:
-    """Run a mock vehicle until SIGINT/SIGTERM (or ``stop_event``); returns an exit code.
-
-    0 after a clean stop; 2 for a bad configuration; 1 if the socket cannot be opened or
-    the vehicle thread fails. Messages go to stderr.
-    """
-    stop = stop_event or threading.Event()
-    previous: dict[int, Any] = {}
-    if threading.current_thread() is threading.main_thread():
-        # Installed before the vehicle starts, so that a signal sent as soon as the
-        # first heartbeat is seen still ends it cleanly.
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, lambda *_: stop.set())
-    code = 0
-    vehicle: MockVehicle | None = None
-    try:
-        try:
-            vehicle = MockVehicle(config)
-            vehicle.start()
-        except ValueError as exc:
-            print(f"arrt-mav mock-vehicle: {exc}", file=sys.stderr)
-            return 2
-        except OSError as exc:
-            print(f"arrt-mav mock-vehicle: cannot open {config.connect_url}: {exc}",
-                  file=sys.stderr)
-            return 1
-        lat, lon, alt = vehicle.home
-        print(f"arrt-mav mock-vehicle: {config.autopilot} sysid {config.sysid} on "
-              f"{config.connect_url} (clients use {vehicle.peer_url}), home {lat:.7f},"
-              f"{lon:.7f},{alt:.1f} m; Ctrl-C stops", file=sys.stderr, flush=True)
-        while not stop.wait(0.2):
-            if not vehicle.running:
-                print(f"arrt-mav mock-vehicle: stopped on an error: {vehicle.error!r}",
-                      file=sys.stderr)
-                code = 1
-                break
-    finally:
-        if vehicle is not None:
-            vehicle.stop()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return code

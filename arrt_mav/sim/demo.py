@@ -1,6 +1,6 @@
 """The daemon demo (`make demo`): mock vehicle + daemon + GCS on loopback, one request end to end.
 
-    python -m arrt_mav.mavlink.demo [OUT_DIR]
+    python -m arrt_mav.sim.demo [OUT_DIR]
 
 Starts the mock vehicle (PX4 flavour) and the daemon (`python -m arrt_mav.mavlink.daemon`, as
 `arrt-mav serve`) on free loopback ports, sends one planning request from a pymavlink GCS to
@@ -66,9 +66,11 @@ def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike 
     from arrt_mav.collision import path_collision_free
     from arrt_mav.frames import enu_to_geodetic
     from arrt_mav.mavlink.gcs_client import GcsClient, GcsError
-    from arrt_mav.mavlink.mock_vehicle import MockVehicle, MockVehicleConfig, free_udp_port
     from arrt_mav.mavlink.uploader import from_wire
     from arrt_mav.mission import commands_summary, items_to_stations, plan_document, write_plan
+    from arrt_mav.sim.config import MockVehicleConfig
+    from arrt_mav.sim.endpoint import free_udp_port
+    from arrt_mav.sim.vehicle import MockVehicle
     from arrt_mav.world import World, load_mission
 
     out = Path(out_dir)

@@ -1,10 +1,12 @@
 """What an autopilot keeps of an uploaded mission item, and what it reports back.
 
 :class:`~arrt_mav.mavlink.mission_protocol.MissionProtocol` runs the transfer; a
-:class:`MissionStorage` decides, per item, whether the autopilot takes it (else the
-``MAV_MISSION_*`` refusal) and what a later download returns. Three models:
+:class:`~arrt_mav.mavlink.mission_protocol.MissionStorage` decides, per item, whether the
+autopilot takes it (else the ``MAV_MISSION_*`` refusal) and what a later download returns.
+Three models (:func:`storage_for` by name):
 
-* :class:`EchoStorage` -- every field kept exactly as received (a test double).
+* :class:`~arrt_mav.mavlink.mission_protocol.EchoStorage` -- every field kept exactly as
+  received (the protocol's default, and a test double).
 * :class:`Px4Storage` -- PX4 ``src/modules/mavlink/mavlink_mission.cpp``
   (``parse_mavlink_mission_item`` / ``format_mavlink_mission_item``): frames 0, 3 (and
   5, 6 when the item came as MISSION_ITEM_INT) for positions, 2 for commands without one;
@@ -42,40 +44,18 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.mavlink.autopilot_readback import AP_LOCATION_COMMANDS, AP_NAN_ALLOWED
-from arrt_mav.mavlink.mission_protocol import MissionItemInt
+from arrt_mav.mavlink.mission_protocol import EchoStorage, Home, MissionItemInt, MissionStorage
 
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
 _INVALID_PARAM = (mavlink.MAV_MISSION_INVALID_PARAM1, mavlink.MAV_MISSION_INVALID_PARAM2,
                   mavlink.MAV_MISSION_INVALID_PARAM3, mavlink.MAV_MISSION_INVALID_PARAM4)
 
-#: Home as an autopilot holds it: latitude, longitude (degrees), altitude (m AMSL).
-Home = tuple[float, float, float]
-
 STORAGE_MODELS = ("echo", "px4", "ardupilot")
-
-
-class MissionStorage(Protocol):
-    name: str
-    #: True: an upload replaces the list only once complete; False: items are written as they arrive.
-    atomic: bool
-    #: True: seq 0 is the vehicle's home, whatever was uploaded there.
-    home_at_seq0: bool
-    #: A download's ``current`` flag: "as_received", "seq" (the item being flown) or
-    #: "command" (ArduPilot compares the item's command id with the current index).
-    current_field: str
-
-    def store(self, item: MissionItemInt, *, legacy: bool = False) -> tuple[int, MissionItemInt | None]:
-        """Take an uploaded item (``legacy``: it came as MISSION_ITEM): (ACCEPTED, stored) or (refusal, None)."""
-
-    def report(self, stored: MissionItemInt, *, int_request: bool = True,
-               home: Home | None = None) -> MissionItemInt | None:
-        """The item a download sends for a stored one (None: the autopilot answers MAV_MISSION_ERROR)."""
 
 
 def _f32(value: float) -> float:
@@ -91,29 +71,6 @@ def storage_for(name: str, *, supported_frames: frozenset[int] | None = None) ->
     if name == "ardupilot":
         return ArduPilotCopterStorage()
     raise ValueError(f"storage model must be one of {STORAGE_MODELS}, got {name!r}")
-
-
-# ------------------------------------------------------------------------------ echo
-
-
-@dataclass(frozen=True)
-class EchoStorage:
-    """Every field kept as received; items in frames outside `supported_frames` refused."""
-
-    supported_frames: frozenset[int] | None = None
-    name: str = "echo"
-    atomic: bool = True
-    home_at_seq0: bool = False
-    current_field: str = "as_received"
-
-    def store(self, item: MissionItemInt, *, legacy: bool = False) -> tuple[int, MissionItemInt | None]:
-        if self.supported_frames is not None and item.frame not in self.supported_frames:
-            return mavlink.MAV_MISSION_UNSUPPORTED_FRAME, None
-        return ACCEPTED, item
-
-    def report(self, stored: MissionItemInt, *, int_request: bool = True,
-               home: Home | None = None) -> MissionItemInt | None:
-        return stored
 
 
 # ------------------------------------------------------------------------------- PX4
