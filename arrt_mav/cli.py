@@ -381,6 +381,107 @@ def _run_show(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------------------- import
+
+
+def _comma_numbers(count: tuple[int, ...], what: str):
+    """A comma-separated list of `count` finite numbers (e.g. LAT,LON,ALT)."""
+    def parse(text: str) -> tuple[float, ...]:
+        parts = text.split(",")
+        if len(parts) not in count:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text[:60]!r}")
+        try:
+            values = tuple(float(p) for p in parts)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what} (numbers), got {text[:60]!r}") from None
+        if not all(abs(v) < float("inf") for v in values):
+            raise argparse.ArgumentTypeError(f"expected finite numbers, got {text[:60]!r}")
+        return values
+
+    parse.__name__ = what
+    return parse
+
+
+def _add_import(sub: argparse._SubParsersAction) -> None:
+    from arrt_mav.importers import FORMATS
+
+    p = sub.add_parser(
+        "import", help=SUMMARIES["import"], formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Read buildings and fences and write a map file whose obstacles are vertical prisms (map "
+        "frame: metres east, north, up from the origin), for `plan`, `show` and `serve`.\n"
+        "  OpenStreetMap: building and building:part ways and multipolygons; heights from height / min_height,\n"
+        "    else building:levels x --level-height, else the default; parts replace their outline.\n"
+        "  GeoJSON: Polygon / MultiPolygon features, heights from the same property names.\n"
+        "  QGroundControl .plan geoFence: exclusion polygons and circles become obstacles at every height; an\n"
+        "    inclusion polygon or circle becomes the boundary (the rest of the bounds is an obstacle).\n"
+        "  KML: Polygon placemarks (extruded altitude or a height in ExtendedData).\n"
+        "It prints what it read, which heights were defaulted (also marked in the map file) and what it skipped "
+        "and why.",
+        epilog="formats: " + FORMATS + "\nexit codes: 0 written; 2 bad input (one line on stderr naming the file and "
+        "field, or the option)\nOpenStreetMap data is (c) OpenStreetMap contributors, under the ODbL.")
+    p.add_argument("sources", nargs="+", type=Path, metavar="SOURCE", help="files to read, in any of the formats below")
+    p.add_argument("--out", type=Path, required=True, metavar="MAP.yaml",
+                   help="the map file to write (replaced if it exists; its folder must exist)")
+    p.add_argument("--name", metavar="NAME", help="the map's name (default: the --out file's name without .yaml)")
+    p.add_argument("--origin", type=_comma_numbers((2, 3), "LAT,LON[,ALT]"), metavar="LAT,LON,ALT",
+                   help="the map's (0, 0, 0): degrees and metres AMSL (default: the data's south-west corner at 0 m)")
+    p.add_argument("--bounds", type=_comma_numbers((6,), "XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX"),
+                   metavar="XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX",
+                   help="map bounds in metres from the origin (default: the data's extent plus --margin, from 0 to "
+                        "the tallest obstacle plus --margin, or 120 m with no heights); obstacles outside are skipped")
+    p.add_argument("--margin", type=_bounded_float(0.0, 1000.0), default=20.0, metavar="M",
+                   help="room around the data in the default bounds, 0..1000 m (default 20)")
+    heights = p.add_mutually_exclusive_group()
+    heights.add_argument("--default-height", type=_bounded_float(0.0, 1000.0, low_open=True), metavar="M",
+                         help="height of a building with no height or levels, (0, 1000] m (default 10)")
+    heights.add_argument("--default-levels", type=_bounded_float(0.0, 250.0, low_open=True), metavar="N",
+                         help="or: levels of such a building, times --level-height")
+    p.add_argument("--level-height", type=_bounded_float(0.0, 20.0, low_open=True), default=3.0, metavar="M",
+                   help="metres per building level, (0, 20] (default 3)")
+    p.set_defaults(run=_run_import)
+
+
+def _run_import(args: argparse.Namespace) -> int:
+    from arrt_mav.output_paths import check_output_file, write_atomically
+    from arrt_mav.world import LIMITS, Origin
+
+    out = check_output_file(args.out, "--out")
+    if out.suffix.lower() not in (".yaml", ".yml"):
+        raise BadInput(f"--out: {out}: give a .yaml file name (the map is a mission YAML file)")
+    for source in args.sources:
+        if source.exists() and out.exists() and source.resolve() == out.resolve():
+            raise BadInput(f"--out: {out} is also a SOURCE; write the map to another file")
+    origin = None
+    if args.origin:
+        lat, lon, alt = (*args.origin, 0.0)[:3]
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180 and abs(alt) <= LIMITS.coordinate_m):
+            raise BadInput(f"--origin: {args.origin}: latitude within -90..90, longitude within -180..180, altitude "
+                           f"within ±{LIMITS.coordinate_m:g} m")
+        origin = Origin(lat, lon, alt)
+    bounds = None
+    if args.bounds:
+        lo, hi = args.bounds[:3], args.bounds[3:]
+        if not all(a < b for a, b in zip(lo, hi)) or max(map(abs, args.bounds)) > LIMITS.coordinate_m:
+            raise BadInput(f"--bounds: each minimum below its maximum and within ±{LIMITS.coordinate_m:g} m, got "
+                           f"{','.join(f'{v:g}' for v in args.bounds)}")
+        bounds = (lo, hi)
+    name = args.name if args.name is not None else out.stem
+    if not name.strip() or len(name) > LIMITS.name_chars:
+        raise BadInput(f"--name: expected a name of 1..{LIMITS.name_chars} characters, got {len(name)}")
+
+    from arrt_mav.importers import HeightRule, MapOptions, import_map
+
+    rule = (HeightRule.from_levels(args.default_levels, args.level_height) if args.default_levels
+            else HeightRule(args.level_height, args.default_height or 10.0))
+    report = import_map(args.sources, MapOptions(name, origin, bounds, args.margin), rule)
+    with writing("--out", out):
+        write_atomically([(out, lambda temporary: temporary.write_text(report.text, encoding="utf-8"))])
+    for line in report.lines:
+        print(line)
+    print(f"wrote {out}", file=sys.stderr)
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------------------- mock-vehicle
 
 
@@ -622,6 +723,7 @@ SUMMARIES = {
     "plan": "plan a mission offline",
     "show": "summarise a mission YAML or a .plan file",
     "maps": "list the mission maps shipped with arrt-mav",
+    "import": "make a map of prisms from OpenStreetMap, GeoJSON, a QGC .plan geofence or KML",
     "mock-vehicle": "run the SITL-free mock autopilot on loopback",
     "serve": "run the planning daemon beside an autopilot",
     "request": "ask a running daemon for a plan, as a ground station",
@@ -633,7 +735,7 @@ SUMMARIES = {
 
 
 def _adders() -> dict:
-    return {"plan": _add_plan, "show": _add_show, "maps": _add_maps, "mock-vehicle": _add_mock_vehicle,
+    return {"plan": _add_plan, "show": _add_show, "maps": _add_maps, "import": _add_import, "mock-vehicle": _add_mock_vehicle,
             "serve": _add_serve, "request": _add_request, "demo": _add_demo, "bench": _add_bench, "systemd-unit": _add_systemd_unit,
             "warm": _add_warm}
 
