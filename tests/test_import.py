@@ -236,3 +236,28 @@ def test_the_out_file_is_never_a_source(tmp_path, capsys):
     assert code == 0
     code, _, err = run_import(tmp_path, capsys, str(tmp_path / "a.yaml"), "--out", str(tmp_path / "a.yaml"))
     assert code == 2 and "--out" in err and json.loads(source.read_text())  # nothing lost
+
+
+def test_the_imported_map_loads_and_shows(tmp_path, capsys):
+    from arrt_mav.world import load_mission
+
+    osm = OsmWriter()
+    outer = osm.way(rectangle(40, 40, 70, 70), way_id=7)
+    inner = osm.way(rectangle(50, 50, 60, 60), way_id=8)
+    osm.multipolygon(outer, [inner], {"building": "yes", "height": "12"}, relation_id=900)
+    osm.way([(90, 40), (100, 50), (100, 40), (90, 50)], {"building": "yes"}, way_id=11)
+    (tmp_path / "a.osm").write_text(osm.text())
+    (tmp_path / "f.plan").write_text(fence_plan(polygons=[(True, rectangle(0, 0, 120, 100)),
+                                                          (False, rectangle(10, 10, 20, 20))]))
+    code, _, err = run_import(tmp_path, capsys, str(tmp_path / "a.osm"), str(tmp_path / "f.plan"),
+                              "--out", str(tmp_path / "m.yaml"), "--origin", ORIGIN_ARG)
+    assert code == 0, err
+    mission = load_mission(tmp_path / "m.yaml")
+    prisms = {p.name: p for p in mission.world.prisms}
+    assert set(prisms) == {"relation/900", "way/11#1", "way/11#2", "geoFence.polygons[1]", "outside-fence#1"}
+    assert len(prisms["relation/900"].holes_m) == 1 and prisms["relation/900"].z_max_m == 12
+    vehicle = mission.vehicles[0]
+    assert not mission.world.boxes_containing(vehicle.start_m) and not mission.world.boxes_containing(vehicle.goal_m)
+    assert main(["show", str(tmp_path / "m.yaml")]) == 0
+    shown = capsys.readouterr().out
+    assert "0 boxes and 5 prisms" in shown
