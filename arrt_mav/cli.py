@@ -167,7 +167,7 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--end", choices=["land", "loiter", "rtl", "none"],
                    help="after the goal: land below it (checked), loiter, return to launch (the autopilot's "
                         "own path, not checked) or nothing (default land; none for a rover)")
-    from arrt_mav.fleet.plan_command import add_fleet_options
+    from arrt_mav.fleet.options import add_fleet_options
 
     add_fleet_options(p)  # --independent, --strategic, --intents-out (docs/fleet.md)
     p.set_defaults(run=_run_plan)
@@ -373,10 +373,12 @@ def _run_show(args: argparse.Namespace) -> int:
         for item in drawn.items:
             print(item.describe())
         return EXIT_OK
-    from arrt_mav.report import mission_summary_lines
     from arrt_mav.world import load_mission
 
-    for line in mission_summary_lines(load_mission(_mission_path(args.file))):
+    mission = load_mission(_mission_path(args.file))  # a bad file is refused before the report's imports (numba)
+    from arrt_mav.report import mission_summary_lines
+
+    for line in mission_summary_lines(mission):
         print(line)
     return EXIT_OK
 
@@ -761,11 +763,11 @@ def build_parser(argv: list[str] | None = None, full: bool = False) -> argparse.
 
 
 def _bad_input_errors() -> tuple[type[BaseException], ...]:
-    """What a subcommand raises for bad input (imported only when something was raised)."""
-    from arrt_mav.planners.registry import UnknownPlannerError
-
-    # MissionError, PlanFileError, MissionItemsError and the daemon's config errors are ValueErrors
-    return BadInput, UnknownPlannerError, ValueError
+    """What a subcommand raises for bad input (looked up only when something was raised)."""
+    # MissionError, PlanFileError, MissionItemsError and the daemon's config errors are ValueErrors;
+    # an unknown planner can only have been raised once the registry was imported
+    registry = sys.modules.get("arrt_mav.planners.registry")
+    return (BadInput, ValueError) + ((registry.UnknownPlannerError,) if registry is not None else ())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -338,6 +338,20 @@ def test_version_help_and_a_mistyped_command_import_nothing_heavy(args):
     assert proc.stderr.strip().splitlines()[-1] == "[]", proc.stderr
 
 
+@pytest.mark.parametrize("command", [["plan"], ["show"], ["bench", "--no-figures", "--quiet", "--maps"]])
+def test_a_bad_mission_file_is_refused_before_the_planners_are_imported(command, tmp_path):
+    # Refusing bad input costs a read of the file, not numba's and the planners' imports.
+    bad = tmp_path / "m.yaml"
+    bad.write_text("name: x\nname: again\n")
+    code = ("import sys\nfrom arrt_mav.cli import main\nsys.argv[0] = 'arrt-mav'\nrc = main(sys.argv[1:])\n"
+            "print(rc, sorted(m for m in ('numba', 'fcl', 'matplotlib', 'arrt_mav.planners', 'arrt_mav.fleet.resolve')"
+            " if m in sys.modules), file=sys.stderr)")
+    args = [*command, str(bad)] + (["--out", str(tmp_path / "bench")] if command[0] == "bench" else [])
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120)
+    lines = proc.stderr.strip().splitlines()
+    assert "duplicate key 'name'" in lines[0] and lines[-1] == "2 []", proc.stderr
+
+
 def test_default_takeoff_fits_a_map_lower_than_it(tmp_path, capsys):
     # A 3 m tall map: the default 5 m takeoff is lowered to the map's height, never refused; a height the
     # user asks for above the map is bad input.

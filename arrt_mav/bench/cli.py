@@ -100,13 +100,20 @@ def resolve_algorithms(text: str) -> list[str]:
     return out
 
 
-def resolve_maps(items: list[str], out_dir: Path = Path("out/bench")) -> list[Mission]:
-    """Mission files of --maps; the hard suite's generated cases go under out_dir/maps."""
+MAP_SUITES = ("paper", "hard", "hard-small")
+
+
+def read_named_maps(items: list[str]) -> dict[str, Mission]:
+    """The mission files --maps names (suites aside), read and so checked: first of all, before any
+    planner is imported or a suite's generated maps are written under --out."""
+    return {item: load_mission(mission_path(Path(item))) for item in items if item not in MAP_SUITES}
+
+
+def resolve_maps(items: list[str], out_dir: Path = Path("out/bench"), named: dict[str, Mission] | None = None) -> list[Mission]:
+    """Mission files of --maps (`named`: those already read); the hard suite's generated cases go under out_dir/maps."""
     from arrt_mav.maps import hard
 
-    suites = ("paper", "hard", "hard-small")
-    # every named file is read (and so checked) before a suite's generated maps are written under out_dir
-    named = {item: load_mission(mission_path(Path(item))) for item in items if item not in suites}
+    named = read_named_maps(items) if named is None else named
     missions: list[Mission] = []
     for item in items:
         if item == "paper":
@@ -137,9 +144,10 @@ def bench_main(args: argparse.Namespace) -> int:
         if args.time_limit is not None and not args.time_limit > 0:
             raise BenchInputError(f"--time-limit must be > 0 seconds, got {args.time_limit}")
         configs = resolve_configs(args.configs)
+        named_maps = read_named_maps(args.maps)  # a bad file is refused before the planners are imported
         import_planner_modules(tuple(args.plugin))
         algorithms = resolve_algorithms(args.algorithms)
-        missions = resolve_maps(args.maps, args.out)
+        missions = resolve_maps(args.maps, args.out, named_maps)
         check_output_dir(args.out, "--out")  # created only now, when every argument has been checked
         result = run_bench(
             missions, algorithms, configs, runs=args.runs, jobs=args.jobs, out_dir=args.out,
