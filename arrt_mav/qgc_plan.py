@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from pymavlink import mavutil
+from pymavlink.dialects.v20 import all as _all_dialect  # every command's name; no connection code
 
 from arrt_mav.flown_route import (
     BOUNDS_TOLERANCE_M,
@@ -57,7 +57,7 @@ from arrt_mav.mission import (
 from arrt_mav.safe_yaml import excerpt
 from arrt_mav.world import Mission, MissionError, Origin, Vehicle, check_free_endpoint
 
-_MAV = mavutil.mavlink
+_MAV = _all_dialect
 CMD_DO_JUMP = _MAV.MAV_CMD_DO_JUMP  # 177
 QGC_ALTITUDE_MODE_CALC_ABOVE_TERRAIN = 3
 QGC_ALTITUDE_MODE_TERRAIN_FRAME = 4

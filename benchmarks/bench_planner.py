@@ -45,7 +45,8 @@ if str(REPO) not in sys.path:  # run from a checkout without installing
 
 from arrt_mav.bench import paper_tables as paper  # noqa: E402
 from arrt_mav.bench.cli import paper_mission_paths  # noqa: E402
-from arrt_mav.bench.runner import BenchResult, RunRecord, run_bench  # noqa: E402
+from arrt_mav.bench.records import BenchResult, RunRecord  # noqa: E402
+from arrt_mav.bench.runner import run_bench  # noqa: E402
 from arrt_mav.planners import registry  # noqa: E402
 from arrt_mav.world import load_mission  # noqa: E402
 

@@ -16,7 +16,9 @@ import pytest
 
 from arrt_mav.bench import paper_tables as paper
 from arrt_mav.bench.cli import add_bench_arguments, bench_main, resolve_algorithms
-from arrt_mav.bench.runner import CSV_COLUMNS, BenchResult, RunRecord, parse_config, run_bench
+from arrt_mav.bench.outputs import CSV_COLUMNS
+from arrt_mav.bench.records import BenchResult, RunRecord
+from arrt_mav.bench.runner import parse_config, run_bench
 from arrt_mav.bench.seeds import run_seed
 from arrt_mav.bench.tables import ranking, render_map_table, render_ranking
 from arrt_mav.planners import registry

@@ -6,6 +6,7 @@ runs.csv, table_<map>.md (Tables 7-10), ranking.md (Table 11) and figures (Figs.
 """
 
 from arrt_mav.bench.cli import add_bench_arguments, bench_main
-from arrt_mav.bench.runner import BenchInputError, BenchResult, RunRecord, RunTask, run_bench
+from arrt_mav.bench.records import BenchResult, RunRecord
+from arrt_mav.bench.runner import BenchInputError, RunTask, run_bench
 
 __all__ = ["BenchInputError", "BenchResult", "RunRecord", "RunTask", "add_bench_arguments", "bench_main", "run_bench"]

@@ -7,9 +7,9 @@ import sys
 from pathlib import Path
 
 from arrt_mav.bench.paper_tables import PAPER_ALGORITHMS, PAPER_MAPS
+from arrt_mav.bench.records import Config
 from arrt_mav.bench.runner import (
     BenchInputError,
-    Config,
     default_jobs,
     import_planner_modules,
     parse_config,

@@ -17,7 +17,7 @@ import numpy as np
 
 from arrt_mav import plots
 from arrt_mav.bench import paper_tables as paper
-from arrt_mav.bench.runner import BenchResult, Config
+from arrt_mav.bench.records import BenchResult, Config
 from arrt_mav.bench.tables import config_label, group_cells, is_paper_map, label
 
 PATHS_GRID_COLUMNS = 4

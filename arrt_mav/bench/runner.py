@@ -19,7 +19,6 @@ config, measured first in the same grid.
 
 from __future__ import annotations
 
-import csv
 import functools
 import importlib
 import math
@@ -28,17 +27,17 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from arrt_mav.bench.outputs import write_outputs
+from arrt_mav.bench.records import BenchResult, Config, RunRecord
 from arrt_mav.bench.seeds import run_rng, run_seed
 from arrt_mav.world import Mission, load_mission
-
-Config = tuple[int, int]  # (population, iterations)
 
 # Planners whose time budget defaults to an Adapted-RRT median, in order of preference.
 TIME_BUDGET_REFERENCES: tuple[str, ...] = ("adapted-rrt-exgwo", "adapted-rrt-igwo", "adapted-rrt-gwo")
@@ -64,74 +63,6 @@ class RunTask:
     refine: bool | None
     time_limit_s: float | None
     planner_modules: tuple[str, ...] = ()  # imported first: planners registered outside the package
-
-
-@dataclass(frozen=True)
-class RunRecord:
-    map_name: str
-    vehicle_id: str
-    algorithm: str
-    population: int
-    iterations: int
-    run: int
-    seed: int
-    status: str  # "ok" | "no_path" | "error"
-    cost_m: float  # Eq. 3 length of the returned path, recomputed here; inf without a path
-    cost_reported_m: float  # what the planner said
-    time_s: float  # wall-clock time of solve(), measured here
-    collision_free: bool  # path_collision_free() on the returned path (False without a path)
-    endpoints_ok: bool  # first station = start, last = goal
-    path_points: int
-    refine: bool | None
-    time_limit_s: float | None
-    convergence: tuple[float, ...] = ()
-    path_m: tuple[tuple[float, float, float], ...] = ()
-    error: str = ""
-    optimum_m: float = math.nan
-
-    @property
-    def valid(self) -> bool:
-        """A path was returned, it is collision-free and it joins start to goal."""
-        return self.status == "ok" and self.collision_free and self.endpoints_ok and math.isfinite(self.cost_m)
-
-    @property
-    def ratio(self) -> float:
-        """Cost over the reference optimum (nan if either is unknown)."""
-        if not (self.valid and math.isfinite(self.optimum_m) and self.optimum_m > 0):
-            return math.nan
-        return self.cost_m / self.optimum_m
-
-    @property
-    def case(self) -> tuple[str, str]:
-        return (self.map_name, self.vehicle_id)
-
-    @property
-    def config(self) -> Config:
-        return (self.population, self.iterations)
-
-
-@dataclass
-class BenchResult:
-    records: list[RunRecord]
-    optima_m: dict[tuple[str, str], float]  # (map, vehicle) -> reference optimum
-    maps: list[str]  # in the order given
-    vehicles: dict[str, list[str]]  # map -> vehicle ids, in mission order
-    missions: dict[str, Mission]  # map -> mission
-    algorithms: list[str]
-    configs: list[Config]
-    runs: int
-    jobs: int
-    refine: bool | None
-    time_limits_s: dict[tuple[str, str, str, int, int], float] = field(default_factory=dict)  # time-budget runs
-    time_limit_note: str = ""
-    wall_time_s: float = 0.0
-    load_avg_1min: tuple[float, float] = (math.nan, math.nan)  # at start and end: other work on the machine skews times
-    out_dir: Path | None = None
-    files: list[Path] = field(default_factory=list)
-
-    def select(self, **where: Any) -> list[RunRecord]:
-        """Records whose attributes equal the given values, e.g. select(map_name="small")."""
-        return [r for r in self.records if all(getattr(r, k) == v for k, v in where.items())]
 
 
 # ----------------------------------------------------------------------- worker side
@@ -507,83 +438,6 @@ def _load_1min() -> float:
 
 def _with_optimum(record: RunRecord, optima_m: dict[tuple[str, str], float]) -> RunRecord:
     return replace(record, optimum_m=optima_m.get(record.case, math.nan))
-
-
-# ----------------------------------------------------------------------- outputs
-
-CSV_COLUMNS: tuple[str, ...] = (
-    "map", "vehicle", "algorithm", "population", "iterations", "run", "seed", "status",
-    "cost", "time_s", "collision_free", "endpoints_ok", "optimum", "ratio",
-    "cost_reported", "path_points", "refine", "time_limit_s", "error",
-)  # fmt: skip
-
-
-def _num(x: float | None) -> str:
-    if x is None:
-        return ""
-    return repr(float(x)) if math.isfinite(x) else ("inf" if x > 0 else "nan" if math.isnan(x) else "-inf")
-
-
-def csv_row(r: RunRecord) -> dict[str, str]:
-    return {
-        "map": r.map_name,
-        "vehicle": r.vehicle_id,
-        "algorithm": r.algorithm,
-        "population": str(r.population),
-        "iterations": str(r.iterations),
-        "run": str(r.run),
-        "seed": str(r.seed),
-        "status": r.status,
-        "cost": _num(r.cost_m),
-        "time_s": f"{r.time_s:.6f}",
-        "collision_free": str(r.collision_free).lower(),
-        "endpoints_ok": str(r.endpoints_ok).lower(),
-        "optimum": _num(r.optimum_m),
-        "ratio": _num(r.ratio),
-        "cost_reported": _num(r.cost_reported_m),
-        "path_points": str(r.path_points),
-        "refine": "" if r.refine is None else str(r.refine).lower(),
-        "time_limit_s": "" if r.time_limit_s is None else f"{r.time_limit_s:.6f}",
-        "error": r.error,
-    }
-
-
-def write_runs_csv(records: Sequence[RunRecord], path: Path) -> Path:
-    with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(CSV_COLUMNS))
-        writer.writeheader()
-        for r in records:
-            writer.writerow(csv_row(r))
-    return path
-
-
-def write_outputs(result: BenchResult, out_dir: Path, figures: bool = True, progress: bool = False) -> list[Path]:
-    """runs.csv, table_<map>.md, ranking.md, summary.md, best_paths.json and (optionally) figures/."""
-    from arrt_mav.bench import tables
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    files = [write_runs_csv(result.records, out_dir / "runs.csv")]
-    for map_name in result.maps:
-        path = out_dir / f"table_{map_name}.md"
-        path.write_text(tables.render_map_table(result, map_name))
-        files.append(path)
-    (out_dir / "ranking.md").write_text(tables.render_ranking(result))
-    files.append(out_dir / "ranking.md")
-    files.append(tables.write_best_paths_json(result, out_dir / "best_paths.json"))
-    if figures:
-        from arrt_mav.bench import figures as figs
-
-        t0 = time.perf_counter()
-        files += figs.write_all_figures(result, out_dir / "figures")
-        figures_s = time.perf_counter() - t0
-    else:
-        figures_s = 0.0
-    result.out_dir = out_dir
-    result.files = files
-    summary = out_dir / "summary.md"
-    summary.write_text(tables.render_summary(result, figures_s))
-    result.files.append(summary)
-    return result.files
 
 
 def default_jobs() -> int:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from arrt_mav.bench import paper_tables as paper
-from arrt_mav.bench.runner import BenchResult, Config, RunRecord
+from arrt_mav.bench.records import BenchResult, Config, RunRecord
 
 TIE_TOLERANCE_M = 0.005  # best costs within 5 mm of the lowest tie (bold, shared ranking cell): the tables show cm
 
