@@ -119,14 +119,15 @@ def _zone(entry: Any, where: str, circle: bool) -> FenceZone | str:
         return FenceZone(where, inclusion, center_deg=center, radius_m=float(radius))
     polygon = entry.get("polygon")
     if not isinstance(polygon, list) or len(polygon) < 3:
-        return f"{where}.polygon: expected at least 3 [latitude, longitude] vertices, got {excerpt(polygon)}"
+        got = f"{len(polygon)}" if isinstance(polygon, list) else excerpt(polygon, 30)
+        return f"{where}.polygon: expected at least 3 [latitude, longitude] vertices, got {got}"
     if len(polygon) > MAX_ZONE_VERTICES:
         return f"{where}.polygon: {len(polygon):,} vertices, above the limit of {MAX_ZONE_VERTICES:,}"
     vertices = []
     for k, vertex in enumerate(polygon):
         point = _lat_lon(vertex)
         if point is None:
-            return f"{where}.polygon[{k}]: expected [latitude, longitude] in degrees, got {excerpt(vertex)}"
+            return f"{where}.polygon[{k}]: expected [latitude, longitude] in degrees, got {excerpt(vertex, 40)}"
         vertices.append(point)
     return FenceZone(where, inclusion, polygon_deg=tuple(vertices))
 

@@ -25,6 +25,7 @@ class HostileCase:
     expect: tuple[str, ...]  # fragments the one stderr line holds ({dir} likewise)
     big_file: tuple[str, int] | None = None  # (name, bytes) written as a comment block: a file over the size limit
     fifo: str | None = None  # a named pipe made under this name: opening it to read would wait for a writer
+    sparse_file: tuple[str, int] | None = None  # (name, bytes): a file over a size limit made in no time (a hole)
 
     def materialise(self, folder: Path) -> tuple[list[str], list[str]]:
         """Write the files into `folder`; the command line and the expected fragments with it filled in."""
@@ -39,6 +40,10 @@ class HostileCase:
                     f.write(line)
         if self.fifo:
             os.mkfifo(folder / self.fifo)
+        if self.sparse_file:
+            rel, size = self.sparse_file
+            with open(folder / rel, "wb") as f:
+                f.truncate(size)
         return [fill(a) for a in self.argv], [fill(e) for e in self.expect]
 
 
@@ -218,4 +223,6 @@ def hostile_cases(seed: int = 19) -> list[HostileCase]:
     for name, files, expect in daemon_cases(rng):
         big = ("d.yaml", 9 * 1024 * 1024) if "d.yaml" not in files else None
         cases.append(HostileCase(f"serve: {name}", files, SERVE, expect, big))
-    return cases
+    from hostile_import_cases import import_cases
+
+    return cases + import_cases(rng)

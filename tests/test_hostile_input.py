@@ -1,6 +1,6 @@
 """Hostile input, generated from a seed (tests/hostile_cases.py): alias bombs, deep nesting, huge files,
-duplicate keys, wrong types, huge values and bad output paths under `plan`, `show`, `bench` and
-`serve --config`. Every case ends with exit 2 and one line on stderr naming the file (or option) and
+duplicate keys, wrong types, huge values and bad output paths under `plan`, `show`, `bench`,
+`serve --config` and `import` (tests/hostile_import_cases.py). Every case ends with exit 2 and one line on stderr naming the file (or option) and
 the field, with no traceback and nothing on stdout. Time and memory per case are measured by
 benchmarks/bench_hostile_input.py (one process per case), not here.
 """
@@ -15,7 +15,7 @@ CASES = hostile_cases(seed=19)
 
 def test_the_cases_cover_every_command_and_kind():
     commands = {c.argv[0] for c in CASES}
-    assert commands == {"plan", "show", "bench", "serve"}
+    assert commands == {"plan", "show", "bench", "serve", "import"}
     names = " ".join(c.name for c in CASES)
     for kind in ("alias bomb", "deep nesting", "over 8 MiB", "duplicate", "is a list", "huge", "--png a device",
                  "--out a file", "state_dir", "named pipe"):
@@ -40,3 +40,5 @@ def test_hostile_input_is_one_line_and_exit_2(case, tmp_path, capsys):
     assert len(lines[0]) < 400
     if argv[0] == "bench":  # a refused run creates no output folder
         assert not (tmp_path / "bench").exists()
+    if argv[0] == "import":  # a refused import writes no map
+        assert not (tmp_path / "map.yaml").exists()

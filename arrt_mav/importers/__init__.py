@@ -40,6 +40,8 @@ def _check_size(path: Path, max_bytes: int, kind: str) -> bytes:
 def read_source(path: Path, rule: HeightRule) -> SourceResult:
     from arrt_mav.importers import geojson, osm, qgc_fence
 
+    if path.is_dir():
+        raise SourceError(f"{path}: is a folder, not a source file; give the files in it")
     if osm.is_osm(path):
         return osm.read_osm(path, rule, _check_size)
     if geojson.is_geojson(path):

@@ -182,6 +182,9 @@ def build_map(sources: list[SourceResult], options: MapOptions) -> ImportedMap:
             refused.append(f"{f.source_id}: {why}")
         else:
             cleaned.append((f, pieces, repaired))
+    if not cleaned:
+        raise SourceError(f"{', '.join(s.path for s in sources)}: no footprint left to import; {len(refused)} refused, "
+                          f"e.g. {refused[0]}")
     inclusions = [shapely.union_all(pieces) for f, pieces, _ in cleaned if f.role == "inclusion"]
     inside = shapely.intersection_all(inclusions) if inclusions else None
     if inside is not None and inside.area < MIN_AREA_M2:
@@ -193,6 +196,8 @@ def build_map(sources: list[SourceResult], options: MapOptions) -> ImportedMap:
         bounds_said = "given with --bounds"
     else:
         extent = inside if inside is not None else shapely.union_all([p for _, pieces, _ in obstacles for p in pieces])
+        if extent.is_empty:
+            raise SourceError(f"{', '.join(s.path for s in sources)}: no obstacle to import")
         x0, y0, x1, y1 = extent.bounds
         m = options.margin_m
         top = max(tops) + m if tops else INCLUSION_CEILING_M

@@ -18,7 +18,7 @@ from pathlib import Path
 from arrt_mav.importers.footprints import Footprint, SourceError, SourceResult, check_ring
 from arrt_mav.importers.heights import HeightRule, Heights, osm_heights
 
-MAX_BYTES = {".pbf": 64 * 1024 * 1024, "xml": 128 * 1024 * 1024}  # a city district is a few MB; crop larger extracts
+MAX_BYTES = {".pbf": 32 * 1024 * 1024, "xml": 64 * 1024 * 1024}  # a city district is a few MB; crop larger extracts first
 SUFFIXES = (".osm", ".osm.pbf", ".pbf", ".osm.gz", ".osm.bz2")
 
 
