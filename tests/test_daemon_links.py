@@ -515,3 +515,20 @@ def test_the_daemon_sends_first_to_a_listening_gcs(tmp_path):
         gcs.close()
         assert stop_daemon(proc) == 0
         vehicle.stop()
+
+
+def test_an_autopilot_port_in_use_is_one_line_before_any_warm_up(tmp_path):
+    # The links are opened before the planner's warm-up starts, so a port taken by another program
+    # (here: a bound socket) is the one line on stderr, with no warm-up log line before it.
+    taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    taken.bind(("127.0.0.1", 0))
+    try:
+        port = taken.getsockname()[1]
+        proc = subprocess.run([sys.executable, "-m", "arrt_mav.cli", "serve", "--autopilot",
+                               f"udpin://127.0.0.1:{port}", "--map", str(MAP), "--log-format", "json"],
+                              capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    finally:
+        taken.close()
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.splitlines() == [proc.stderr.strip()], proc.stderr
+    assert proc.stderr.startswith("arrt-mav serve: cannot open the autopilot link") and proc.stdout == ""

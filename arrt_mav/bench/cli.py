@@ -156,7 +156,7 @@ def bench_main(args: argparse.Namespace) -> int:
             planner_modules=args.plugin,
         )
     except (BenchInputError, MissionError, OutputPathError) as exc:
-        print(f"arrt-mav bench: error: {exc}", file=sys.stderr)
+        print(f"arrt-mav bench: {exc}", file=sys.stderr)
         return 2
     n_valid = sum(r.valid for r in result.records)
     print(f"{len(result.records)} runs ({n_valid} valid) in {result.wall_time_s:.1f} s; results in {args.out}/")

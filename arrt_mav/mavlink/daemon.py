@@ -530,14 +530,15 @@ class Daemon:
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, self._stop.set)
         loop.add_signal_handler(signal.SIGHUP, self.reload_map)
-        warm = self.pipeline.open()
         route_mavsdk_logs()
         failure = None
+        warm: asyncio.Future | None = None
         try:
-            failure = await self._open_links()
+            failure = await self._open_links()  # before the warm-up, which logs: a port in use is one line alone
             if failure is not None:  # the one line, no log lines around it
                 print(f"arrt-mav serve: {failure}", file=sys.stderr)
                 return 2
+            warm = self.pipeline.open()
             await self.mavsdk.open()
             self._tasks = [asyncio.create_task(c) for c in (
                 self._tick_loop(), self._watchdog_loop(), self._heartbeat_loop())]
@@ -568,7 +569,8 @@ class Daemon:
             await asyncio.sleep(0.1)  # the final replies leave
             return self._exit_code
         finally:
-            warm.cancel()  # a warm-up cut short by the stop is no error
+            if warm is not None:
+                warm.cancel()  # a warm-up cut short by the stop is no error
             for task in self._tasks:
                 task.cancel()
             await asyncio.gather(*self._tasks, return_exceptions=True)
