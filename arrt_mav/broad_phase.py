@@ -1,4 +1,10 @@
-"""Broad phase for the box obstacles: a uniform grid over the (inflated) boxes, in numba arrays.
+"""Broad phase for the obstacles: a uniform grid over the (inflated) convex pieces, in numba arrays.
+
+The grid's items are convex pieces (`obstacle_pieces.py`): a bounding box lo-hi, intersected
+with the item's vertical half-planes `planes[plane_start[i]:plane_start[i + 1]]` (nx x + ny y <= c).
+A box is an item with no half-planes, so on a map of boxes every test is the slab test alone,
+with the same arithmetic as before prisms existed; a prism's piece adds a clip of the slab
+interval by each half-plane (`seg_hits_item`, `point_in_item`), still exact and closed.
 
 Every point and segment check of the planners and of `refine` goes through these kernels, so
 a check looks only at the boxes registered in the grid cells it passes, not at every box:
@@ -39,18 +45,26 @@ MAX_ENTRIES_PER_BOX = 24  # coarsen the grid while boxes register in more cells 
 EPS_CELLS = 1e-7
 
 BoxGrid = namedtuple(
-    "BoxGrid", ["lo", "hi", "center", "radius", "origin", "inv_cell", "shape", "cell_start", "cell_boxes", "stamp", "counter"]
+    "BoxGrid",
+    ["lo", "hi", "center", "radius", "origin", "inv_cell", "shape", "cell_start", "cell_boxes", "stamp", "counter",
+     "plane_start", "planes"],
 )
 
 
 # --------------------------------------------------------------------------------- build
 
 
-def build_grid(lo_m: np.ndarray, hi_m: np.ndarray, bounds_lo_m: np.ndarray, bounds_hi_m: np.ndarray) -> BoxGrid:
-    """The grid of closed boxes lo/hi (M, 3) over the map bounds (and every box)."""
+def build_grid(lo_m: np.ndarray, hi_m: np.ndarray, bounds_lo_m: np.ndarray, bounds_hi_m: np.ndarray,
+               plane_start: np.ndarray | None = None, planes: np.ndarray | None = None) -> BoxGrid:
+    """The grid of closed items lo/hi (M, 3) over the map bounds (and every item); `plane_start` (M + 1,)
+    and `planes` (P, 3): the items' half-planes (module notes), none by default (boxes)."""
     lo = np.ascontiguousarray(lo_m, dtype=float).reshape(-1, 3)
     hi = np.ascontiguousarray(hi_m, dtype=float).reshape(-1, 3)
     m = len(lo)
+    if plane_start is None:
+        plane_start, planes = np.zeros(m + 1, dtype=np.int64), np.zeros((0, 3))
+    plane_start = np.ascontiguousarray(plane_start, dtype=np.int64)
+    planes = np.ascontiguousarray(planes, dtype=float).reshape(-1, 3)
     origin = np.asarray(bounds_lo_m, dtype=float).copy()
     top = np.asarray(bounds_hi_m, dtype=float).copy()
     if m:
@@ -63,7 +77,7 @@ def build_grid(lo_m: np.ndarray, hi_m: np.ndarray, bounds_lo_m: np.ndarray, boun
     cell_start, cell_boxes = _fill_cells(first, last, shape)
     return BoxGrid(
         lo, hi, (lo + hi) / 2.0, np.linalg.norm(hi - lo, axis=1) / 2.0, origin, inv_cell, shape.astype(np.int64),
-        cell_start, cell_boxes, np.zeros(m, dtype=np.int64), np.zeros(1, dtype=np.int64),
+        cell_start, cell_boxes, np.zeros(m, dtype=np.int64), np.zeros(1, dtype=np.int64), plane_start, planes,
     )
 
 
@@ -150,6 +164,56 @@ def point_in_box(p, lo, hi) -> bool:
     return True
 
 
+@njit(cache=True, inline="always")
+def seg_hits_item(a, b, g, item) -> bool:
+    """Closed segment a-b vs grid item `item`: the slab test on its bounding box, then (a prism's
+    piece) the slab interval clipped by each half-plane n.(x, y) <= c (Liang-Barsky again)."""
+    p0, p1 = g.plane_start[item], g.plane_start[item + 1]
+    if p0 == p1:
+        return seg_hits_box(a, b, g.lo[item], g.hi[item])
+    t_in = 0.0
+    t_out = 1.0
+    for axis in range(3):
+        d = b[axis] - a[axis]
+        if d == 0.0:
+            if a[axis] < g.lo[item, axis] or a[axis] > g.hi[item, axis]:
+                return False
+        else:
+            t1 = (g.lo[item, axis] - a[axis]) / d
+            t2 = (g.hi[item, axis] - a[axis]) / d
+            if t1 > t2:
+                t1, t2 = t2, t1
+            t_in = max(t_in, t1)
+            t_out = min(t_out, t2)
+            if t_in > t_out:
+                return False
+    for k in range(p0, p1):
+        nx, ny, c = g.planes[k, 0], g.planes[k, 1], g.planes[k, 2]
+        f0 = nx * a[0] + ny * a[1] - c  # <= 0 inside
+        df = nx * (b[0] - a[0]) + ny * (b[1] - a[1])
+        if df == 0.0:
+            if f0 > 0.0:
+                return False
+        elif df > 0.0:
+            t_out = min(t_out, -f0 / df)
+        else:
+            t_in = max(t_in, -f0 / df)
+        if t_in > t_out:
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def point_in_item(p, g, item) -> bool:
+    """Closed point-in-item test: the bounding box, then every half-plane."""
+    if not point_in_box(p, g.lo[item], g.hi[item]):
+        return False
+    for k in range(g.plane_start[item], g.plane_start[item + 1]):
+        if g.planes[k, 0] * p[0] + g.planes[k, 1] * p[1] > g.planes[k, 2]:
+            return False
+    return True
+
+
 # ------------------------------------------------------------------- grid traversal
 
 
@@ -188,10 +252,10 @@ def _test_box(a, b, box, g, mode, d0, d1, d2, length_sq):
         h = np.sqrt((a[0] + t * d0 - c0) ** 2 + (a[1] + t * d1 - c1) ** 2 + (a[2] + t * d2 - c2) ** 2)
         if h > g.radius[box] + 1e-9:
             return False, 0.0
-        if not seg_hits_box(a, b, g.lo[box], g.hi[box]):
+        if not seg_hits_item(a, b, g, box):
             return False, 0.0
         return True, np.sqrt((c0 - a[0]) ** 2 + (c1 - a[1]) ** 2 + (c2 - a[2]) ** 2) - g.radius[box]
-    return seg_hits_box(a, b, g.lo[box], g.hi[box]), 0.0
+    return seg_hits_item(a, b, g, box), 0.0
 
 
 @njit(cache=True)
@@ -311,7 +375,7 @@ def point_box(p, g) -> int:
     c = (x * shape[1] + y) * shape[2] + z
     for e in range(g.cell_start[c], g.cell_start[c + 1]):
         box = g.cell_boxes[e]
-        if point_in_box(p, g.lo[box], g.hi[box]):
+        if point_in_item(p, g, box):
             return box
     return -1
 

@@ -1,4 +1,5 @@
-"""Collision checking among axis-aligned boxes: python-fcl for exact checks, numpy slabs for bulk.
+"""Collision checking among boxes and vertical prisms: python-fcl for exact checks, numpy slabs
+(and shapely's GEOS predicates for prisms) for bulk.
 
 Clearance semantics: the vehicle is a point that must stay outside every box inflated by
 `clearance_m` on each side (a Minkowski sum with a cube of half-size r). This is conservative
@@ -14,6 +15,14 @@ capsules are not used: they are inexact.
 Boxes are closed: a segment that touches a face, edge or corner collides, and a zero-thickness
 plate blocks.
 
+Prisms (`world.Prism`) inflate by a mitred offset of their footprint and by r below and above
+(`prism_geometry.py`; for an axis-aligned rectangle exactly the box inflation). The three
+checkers reach them three ways, so they stay independent: `NumpyChecker` clips each segment to
+the prism's inflated z slab and asks GEOS whether the remaining 2D segment meets the inflated
+footprint polygon itself (no decomposition involved); `FclChecker` collides against one
+`fcl.Convex` per convex piece of that footprint; `GridChecker` runs the compiled slab and
+half-plane clip over the same pieces (`obstacle_pieces.py`).
+
 `GridChecker` answers the same closed tests through the broad phase (`broad_phase.py`): what
 the planners and `refine` use. `path_collision_free`, the final word on a path, stays
 independent of it: numpy slabs over every box (in chunks, so memory stays bounded) and FCL's
@@ -28,8 +37,11 @@ from typing import TypeVar
 
 import fcl
 import numpy as np
+import shapely
 
 from arrt_mav import broad_phase
+from arrt_mav.obstacle_pieces import ConvexPieces, convex_pieces_of, prism_piece_arrays
+from arrt_mav.prism_geometry import offset_footprint
 from arrt_mav.world import World
 
 FCL_PIECE_LENGTH_M = 10.0
@@ -96,13 +108,70 @@ def points_in_boxes(points_m: np.ndarray, lo_m: np.ndarray, hi_m: np.ndarray) ->
     return np.all((p >= lo_m[None]) & (p <= hi_m[None]), axis=2)
 
 
+class _PrismFootprints:
+    """The world's prisms inflated by r: footprint polygons (GEOS-prepared), z slabs, bounding boxes."""
+
+    def __init__(self, world: World, inflate_m: float) -> None:
+        self.polygons = [offset_footprint(p.polygon_m, p.holes_m, inflate_m) for p in world.prisms]
+        for polygon in self.polygons:
+            shapely.prepare(polygon)
+        self.z0 = np.array([p.z_min_m - inflate_m for p in world.prisms])
+        self.z1 = np.array([p.z_max_m + inflate_m for p in world.prisms])
+        bounds = np.array([polygon.bounds for polygon in self.polygons]).reshape(-1, 4)
+        self.lo = np.column_stack([bounds[:, 0], bounds[:, 1], self.z0])
+        self.hi = np.column_stack([bounds[:, 2], bounds[:, 3], self.z1])
+
+    def hits(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """bool (N, K): segment n meets the closed inflated prism k. The segment is clipped to the
+        prism's z slab (a parameter interval, exactly as the box slabs), and GEOS decides whether the
+        clipped segment's 2D shadow meets the footprint polygon (boundary included)."""
+        out = np.zeros((len(a), len(self.polygons)), dtype=bool)
+        seg_lo, seg_hi = np.minimum(a, b), np.maximum(a, b)
+        d = b - a
+        for k, polygon in enumerate(self.polygons):
+            near = np.flatnonzero(np.all((seg_lo <= self.hi[k]) & (seg_hi >= self.lo[k]), axis=1))
+            if len(near) == 0:
+                continue
+            az, dz = a[near, 2], d[near, 2]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1, t2 = (self.z0[k] - az) / dz, (self.z1[k] - az) / dz
+            flat = dz == 0.0
+            t_in = np.where(flat, 0.0, np.maximum(np.minimum(t1, t2), 0.0))
+            t_out = np.where(flat, np.where((az >= self.z0[k]) & (az <= self.z1[k]), 1.0, -1.0),
+                             np.minimum(np.maximum(t1, t2), 1.0))
+            keep = t_in <= t_out
+            near, t_in, t_out = near[keep], t_in[keep], t_out[keep]
+            p = a[near, :2] + t_in[:, None] * d[near, :2]
+            q = a[near, :2] + t_out[:, None] * d[near, :2]
+            moving = np.any(p != q, axis=1)
+            hit = np.zeros(len(near), dtype=bool)
+            if moving.any():
+                lines = shapely.linestrings(np.stack([p[moving], q[moving]], axis=1))
+                hit[moving] = shapely.intersects(polygon, lines)
+            if (~moving).any():
+                hit[~moving] = shapely.intersects_xy(polygon, p[~moving, 0], p[~moving, 1])
+            out[near[hit], k] = True
+        return out
+
+    def points_inside(self, points: np.ndarray) -> np.ndarray:
+        """bool (N, K): point n lies in the closed inflated prism k."""
+        out = np.zeros((len(points), len(self.polygons)), dtype=bool)
+        for k, polygon in enumerate(self.polygons):
+            near = np.flatnonzero(np.all((points >= self.lo[k]) & (points <= self.hi[k]), axis=1))
+            if len(near):
+                out[near, k] = shapely.intersects_xy(polygon, points[near, 0], points[near, 1])
+        return out
+
+
 class NumpyChecker:
-    """Exact bulk checks with numpy slabs; fastest against the few boxes of a mission map."""
+    """Exact bulk checks with numpy slabs (and GEOS for prisms); fastest against the few boxes of a
+    mission map. `hits` columns follow `World.obstacles`: boxes, then prisms."""
 
     def __init__(self, world: World, clearance_m: float | None = None) -> None:
         self.world = world
         self.clearance_m = world.clearance_m if clearance_m is None else float(clearance_m)
         self._set_boxes(*world.box_arrays(self.clearance_m))
+        self._prisms = _PrismFootprints(world, self.clearance_m) if world.prisms else None
 
     @classmethod
     def from_box_arrays(cls, lo_m: np.ndarray, hi_m: np.ndarray) -> "NumpyChecker":
@@ -111,6 +180,7 @@ class NumpyChecker:
         checker.world = None
         checker.clearance_m = 0.0
         checker._set_boxes(lo_m, hi_m)
+        checker._prisms = None
         return checker
 
     def _set_boxes(self, lo_m: np.ndarray, hi_m: np.ndarray) -> None:
@@ -120,11 +190,19 @@ class NumpyChecker:
         self._hi_t = _coordinate_first(self.hi_m)[:, None, :]
 
     def hits(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
-        """bool (N, M): segment n touches or crosses box m."""
-        return _slab_hits(_coordinate_first(a_m)[:, :, None], _coordinate_first(b_m)[:, :, None], self._lo_t, self._hi_t)
+        """bool (N, M): segment n touches or crosses obstacle m (boxes, then prisms)."""
+        boxes = _slab_hits(_coordinate_first(a_m)[:, :, None], _coordinate_first(b_m)[:, :, None], self._lo_t, self._hi_t)
+        if self._prisms is None:
+            return boxes
+        a = np.asarray(a_m, dtype=float).reshape(-1, 3)
+        b = np.asarray(b_m, dtype=float).reshape(-1, 3)
+        return np.concatenate([boxes.reshape(len(a), -1), self._prisms.hits(a, b)], axis=1)
 
     def point_free(self, point_m: np.ndarray) -> bool:
-        return not points_in_boxes(np.atleast_2d(point_m), self.lo_m, self.hi_m).any()
+        points = np.atleast_2d(np.asarray(point_m, dtype=float))
+        if self._prisms is not None and self._prisms.points_inside(points).any():
+            return False
+        return not points_in_boxes(points, self.lo_m, self.hi_m).any()
 
     def segment_free(self, a_m: np.ndarray, b_m: np.ndarray) -> bool:
         return bool(self.segments_free(a_m, b_m)[0])
@@ -138,9 +216,11 @@ class NumpyChecker:
         a = np.asarray(a_m, dtype=float).reshape(-1, 3)
         b = np.asarray(b_m, dtype=float).reshape(-1, 3)
         n, m = len(a), len(self.lo_m)
-        if m == 0 or n == 0:
-            return np.ones(n, dtype=bool)
         free = np.ones(n, dtype=bool)
+        if self._prisms is not None and n:
+            free &= ~self._prisms.hits(a, b).any(axis=1)
+        if m == 0 or n == 0:
+            return free
         seg_lo, seg_hi = np.minimum(a, b), np.maximum(a, b)
         rows = max(1, SLAB_CHUNK_ELEMENTS // m)
         for start in range(0, n, rows):
@@ -171,13 +251,32 @@ class GridChecker:
 
     `grid` is the `broad_phase.BoxGrid` the compiled planners take directly."""
 
-    def __init__(self, lo_m: np.ndarray, hi_m: np.ndarray, bounds_lo_m: np.ndarray, bounds_hi_m: np.ndarray) -> None:
-        self.grid = broad_phase.build_grid(lo_m, hi_m, bounds_lo_m, bounds_hi_m)
+    def __init__(self, lo_m: np.ndarray, hi_m: np.ndarray, bounds_lo_m: np.ndarray, bounds_hi_m: np.ndarray,
+                 pieces: ConvexPieces | None = None) -> None:
+        """Boxes lo/hi (M, 3), or with `pieces` their convex pieces (lo/hi are then `pieces`'): the
+        grid's items; `owner[i]` is item i's index in `World.obstacles`."""
+        if pieces is None:
+            self.grid = broad_phase.build_grid(lo_m, hi_m, bounds_lo_m, bounds_hi_m)
+            self.owner = np.arange(len(self.grid.lo), dtype=np.int64)
+            self.box_count = len(self.grid.lo)
+        else:
+            self.grid = broad_phase.build_grid(pieces.lo_m, pieces.hi_m, bounds_lo_m, bounds_hi_m, pieces.plane_start,
+                                               pieces.planes)
+            self.owner = pieces.owner
+            self.box_count = pieces.box_count
         self.lo_m, self.hi_m = self.grid.lo, self.grid.hi
 
     @classmethod
+    def of_pieces(cls, pieces: ConvexPieces, world: World) -> "GridChecker":
+        return cls(pieces.lo_m, pieces.hi_m, np.asarray(world.bounds_min_m, dtype=float),
+                   np.asarray(world.bounds_max_m, dtype=float), pieces)
+
+    @classmethod
     def of_world(cls, world: World, clearance_m: float | None = None) -> "GridChecker":
-        lo, hi = world.box_arrays(clearance_m)
+        inflate = world.clearance_m if clearance_m is None else float(clearance_m)
+        if world.prisms:
+            return cls.of_pieces(convex_pieces_of(world, inflate), world)
+        lo, hi = world.box_arrays(inflate)
         return cls(lo, hi, np.asarray(world.bounds_min_m, dtype=float), np.asarray(world.bounds_max_m, dtype=float))
 
     @staticmethod
@@ -202,7 +301,7 @@ class GridChecker:
         return broad_phase.segments_free(self._rows(a_m), self._rows(b_m), self.grid)
 
     def hits(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
-        """bool (N, M): segment n touches or crosses box m."""
+        """bool (N, M): segment n touches or crosses item m (a box, or a convex piece of a prism)."""
         return broad_phase.hit_matrix(self._rows(a_m), self._rows(b_m), self.grid)
 
     def path_free(self, path_m: np.ndarray) -> bool:
@@ -225,6 +324,24 @@ def _rotation_x_to(direction: np.ndarray) -> np.ndarray:
     return np.column_stack([u, v, w])
 
 
+def _prism_pieces_xy(prism, inflate_m: float):
+    """(counter-clockwise piece (k, 2), z0, z1) of a prism inflated by `inflate_m`."""
+    lo, hi, _, polygons = prism_piece_arrays(prism, inflate_m)
+    for l, h, polygon in zip(lo, hi, polygons):
+        yield polygon, float(l[2]), float(h[2])
+
+
+def _fcl_convex(piece_xy: np.ndarray, z0: float, z1: float) -> fcl.Convex:
+    """A vertical prism over a convex counter-clockwise polygon as an fcl.Convex (outward faces)."""
+    k = len(piece_xy)
+    vertices = np.concatenate([np.column_stack([piece_xy, np.full(k, z0)]), np.column_stack([piece_xy, np.full(k, z1)])])
+    faces = [k, *range(k - 1, -1, -1), k, *range(k, 2 * k)]
+    for i in range(k):
+        j = (i + 1) % k
+        faces += [4, i, j, k + j, k + i]
+    return fcl.Convex(vertices, k + 2, np.array(faces, dtype=np.int64))
+
+
 class FclChecker:
     """Exact point / segment / path checks with python-fcl against the inflated boxes.
 
@@ -238,6 +355,9 @@ class FclChecker:
         self._objects = [
             fcl.CollisionObject(fcl.Box(*(h - l)), fcl.Transform((l + h) / 2.0)) for l, h in zip(lo, hi)
         ]
+        for prism in world.prisms:
+            self._objects += [fcl.CollisionObject(_fcl_convex(piece, z0, z1), fcl.Transform())
+                              for piece, z0, z1 in _prism_pieces_xy(prism, self.clearance_m)]
         self._manager = fcl.DynamicAABBTreeCollisionManager()
         if self._objects:
             self._manager.registerObjects(self._objects)

@@ -14,7 +14,7 @@ accept / reject decision stay the same:
 - the screens (`bend_gains_m`, the bends' boxes in `greedy_shortcut_indices`) only skip work
   whose outcome they prove; the Newton step's linear solve stays in numpy (its LAPACK).
 
-The broad phase's kernels (`seg_free`, inlined as broad_phase.py's notes ask, `seg_hits_box`,
+The broad phase's kernels (`seg_free`, inlined as broad_phase.py's notes ask, `seg_hits_item`,
 `boxes_near_point`) are compiled into this module's cache, and numba's on-disk cache checks
 only this file: after editing broad_phase.py delete this module's
 `__pycache__/_edge_kernels.*.nbi, *.nbc` too (a fresh checkout has none).
@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from arrt_mav.broad_phase import boxes_near_point, seg_free, seg_hits_box
+from arrt_mav.broad_phase import boxes_near_point, seg_free, seg_hits_item
 
 _PAIRWISE_BLOCK = 128  # numpy's PW_BLOCKSIZE
 _COST_EPS_M = 1e-12  # an edge move must gain more than this (edge_geometry.move_to_best_edges)
@@ -465,11 +465,11 @@ def _chord_blocker(path, bend_box, i, j, last, g) -> int:
     """A box that blocks chord i-j (`last` tried first, then the bends' boxes between), else
     _BLOCKED if the grid finds one, else _FREE."""
     a, b = path[i], path[j]
-    if last >= 0 and seg_hits_box(a, b, g.lo[last], g.hi[last]):
+    if last >= 0 and seg_hits_item(a, b, g, last):
         return last
     for m in range(i + 1, j):
         box = bend_box[m]
-        if box >= 0 and box != last and seg_hits_box(a, b, g.lo[box], g.hi[box]):
+        if box >= 0 and box != last and seg_hits_item(a, b, g, box):
             return box
     return _FREE if _leg_free(a, b, g) else _BLOCKED
 

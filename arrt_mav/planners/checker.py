@@ -5,7 +5,8 @@ and to `refine`.
 
 - `bounds_lo_m`, `bounds_hi_m`: the map bounds;
 - `planning`: the exact closed tests (`collision.GridChecker`: broad phase + slab narrow
-  phase) against the *planning boxes* — each box inflated by the clearance plus
+  phase, plus the half-plane clip of prisms' convex pieces) against the *planning boxes* and
+  *planning prisms* (their footprint's mitred offset) — each inflated by the clearance plus
   `PLANNING_MARGIN_M`, boxes whose union is a box merged, sub-offset gaps to the bounds
   closed (`edge_geometry.compute_planning_boxes`). Every leg a planner returns is free for these boxes, so it keeps
   more than PLANNING_MARGIN_M (1e-6 m) outside every clearance box, and an independent exact
@@ -26,7 +27,7 @@ from functools import cached_property
 import numpy as np
 
 from arrt_mav.collision import GridChecker, cached_per_world, path_collision_free
-from arrt_mav.world import MissionError, World
+from arrt_mav.world import World
 
 PLANNING_MARGIN_M = 1e-6
 """ε: how far outside every clearance box each returned leg stays (at least)."""
@@ -36,20 +37,24 @@ class WorldChecker:
     """Bounds, planning boxes with their broad phase, exact narrow phase and final check."""
 
     def __init__(self, world: World) -> None:
-        from arrt_mav.planners.edge_geometry import compute_planning_boxes
+        from arrt_mav.planners.edge_geometry import compute_planning_boxes, compute_planning_pieces
 
-        if world.prisms:  # until every checker and planner handles them exactly, refuse rather than ignore them
-            raise MissionError(f"prism obstacles ('{world.prisms[0].name}') are not planned around yet; write them as boxes")
         self.world = world
         self.bounds_lo_m = np.asarray(world.bounds_min_m, dtype=float)
         self.bounds_hi_m = np.asarray(world.bounds_max_m, dtype=float)
-        self.planning = GridChecker(*compute_planning_boxes(world), self.bounds_lo_m, self.bounds_hi_m)
+        if world.prisms:
+            self.planning = GridChecker.of_pieces(compute_planning_pieces(world), world)
+        else:  # boxes only: the same grid as before prisms existed
+            self.planning = GridChecker(*compute_planning_boxes(world), self.bounds_lo_m, self.bounds_hi_m)
 
     @cached_property
     def per_world_box(self) -> GridChecker:
-        """The planning boxes unmerged: box m is the world's box m (for code that names boxes)."""
-        from arrt_mav.planners.edge_geometry import compute_planning_boxes
+        """The planning boxes unmerged (and the prisms' pieces): item m's obstacle is `owner[m]` in
+        `World.obstacles`, box m is the world's box m (for code that names obstacles)."""
+        from arrt_mav.planners.edge_geometry import compute_planning_boxes, compute_planning_pieces
 
+        if self.world.prisms:
+            return GridChecker.of_pieces(compute_planning_pieces(self.world, merge=False), self.world)
         return GridChecker(*compute_planning_boxes(self.world, merge=False), self.bounds_lo_m, self.bounds_hi_m)
 
     @cached_property

@@ -24,6 +24,17 @@ Offset boxes are clipped to the map bounds: edges stay inside the map, and where
 pierces a bounds face the clipped box's edges on that face are the places a path hugging
 the bounds can bend around it ("virtual" edges; they carry no outward normal).
 
+Prisms: among vertical prisms a shortest path bends on their vertical edges (at the footprint's
+vertices) and on their roof and floor outlines. Their edges are those of the planning prism
+offset once more by NODE_OFFSET_M (mitred, so each wall plane moves out by exactly that much and
+the argument above holds wall by wall): one vertical edge per vertex of every ring (holes too),
+the roof outline and, unless the prism stands on or below the map floor, the floor outline;
+clipped to the map's heights, and dropped where a vertex lies outside the map's x/y bounds. They
+carry no axis-aligned outward normals (sides 0: the visibility planner's tangency screen leaves
+them unscreened). Each edge belongs to the convex piece of its prism whose bounding box holds it
+(so the broad phase finds it near that piece); `of_obstacles` widens a piece to all its prism's
+edges, which is what a blocked leg needs.
+
 The optimisation works on a fixed *edge sequence*: bend i sits at `start_m[e_i] + t_i
 vector_m[e_i]`, t_i in [0, 1]. Path length is convex in (t_1..t_k) (a sum of norms of affine
 maps), so coordinate descent with the exact 1-D minimiser and a projected Newton step both
@@ -74,6 +85,8 @@ class EdgeSet:
     corner_sides: np.ndarray  # (C, 3) int
     corner_box: np.ndarray  # (C,)
     box_edge_start: np.ndarray  # (boxes + 1,)
+    item_first: np.ndarray | None = None  # (items,): the first grid item of each item's obstacle (None: itself)
+    item_last: np.ndarray | None = None  # (items,): its last item
 
     @property
     def count(self) -> int:
@@ -95,6 +108,16 @@ class EdgeSet:
         counts = last - first
         offsets = np.repeat(first - np.cumsum(counts) + counts, counts)
         return np.arange(int(counts.sum())) + offsets
+
+    def of_obstacles(self, items: np.ndarray) -> np.ndarray:
+        """The edge ids of the obstacles the grid items belong to (a box: its own; a prism's piece:
+        every piece of that prism), ascending."""
+        items = np.asarray(items, dtype=int)
+        if self.item_first is None or len(items) == 0:
+            return self.of_boxes(items)
+        ranges = [np.arange(self.box_edge_start[self.item_first[j]], self.box_edge_start[self.item_last[j] + 1])
+                  for j in np.unique(items)]
+        return np.unique(np.concatenate(ranges))
 
     @functools.cached_property
     def corner_edges(self) -> tuple[tuple[tuple[int, int], ...], ...]:
@@ -138,6 +161,22 @@ def compute_planning_boxes(world: World, merge: bool = True) -> tuple[np.ndarray
     lo = np.where((lo > bounds_lo) & (lo - bounds_lo < NODE_OFFSET_M), bounds_lo, lo)
     hi = np.where((hi < bounds_hi) & (bounds_hi - hi < NODE_OFFSET_M), bounds_hi, hi)
     return lo, hi
+
+
+def compute_planning_pieces(world: World, merge: bool = True):
+    """The planning boxes (`compute_planning_boxes`) and the world's prisms inflated by the clearance
+    plus the margin, as convex pieces (`obstacle_pieces.ConvexPieces`); a roof or floor closer
+    than NODE_OFFSET_M to the map's top or floor is extended to it, as for boxes."""
+    from arrt_mav.obstacle_pieces import convex_pieces_of
+    from arrt_mav.planners.checker import PLANNING_MARGIN_M
+
+    lo, hi = compute_planning_boxes(world, merge)
+    pieces = convex_pieces_of(world, world.clearance_m + PLANNING_MARGIN_M, lo, hi)
+    z_lo, z_hi = float(world.bounds_min_m[2]), float(world.bounds_max_m[2])
+    p_lo, p_hi = pieces.lo_m[len(lo):, 2], pieces.hi_m[len(lo):, 2]
+    p_lo[(p_lo > z_lo) & (p_lo - z_lo < NODE_OFFSET_M)] = z_lo
+    p_hi[(p_hi < z_hi) & (z_hi - p_hi < NODE_OFFSET_M)] = z_hi
+    return pieces
 
 
 def coalesce_boxes(lo_m: np.ndarray, hi_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -271,8 +310,9 @@ def build_box_edges(world: World, planning) -> EdgeSet:
     A regular box (extent in every axis after collapsing and clipping) has 8 distinct corners
     and 12 edges in a fixed order; the others go through `offset_box_m` one by one. The result
     is the same as building every box with `offset_box_m` and `_box_corners_and_edges`."""
-    lo_c, hi_c = planning.lo_m, planning.hi_m
-    m = len(lo_c)
+    m_items = len(planning.lo_m)
+    m = planning.box_count
+    lo_c, hi_c = planning.lo_m[:m], planning.hi_m[:m]
     bounds_lo = np.asarray(world.bounds_min_m, dtype=float)
     bounds_hi = np.asarray(world.bounds_max_m, dtype=float)
     bits, template_edges = _template()
@@ -306,6 +346,17 @@ def build_box_edges(world: World, planning) -> EdgeSet:
     # clipped and one collapsed) lies on its own box (or within NODE_OFFSET_M of it): drop it.
     useful = np.any(edge_sides != 0, axis=1)
     rows, vector, edge_sides, edge_box = rows[useful], vector[useful], edge_sides[useful], edge_box[useful]
+    item_first = item_last = None
+    if m_items > m:  # prisms: their edges follow the boxes'
+        p_corners, p_corner_box, p_rows, p_box = prism_edges(world, planning)
+        rows = np.concatenate([rows, p_rows + len(corners_m)]).astype(int)
+        corners_m = np.concatenate([corners_m, p_corners])
+        sides_arr = np.concatenate([sides_arr, np.zeros((len(p_corners), 3), dtype=int)])
+        box_of_corner = np.concatenate([box_of_corner, p_corner_box])
+        vector = corners_m[rows[:, 1]] - corners_m[rows[:, 0]]
+        edge_sides = np.concatenate([edge_sides, np.zeros((len(p_rows), 3), dtype=int)])
+        edge_box = np.concatenate([edge_box, p_box])
+        item_first, item_last = obstacle_item_ranges(planning.owner)
     return EdgeSet(
         start_m=corners_m[rows[:, 0]],
         vector_m=vector,
@@ -315,8 +366,82 @@ def build_box_edges(world: World, planning) -> EdgeSet:
         corners_m=corners_m,
         corner_sides=sides_arr,
         corner_box=box_of_corner,
-        box_edge_start=np.searchsorted(edge_box, np.arange(m + 1)),
+        box_edge_start=np.searchsorted(edge_box, np.arange(m_items + 1)),
+        item_first=item_first,
+        item_last=item_last,
     )
+
+
+def obstacle_item_ranges(owner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, last) grid item of each item's obstacle; an obstacle's items are contiguous."""
+    owner = np.asarray(owner)
+    n = len(owner)
+    starts = np.flatnonzero(np.concatenate([[True], owner[1:] != owner[:-1]]))
+    ends = np.concatenate([starts[1:], [n]]) - 1
+    run = np.repeat(np.arange(len(starts)), np.diff(np.concatenate([starts, [n]])))
+    return starts[run], ends[run]
+
+
+def prism_edges(world: World, planning) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The prisms' offset edges (module notes): corners (C, 3), each corner's grid item (C,), edges as
+    corner-index pairs (E, 2) and each edge's grid item (E,), sorted by item."""
+    from arrt_mav.planners.checker import PLANNING_MARGIN_M
+    from arrt_mav.prism_geometry import offset_footprint, polygon_rings
+
+    inflate = world.clearance_m + PLANNING_MARGIN_M + NODE_OFFSET_M
+    bounds_lo = np.asarray(world.bounds_min_m, dtype=float)
+    bounds_hi = np.asarray(world.bounds_max_m, dtype=float)
+    first_item, _ = obstacle_item_ranges(planning.owner)
+    corners: list[np.ndarray] = []
+    corner_item: list[np.ndarray] = []
+    pairs: list[np.ndarray] = []
+    pair_item: list[np.ndarray] = []
+    count = 0
+    for k, prism in enumerate(world.prisms):
+        items = np.flatnonzero(planning.owner == len(world.boxes) + k)
+        if len(items) == 0:
+            continue
+        lo_items, hi_items = planning.lo_m[items, :2], planning.hi_m[items, :2]
+        z0 = max(prism.z_min_m - inflate, bounds_lo[2])
+        z1 = min(prism.z_max_m + inflate, bounds_hi[2])
+        if z0 > z1:
+            continue
+        floor = prism.z_min_m - inflate >= bounds_lo[2]
+        roof = prism.z_max_m + inflate <= bounds_hi[2]
+        for ring in polygon_rings(offset_footprint(prism.polygon_m, prism.holes_m, inflate)):
+            n = len(ring)
+            inside = np.all((ring >= bounds_lo[:2]) & (ring <= bounds_hi[:2]), axis=1)
+            item = items[_holding_item(ring, lo_items, hi_items)]
+            bottom = np.arange(n) + count
+            top = bottom + n
+            corners += [np.column_stack([ring, np.full(n, z0)]), np.column_stack([ring, np.full(n, z1)])]
+            corner_item += [item, item]
+            count += 2 * n
+            ids = np.flatnonzero(inside)
+            if z1 > z0:
+                pairs.append(np.column_stack([bottom[ids], top[ids]]))
+                pair_item.append(item[ids])
+            nxt = (np.arange(n) + 1) % n
+            along = np.flatnonzero(inside & inside[nxt])
+            mid = (ring[along] + ring[nxt[along]]) / 2.0
+            along_item = items[_holding_item(mid, lo_items, hi_items)]
+            for level, wanted in ((top, roof), (bottom, floor and z1 > z0)):
+                if wanted:
+                    pairs.append(np.column_stack([level[along], level[nxt[along]]]))
+                    pair_item.append(along_item)
+    if not pairs:
+        return np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros((0, 2), dtype=int), np.zeros(0, dtype=int)
+    rows = np.concatenate(pairs)
+    row_item = np.concatenate(pair_item)
+    order = np.argsort(row_item, kind="stable")
+    return np.concatenate(corners), np.concatenate(corner_item), rows[order], row_item[order]
+
+
+def _holding_item(points_xy: np.ndarray, lo_xy: np.ndarray, hi_xy: np.ndarray) -> np.ndarray:
+    """Per point, the index (into lo/hi) of the nearest bounding box: 0 distance for a box holding it
+    (an edge sits NODE_OFFSET_M outside its piece, so none holds it exactly)."""
+    gap = np.maximum(np.maximum(lo_xy[None] - points_xy[:, None], points_xy[:, None] - hi_xy[None]), 0.0)
+    return np.argmin(np.hypot(gap[..., 0], gap[..., 1]), axis=1)
 
 
 def slab_checker(world: World):
@@ -524,7 +649,7 @@ def _best_insertion(
 ) -> tuple[int, float, np.ndarray, float] | None:
     """The best point q on an edge of `box` between `near` and `far` (exact 1-D optimum per
     edge) with both near-q and q-keep_to free: (edge, t, q, |near-q| + |q-far|), or None."""
-    options = edges.of_box(box)
+    options = edges.of_obstacles(np.array([box]))
     if len(options) == 0:
         return None
     near = np.repeat(near_m[None], len(options), axis=0)

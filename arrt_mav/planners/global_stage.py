@@ -89,11 +89,20 @@ class GlobalResult:
 
 
 def _boxes_hit(checker: WorldChecker, path_m: np.ndarray) -> np.ndarray:
-    """Indices of the world's boxes (clearance and planning gaps included) that the path's legs hit."""
-    checker = checker.per_world_box  # indices of world.boxes (the planning boxes may merge)
+    """Indices in `World.obstacles` of the boxes and prisms (clearance and planning gaps included)
+    that the path's legs hit."""
+    checker = checker.per_world_box  # one item per world box (the planning boxes may merge), pieces per prism
     if len(checker.lo_m) == 0 or len(path_m) < 2:
         return np.zeros(0, dtype=int)
-    return np.flatnonzero(checker.hits(path_m[:-1], path_m[1:]).any(axis=0))
+    return np.unique(checker.owner[np.flatnonzero(checker.hits(path_m[:-1], path_m[1:]).any(axis=0))])
+
+
+def _sub_world(world: World, included: set[int]) -> World:
+    """The world with only the obstacles `included` (indices in `World.obstacles`)."""
+    n = len(world.boxes)
+    chosen = sorted(included)
+    return World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in chosen if i < n),
+                 world.clearance_m, tuple(world.prisms[i - n] for i in chosen if i >= n))
 
 
 @cached_per_world
@@ -178,10 +187,10 @@ def global_shortest_path(
         if edge_spacing_m is None and len(included) > COARSE_ABOVE_BOXES:  # dense: one whole-world search
             deadline_s = None if time_limit_s is None else t0 + time_limit_s
             found = whole_world_search(world, start, goal, deadline_s=deadline_s, max_pops=max_pops, checker=checker)
-            return GlobalResult(found.path_m, False, found.stopped != "disconnected", rounds, len(world.boxes),
+            return GlobalResult(found.path_m, False, found.stopped != "disconnected", rounds, len(world.obstacles),
                                 time.perf_counter() - t0, None if found.stopped == "disconnected" else found.stopped,
                                 found.pops)
-        sub = World(world.bounds_min_m, world.bounds_max_m, tuple(world.boxes[i] for i in sorted(included)), world.clearance_m)
+        sub = _sub_world(world, included)
         # The raw graph path first; only once it is free in the whole world are its bends slid
         # along their edges (several candidate edge sequences, on the sub-world's full graph),
         # and that path is checked again. On maps of up to LAZY_ROUNDS_ABOVE_BOXES boxes the raw
@@ -198,7 +207,7 @@ def global_shortest_path(
             if found.stopped == "deadline":
                 return GlobalResult(None, False, True, rounds, len(included), time.perf_counter() - t0, "deadline")
             path = found.path_m
-        elif len(world.boxes) > LAZY_ROUNDS_ABOVE_BOXES:
+        elif len(world.obstacles) > LAZY_ROUNDS_ABOVE_BOXES:
             path = graph_path_m(sub, start, goal, edge_spacing_m=edge_spacing_m)
         else:
             path = shortest_path_m(sub, start, goal, optimise=False, edge_spacing_m=edge_spacing_m)

@@ -160,8 +160,8 @@ def _nearest_edges(point_m: np.ndarray, edges: EdgeSet, checker: GridChecker, k:
 
 
 def _edge_options(bends: EdgeBends, edges: EdgeSet, checker: GridChecker, idx: np.ndarray) -> list[np.ndarray]:
-    """Candidate edges per vertex, nearest to the vertex first: all edges of the boxes that
-    block its neighbours' chord, and the edges nearest to the vertex."""
+    """Candidate edges per vertex, nearest to the vertex first: all edges of the obstacles (a box,
+    a whole prism) that block its neighbours' chord, and the edges nearest to the vertex."""
     a, v, b = bends.path_m[idx - 1], bends.path_m[idx], bends.path_m[idx + 1]
     blocking = checker.hits(a, b) if len(checker.lo_m) else np.zeros((len(idx), 0), bool)
     all_edges = np.arange(edges.count)
@@ -173,7 +173,7 @@ def _edge_options(bends: EdgeBends, edges: EdgeSet, checker: GridChecker, idx: n
             nearest = np.argsort(dist)[:_NEAREST_EDGES]
         else:
             nearest = _nearest_edges(v[k], edges, checker, _NEAREST_EDGES)
-        chosen = np.union1d(edges.of_boxes(np.flatnonzero(blocking[k])), nearest)
+        chosen = np.union1d(edges.of_obstacles(np.flatnonzero(blocking[k])), nearest)
         options.append(chosen[np.argsort(_edge_distances_m(v[k], edges, chosen), kind="stable")])
     return options
 

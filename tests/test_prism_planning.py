@@ -1,0 +1,178 @@
+"""Planning among prisms: small polygon maps with analytic optimal paths, every checker agreeing,
+an independent distance check of every leg, and boxes written as prisms planning exactly as boxes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from arrt_mav.collision import FclChecker, GridChecker, NumpyChecker, path_collision_free
+from arrt_mav.planners import registry
+from arrt_mav.planners.base import PlannerSettings, Problem, path_length_m
+from arrt_mav.world import Box, Prism, World
+
+R = 1.0  # clearance of the analytic maps
+SQ2 = math.sqrt(2.0)
+
+
+def _prism(name, outer, z0, z1, holes=()):
+    from arrt_mav.prism_geometry import oriented
+
+    return Prism(name, oriented(tuple(map(tuple, outer)), True), tuple(oriented(tuple(map(tuple, h)), False) for h in holes),
+                 float(z0), float(z1))
+
+
+# Each case: world, start, goal, the analytic optimum (metres) with clearance R, mitred.
+def _rotated_square():
+    # A square turned 45° (half-diagonal 10) that pierces the map's top: around it in the plane z = 10.
+    # Mitred, its walls move out by R and its corners by R·√2: the way round bends on the top corner.
+    diamond = _prism("diamond", [[40, 50], [50, 40], [60, 50], [50, 60]], 0, 100)
+    world = World((0, 0, 0), (100, 100, 40), (), R, (diamond,))
+    return world, (30, 50, 10), (70, 50, 10), 2 * math.hypot(20, 10 + SQ2 * R)
+
+
+def _l_shape():
+    # Start in the notch of an L, goal beyond its corner: round either arm's end (the map is
+    # symmetric about y = x), two bends: (10 + R, 30 + R) and (-R, 30 + R).
+    ell = _prism("ell", [[0, 0], [30, 0], [30, 10], [10, 10], [10, 30], [0, 30]], 0, 100)
+    world = World((-20, -20, 0), (60, 60, 30), (), R, (ell,))
+    optimum = math.hypot(20 - 11, 31 - 20) + 12 + math.hypot(-1 + 10, 31 + 10)
+    return world, (20, 20, 5), (-10, -10, 5), optimum
+
+
+def _courtyard():
+    # From inside a courtyard, below the roof, out: up the (shrunk) courtyard wall, over the roof,
+    # down outside, in the plane x = 20: bends (y 16, z 21) and (y -1, z 21).
+    court = _prism("court", [[0, 0], [40, 0], [40, 40], [0, 40]], 0, 20, holes=[[[15, 15], [25, 15], [25, 25], [15, 25]]])
+    world = World((-30, -30, 0), (70, 70, 60), (), R, (court,))
+    optimum = math.hypot(20 - 16, 21 - 5) + 17 + math.hypot(-1 + 20, 21 - 5)
+    return world, (20, 20, 5), (20, -20, 5), optimum
+
+
+def _tower_on_podium():
+    # Over a low podium (roof + R = 11 below the flight level 12), round a tower that pierces the map's top.
+    podium = _prism("podium", [[0, 0], [40, 0], [40, 40], [0, 40]], 0, 10)
+    tower = _prism("tower", [[15, 15], [25, 15], [25, 25], [15, 25]], 10, 50)
+    world = World((-20, -20, 0), (60, 60, 30), (), R, (podium, tower))
+    return world, (20, -10, 12), (20, 50, 12), 2 * math.hypot(6, 24) + 12
+
+
+CASES = {"rotated-square": _rotated_square, "l-shape": _l_shape, "courtyard": _courtyard, "tower-on-podium": _tower_on_podium}
+
+
+def _min_clearance_m(world: World, path_m: np.ndarray) -> float:
+    """Independent check: for each leg and prism, the part of the leg within the prism's heights
+    widened by the clearance, its 2D distance (GEOS) to the raw footprint (not the offset one).
+    Mitred offsets contain the rounded one, so a leg honouring the clearance keeps >= R."""
+    best = math.inf
+    for a, b in zip(path_m[:-1], path_m[1:]):
+        for prism in world.prisms:
+            footprint = shapely.Polygon(prism.polygon_m, prism.holes_m)
+            z0, z1 = prism.z_min_m - world.clearance_m, prism.z_max_m + world.clearance_m
+            dz = b[2] - a[2]
+            if dz == 0:
+                if not z0 <= a[2] <= z1:
+                    continue
+                t0, t1 = 0.0, 1.0
+            else:
+                t0, t1 = sorted(((z0 - a[2]) / dz, (z1 - a[2]) / dz))
+                t0, t1 = max(t0, 0.0), min(t1, 1.0)
+                if t0 > t1:
+                    continue
+            p, q = a + t0 * (b - a), a + t1 * (b - a)
+            piece = shapely.LineString([p[:2], q[:2]]) if np.any(p[:2] != q[:2]) else shapely.Point(p[:2])
+            distance = footprint.distance(piece)
+            if dz != 0 and distance < world.clearance_m:  # inside the footprint's shadow: the height decides
+                inside_z = max(prism.z_min_m - p[2], p[2] - prism.z_max_m, prism.z_min_m - q[2], q[2] - prism.z_max_m)
+                distance = max(distance, inside_z)
+            best = min(best, distance)
+    return best
+
+
+def _solve(name: str, world: World, start, goal):
+    problem = Problem(world, np.array(start, float), np.array(goal, float))
+    return problem, registry.get(name).solve(problem, PlannerSettings(), np.random.default_rng(7))
+
+
+@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("planner", ["visibility", "adapted-rrt-exgwo"])
+def test_planned_cost_is_the_analytic_optimum_and_every_leg_keeps_the_clearance(case, planner):
+    world, start, goal, optimum = CASES[case]()
+    problem, result = _solve(planner, world, start, goal)
+    assert result.status == "ok", result.stats
+    path = result.path_m
+    np.testing.assert_array_equal(path[0], problem.start_m)
+    np.testing.assert_array_equal(path[-1], problem.goal_m)
+    assert result.cost_m == pytest.approx(path_length_m(path), abs=1e-9)
+    assert optimum - 1e-6 <= result.cost_m <= optimum + 1e-3, (result.cost_m, optimum)
+    assert path_collision_free(world, path)
+    assert _min_clearance_m(world, path) >= R - 1e-9
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_three_checkers_agree_on_random_segments_near_prisms(case):
+    world = CASES[case]()[0]
+    rng = np.random.default_rng(3)
+    lo, hi = np.array(world.bounds_min_m), np.array(world.bounds_max_m)
+    a = rng.uniform(lo, hi, (600, 3))
+    b = a + rng.normal(0.0, 8.0, (600, 3))
+    numpy_free = NumpyChecker(world).segments_free(a, b)
+    grid_free = GridChecker.of_world(world).segments_free(a, b)
+    fcl = FclChecker(world)
+    fcl_free = np.array([fcl.segment_free(x, y) for x, y in zip(a, b)])
+    assert 0.2 < numpy_free.mean() < 0.98  # both kinds of answer occur
+    np.testing.assert_array_equal(numpy_free, grid_free)
+    np.testing.assert_array_equal(numpy_free, fcl_free)
+    points = rng.uniform(lo, hi, (600, 3))
+    np.testing.assert_array_equal(GridChecker.of_world(world).points_free(points),
+                                  [NumpyChecker(world).point_free(p) for p in points])
+
+
+def test_touching_an_inflated_prism_is_a_collision_and_the_margin_holds():
+    world = _rotated_square()[0]
+    grid = GridChecker.of_world(world)
+    wall = np.array([45.0, 45.0]) + (R / SQ2) * np.array([-1.0, -1.0])  # on the offset wall x + y = 90 - R·√2
+    assert not grid.point_free(np.array([*wall, 5.0]))
+    assert not NumpyChecker(world).point_free(np.array([*wall, 5.0]))
+    out = wall - 1e-7
+    assert grid.point_free(np.array([*out, 5.0])) and NumpyChecker(world).point_free(np.array([*out, 5.0]))
+    # a leg along the offset wall touches it
+    a, b = np.array([*(wall + [-2, 2]), 5.0]), np.array([*(wall + [2, -2]), 5.0])
+    assert not grid.segment_free(a, b) and not NumpyChecker(world).segment_free(a, b)
+
+
+boxes_strategy = st.lists(
+    st.tuples(st.integers(0, 80), st.integers(0, 80), st.integers(0, 20), st.integers(2, 20), st.integers(2, 20),
+              st.integers(2, 25)),
+    min_size=1, max_size=5,
+)
+
+
+@settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(boxes=boxes_strategy, clearance=st.sampled_from([0.0, 0.5, 2.0]))
+def test_a_box_written_as_a_prism_plans_and_checks_exactly_as_the_box(boxes, clearance):
+    as_boxes = tuple(Box(f"b{i}", (x, y, z), (x + w, y + d, z + h)) for i, (x, y, z, w, d, h) in enumerate(boxes))
+    as_prisms = tuple(_prism(b.name, [[b.min_m[0], b.min_m[1]], [b.max_m[0], b.min_m[1]], [b.max_m[0], b.max_m[1]],
+                                      [b.min_m[0], b.max_m[1]]], b.min_m[2], b.max_m[2]) for b in as_boxes)
+    world_b = World((0, 0, 0), (100, 100, 50), as_boxes, clearance)
+    world_p = World((0, 0, 0), (100, 100, 50), (), clearance, as_prisms)
+    rng = np.random.default_rng(11)
+    a = rng.uniform(0, 100, (300, 3)) * [1, 1, 0.5]
+    b = a + rng.normal(0, 15, (300, 3))
+    np.testing.assert_array_equal(NumpyChecker(world_b).segments_free(a, b), NumpyChecker(world_p).segments_free(a, b))
+    np.testing.assert_array_equal(GridChecker.of_world(world_b).segments_free(a, b),
+                                  GridChecker.of_world(world_p).segments_free(a, b))
+    start, goal = np.array([1.0, 1.0, 1.0]), np.array([99.0, 99.0, 30.0])
+    if world_b.boxes_containing(start) or world_b.boxes_containing(goal):
+        return
+    _, by_box = _solve("visibility", world_b, start, goal)
+    _, by_prism = _solve("visibility", world_p, start, goal)
+    assert by_box.status == by_prism.status
+    if by_box.status == "ok":
+        assert by_prism.cost_m == pytest.approx(by_box.cost_m, abs=1e-6)
+        assert path_collision_free(world_b, by_prism.path_m) and path_collision_free(world_p, by_box.path_m)
