@@ -91,9 +91,9 @@ def corner_chord(before_m: np.ndarray, corner_m: np.ndarray, after_m: np.ndarray
     return np.array([a, b])
 
 
-def _blocking(checker: NumpyChecker, boxes: tuple[Box, ...], a: np.ndarray, b: np.ndarray) -> str:
+def _blocking(checker: NumpyChecker, boxes: tuple, a: np.ndarray, b: np.ndarray) -> str:
     hit = checker.hits(a[None, :], b[None, :])[0]
-    names = [box.name for box, h in zip(boxes, hit) if h]
+    names = [obstacle.name for obstacle, h in zip(boxes, hit) if h]
     return names[0] if names else "the map edge"
 
 
@@ -131,7 +131,7 @@ def check_corridor(
                 continue
         if not path_collision_free(wide, np.array([a, b])):
             raise NoRoom(f"leg {i + 1} {_fmt(a)} -> {_fmt(b)} comes within {corridor:.2f} m of "
-                         f"{_blocking(checker, wide.boxes, a, b)} (the airframe needs {airframe.corridor_m:.2f} m: "
+                         f"{_blocking(checker, wide.obstacles, a, b)} (the airframe needs {airframe.corridor_m:.2f} m: "
                          f"vehicle_radius_m + position_uncertainty_m)")
     cuts: list[CornerCut] = []
     for i in range(1, len(route) - 1):
@@ -144,7 +144,7 @@ def check_corridor(
             if radius <= min_acceptance_radius_m:
                 raise NoRoom(f"the corner at {_fmt(route[i])} has no room for the turn: even a "
                              f"{radius:g} m acceptance radius (min_acceptance_radius_m) cuts within {corridor:.2f} m of "
-                             f"{_blocking(checker, wide.boxes, chord[0], chord[1])}")
+                             f"{_blocking(checker, wide.obstacles, chord[0], chord[1])}")
             radius = max(radius / 2, min_acceptance_radius_m)  # halving, the minimum last
     return cuts
 
@@ -153,7 +153,7 @@ def _leave_pad(world: World, wide: World, pad: Box, a: np.ndarray, b: np.ndarray
     """Where the climb from `a` off `pad` leaves the pad's corridor; the part below is checked
     against the other boxes only. None when the whole leg is within it (and free of the others)."""
     others = World(world.bounds_min_m, world.bounds_max_m, tuple(x for x in world.boxes if x is not pad),
-                   wide.clearance_m)
+                   wide.clearance_m, world.prisms)
     exit_z = float(pad.max_m[2]) + wide.clearance_m + 1e-6
     vertical = float(np.linalg.norm(np.subtract(a[:2], b[:2]))) <= VERTICAL_TOLERANCE_M
     if b[2] <= exit_z or not vertical:

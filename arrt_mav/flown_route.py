@@ -115,10 +115,10 @@ def _format(point_m: np.ndarray) -> str:
 def _blocking_box(world: World, a_m: np.ndarray, b_m: np.ndarray) -> str | None:
     """The name of the first (inflated) box the segment a-b touches, None when it is free of boxes."""
     checker = NumpyChecker(world)
-    if len(checker.lo_m) == 0:
+    if len(checker.lo_m) == 0 and not world.prisms:
         return None
     hits = np.flatnonzero(checker.hits(a_m[None, :], b_m[None, :])[0])
-    return world.boxes[int(hits[0])].name if len(hits) else None
+    return world.obstacles[int(hits[0])].name if len(hits) else None
 
 
 def _segment_free(world: World, a_m: np.ndarray, b_m: np.ndarray) -> bool:

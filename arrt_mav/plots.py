@@ -77,9 +77,24 @@ def _new_3d_axes() -> Axes:
     return fig.add_subplot(1, 1, 1, projection="3d")
 
 
+def prism_faces_m(prism) -> list[np.ndarray]:
+    """The faces of a prism: one wall quad per edge of every ring (holes too), the floor and the roof
+    (a roof with holes is drawn as its outer ring's polygon with the courtyard walls inside it)."""
+    z0, z1 = prism.z_min_m, prism.z_max_m
+    faces = []
+    for ring in (prism.polygon_m, *prism.holes_m):
+        xy = np.asarray(ring, dtype=float)
+        nxt = np.roll(xy, -1, axis=0)
+        faces += [np.array([[*p, z0], [*q, z0], [*q, z1], [*p, z1]]) for p, q in zip(xy, nxt)]
+    outer = np.asarray(prism.polygon_m, dtype=float)
+    faces += [np.column_stack([outer, np.full(len(outer), z)]) for z in (z0, z1)]
+    return faces
+
+
 def plot_world_3d(world: World, ax: Axes) -> Axes:
-    """Obstacles as translucent cuboids and the map bounds as the axis limits."""
+    """Obstacles as translucent cuboids and prisms, and the map bounds as the axis limits."""
     faces = [face for box in world.boxes for face in box_faces_m(box)]
+    faces += [face for prism in world.prisms for face in prism_faces_m(prism)]
     if faces:
         ax.add_collection3d(
             Poly3DCollection(faces, facecolors=OBSTACLE_FACE_RGBA, edgecolors=OBSTACLE_EDGE_RGBA, linewidths=0.6)
@@ -156,19 +171,29 @@ def plot_world_top(
     """The map seen from above: boxes as rectangles shaded by their top (darker = taller, lower ones
     drawn first), each path as a line, starts as balls and goals as stars."""
     from matplotlib.collections import PatchCollection
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import PathPatch, Rectangle
+    from matplotlib.path import Path as PolygonPath
 
     ax = ax if ax is not None else plt.figure(figsize=(7, 7)).add_subplot(1, 1, 1)
     lo, hi = np.asarray(world.bounds_min_m, dtype=float), np.asarray(world.bounds_max_m, dtype=float)
-    boxes = sorted(world.boxes, key=lambda b: b.max_m[2])
+    shapes = [(b.max_m[2], Rectangle((b.min_m[0], b.min_m[1]), b.max_m[0] - b.min_m[0], b.max_m[1] - b.min_m[1]))
+              for b in world.boxes]
+    for prism in world.prisms:  # footprint with its courtyards cut out (even-odd rings)
+        rings = [np.asarray(r, dtype=float) for r in (prism.polygon_m, *prism.holes_m)]
+        vertices = np.concatenate([np.vstack([r, r[:1]]) for r in rings])
+        codes = np.concatenate([[PolygonPath.MOVETO] + [PolygonPath.LINETO] * (len(r) - 1) + [PolygonPath.CLOSEPOLY]
+                                for r in rings])
+        shapes.append((prism.z_max_m, PathPatch(PolygonPath(vertices, codes))))
+    shapes.sort(key=lambda shape: shape[0])
+    boxes = shapes
     if boxes:
-        rects = [Rectangle((b.min_m[0], b.min_m[1]), b.max_m[0] - b.min_m[0], b.max_m[1] - b.min_m[1]) for b in boxes]
-        tops = np.array([b.max_m[2] for b in boxes])
+        rects = [patch for _, patch in shapes]
+        tops = np.array([top for top, _ in shapes])
         patches = PatchCollection(rects, cmap="Greys", edgecolor=OBSTACLE_EDGE_RGBA, linewidth=0.5, alpha=0.75)
         patches.set_array(tops)
         patches.set_clim(lo[2], max(hi[2], lo[2] + 1e-9))
         ax.add_collection(patches)
-        ax.figure.colorbar(patches, ax=ax, shrink=0.8, pad=0.02, label="box top, z up (m)")
+        ax.figure.colorbar(patches, ax=ax, shrink=0.8, pad=0.02, label="obstacle top, z up (m)")
     names = list(paths)
     palette = dict(zip(names, series_colors(len(names))))
     if colors:
@@ -289,7 +314,7 @@ def save_plan_figure(
     replaces the drawn path, e.g. by the flown route with its takeoff and landing.
     `extra_panel(ax3d, ax)` draws into the 3D view and a third panel (the fleet's separation).
     """
-    top_view = len(world.boxes) > TOP_VIEW_MIN_BOXES
+    top_view = len(world.obstacles) > TOP_VIEW_MIN_BOXES
     if top_view:  # two rows: the views above, the curves below
         fig = plt.figure(figsize=(15.0, 12.4))
         grid = fig.add_gridspec(2, 2, hspace=0.22, wspace=0.22)

@@ -176,3 +176,27 @@ def test_a_box_written_as_a_prism_plans_and_checks_exactly_as_the_box(boxes, cle
     if by_box.status == "ok":
         assert by_prism.cost_m == pytest.approx(by_box.cost_m, abs=1e-6)
         assert path_collision_free(world_b, by_prism.path_m) and path_collision_free(world_p, by_box.path_m)
+
+
+def test_plots_draw_prisms_in_3d_and_from_above(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from arrt_mav import plots
+
+    world = _courtyard()[0]
+    (court,) = world.prisms
+    faces = plots.prism_faces_m(court)
+    assert len(faces) == 4 + 4 + 2  # outer and courtyard walls, floor, roof
+    fig = plt.figure()
+    ax3d = fig.add_subplot(1, 2, 1, projection="3d")
+    plots.plot_world_3d(world, ax3d)
+    assert len(ax3d.collections) == 1
+    ax = fig.add_subplot(1, 2, 2)
+    plots.plot_world_top(world, {"p": np.array([[20.0, 20.0, 5.0], [20.0, -20.0, 5.0]])}, ax=ax)
+    (patches,) = [c for c in ax.collections if hasattr(c, "get_paths") and len(c.get_paths()) == 1 and c.get_array() is not None]
+    path = patches.get_paths()[0]
+    assert list(path.codes).count(path.MOVETO) == 2  # the outer ring and the courtyard, filled by winding
+    plt.close(fig)
