@@ -155,19 +155,24 @@ def boxplot_figure(result: BenchResult, map_name: str, config: Config, path_png:
 
 
 def paths_figure(result: BenchResult, map_name: str, config: Config, path_png: Path) -> Path | None:
+    """Fig. 9: each algorithm's best run per vehicle in 3D; on a map of more than
+    `plots.TOP_VIEW_MIN_BOXES` boxes, where routes hide behind buildings, each 3D panel has the
+    same routes seen from above beneath it."""
     cells = group_cells(result)
     mission = result.missions[map_name]
     vehicles = result.vehicles[map_name]
     algorithms = [a for a in result.algorithms if any((map_name, v, a, *config) in cells for v in vehicles)]
     if not algorithms:
         return None
+    top_view = len(mission.world.boxes) > plots.TOP_VIEW_MIN_BOXES
+    views = 2 if top_view else 1  # figure rows per row of algorithms
     cols = min(PATHS_GRID_COLUMNS, len(algorithms))
     rows = math.ceil(len(algorithms) / cols)
-    fig = plt.figure(figsize=(5.4 * cols, 5.0 * rows))
+    fig = plt.figure(figsize=(5.4 * cols, 5.0 * rows * views))
     starts = {v.id: v.start_m for v in mission.vehicles}
     goals = {v.id: v.goal_m for v in mission.vehicles}
     for i, a in enumerate(algorithms):
-        ax = fig.add_subplot(rows, cols, i + 1, projection="3d")
+        ax = fig.add_subplot(rows * views, cols, (i // cols) * views * cols + i % cols + 1, projection="3d")
         paths, s_by, g_by = {}, {}, {}
         for v in vehicles:
             stats = cells.get((map_name, v, a, *config))
@@ -183,9 +188,18 @@ def paths_figure(result: BenchResult, map_name: str, config: Config, path_png: P
         ax.tick_params(labelsize=PANEL_TEXT_PT, pad=1)
         for text in ax.get_legend().get_texts():
             text.set_fontsize(PANEL_TEXT_PT)
+        if top_view:
+            ax_top = fig.add_subplot(rows * views, cols, (i // cols) * views * cols + cols + i % cols + 1)
+            plots.plot_world_top(mission.world, paths, starts=s_by, goals=g_by, ax=ax_top,
+                                 title=f"{label(a)}, from above")
+            ax_top.title.set_fontsize(PANEL_TITLE_PT)
+            for axis_label in (ax_top.xaxis.label, ax_top.yaxis.label):
+                axis_label.set_fontsize(PANEL_TEXT_PT)
+            ax_top.tick_params(labelsize=PANEL_TEXT_PT)
     fig.suptitle(f"{mission.name}: best run of each algorithm, population {config[0]}, iterations {config[1]}",
                  fontsize=PANEL_TITLE_PT + 2)
-    fig.subplots_adjust(left=0.02, right=0.97, bottom=0.04, top=1.0 - 0.8 / fig.get_figheight(), wspace=0.12, hspace=0.18)
+    fig.subplots_adjust(left=0.02, right=0.97, bottom=0.04, top=1.0 - 0.8 / fig.get_figheight(), wspace=0.12,
+                        hspace=0.18 + 0.1 * (views - 1))
     return plots.save_figure(fig, path_png, dpi=110)
 
 
