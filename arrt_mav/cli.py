@@ -372,6 +372,11 @@ def _run_show(args: argparse.Namespace) -> int:
               f"{drawn.vehicle_type}, planned home {home.lat_deg:.7f}, {home.lon_deg:.7f}, {home.alt_amsl_m:.1f} m AMSL")
         for item in drawn.items:
             print(item.describe())
+        inclusion = sum(zone.inclusion for zone in drawn.fence)
+        print(f"geoFence: {len(drawn.fence)} zones ({len(drawn.fence) - inclusion} exclusion, {inclusion} inclusion), "
+              "each held at every height" if drawn.fence else "geoFence: none")
+        for zone in drawn.fence:
+            print(f"  {zone.describe()}")
         return EXIT_OK
     from arrt_mav.world import load_mission
 

@@ -152,3 +152,55 @@ def geofence_json(exclusions_xy: Sequence[Sequence[XY]], inclusions_xy: Sequence
 
 def empty_geofence() -> dict:
     return {"version": GEOFENCE_VERSION, "polygons": [], "circles": []}
+
+
+def _full_height(obstacle, lo_z: float, hi_z: float) -> bool:
+    bottom, top = (obstacle.min_m[2], obstacle.max_m[2]) if hasattr(obstacle, "min_m") else (obstacle.z_min_m,
+                                                                                               obstacle.z_max_m)
+    return bottom <= lo_z and top >= hi_z
+
+
+def map_fence_zones(world) -> tuple[list[list[XY]], list[list[XY]]]:
+    """(exclusion rings, inclusion rings) of a map, in the map frame (see the module's docstring): full-height
+    boxes and prisms without holes are exclusions; a full-height prism whose outline covers the bounds gives
+    its holes as inclusions. A full-height prism with holes inside the map is not written (a fence polygon
+    has no holes, and its outline would fence off the holes too)."""
+    from shapely.geometry import Polygon, box
+
+    lo, hi = world.bounds_min_m, world.bounds_max_m
+    area = box(lo[0], lo[1], hi[0], hi[1])
+    exclusions: list[list[XY]] = []
+    inclusions: list[list[XY]] = []
+    for b in world.boxes:
+        if _full_height(b, lo[2], hi[2]):
+            (x0, y0), (x1, y1) = b.min_m[:2], b.max_m[:2]
+            if x1 > x0 and y1 > y0:  # a zero-thickness wall has no area to fence
+                exclusions.append([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+    for p in world.prisms:
+        if not _full_height(p, lo[2], hi[2]):
+            continue
+        if not p.holes_m:
+            exclusions.append(list(p.polygon_m))
+        elif Polygon(p.polygon_m).covers(area):
+            inclusions += [list(h) for h in p.holes_m]
+    return exclusions, inclusions
+
+
+def map_geofence(world, origin: Origin, bounds_inclusion: bool = False) -> dict:
+    """The geoFence section for a map's .plan: its stay-out zones, its inclusion boundary, and with
+    `bounds_inclusion` (`plan --fence`) the map bounds as one more inclusion polygon."""
+    exclusions, inclusions = map_fence_zones(world)
+    if bounds_inclusion:
+        (x0, y0), (x1, y1) = world.bounds_min_m[:2], world.bounds_max_m[:2]
+        inclusions.append([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+    return geofence_json(exclusions, inclusions, origin)
+
+
+def merged_geofence(existing: Any, added: dict) -> dict:
+    """`existing` (a drawn plan's geoFence) with the zones of `added` it does not already hold."""
+    if not isinstance(existing, dict) or existing.get("version") != GEOFENCE_VERSION:
+        return added
+    merged = {**existing, "polygons": list(existing.get("polygons") or []), "circles": list(existing.get("circles") or [])}
+    for key in ("polygons", "circles"):
+        merged[key] += [zone for zone in added[key] if zone not in merged[key]]
+    return merged

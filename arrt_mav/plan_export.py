@@ -12,13 +12,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from arrt_mav.flown_route import NoRoomError, check_flown_items
+from arrt_mav.geofence import map_geofence, merged_geofence
 from arrt_mav.mission import (
     FIRMWARE_TYPES,
     VEHICLE_TYPES,
     EndAction,
     ItemOptions,
     MissionItem,
-    bounds_fence_deg,
     plan_document,
     plan_json,
     stations_to_items,
@@ -34,13 +34,15 @@ class PlanFileStyle:
 
     firmware: str | None = None
     vehicle_type: str | None = None
-    fence: bool = False  # the map bounds as an inclusion geofence
+    fence: bool = False  # the map bounds as an inclusion geofence too (the map's own zones are always written)
 
 
-def _fence(mission: Mission, style: PlanFileStyle) -> list[tuple[float, float]] | None:
-    if not style.fence:
-        return None
-    return bounds_fence_deg(mission.world.bounds_min_m, mission.world.bounds_max_m, mission.origin)
+def _with_geofence(document: dict, mission: Mission, style: PlanFileStyle) -> dict:
+    """The map's stay-out zones and inclusion boundary (and the bounds, with `style.fence`) in the document's
+    geoFence, added to any zones it has (arrt_mav.geofence)."""
+    document["geoFence"] = merged_geofence(document.get("geoFence"),
+                                           map_geofence(mission.world, mission.origin, style.fence))
+    return document
 
 
 def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_action: EndAction,
@@ -72,9 +74,9 @@ def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_a
         path = plan_file_path(target, plan.vehicle.id, len(plans))
         speed = speed_mps(plan.vehicle.id) if speed_mps is not None else None
         header = {} if speed is None else {"cruise_speed_m_s": speed, "hover_speed_m_s": speed}
-        text = plan_json(plan_document(items, mission.origin, firmware=style.firmware or "px4",
-                                       vehicle_type=style.vehicle_type or "multirotor",
-                                       fence_polygon_deg=_fence(mission, style), **header))
+        text = plan_json(_with_geofence(plan_document(items, mission.origin, firmware=style.firmware or "px4",
+                                                      vehicle_type=style.vehicle_type or "multirotor", **header),
+                                        mission, style))
         files.append((path, lambda temporary, text=text: temporary.write_text(text, encoding="utf-8")))
         written.append(path)
         checked.append(plan)
@@ -88,8 +90,4 @@ def restyle_drawn(document: dict, mission: Mission, style: PlanFileStyle) -> dic
         document["mission"]["firmwareType"] = FIRMWARE_TYPES[style.firmware]
     if style.vehicle_type:
         document["mission"]["vehicleType"] = VEHICLE_TYPES[style.vehicle_type]
-    corners = _fence(mission, style)
-    if corners:
-        fence = document.setdefault("geoFence", {"version": 2, "polygons": [], "circles": []})
-        fence.setdefault("polygons", []).append({"inclusion": True, "polygon": [list(c) for c in corners], "version": 1})
-    return document
+    return _with_geofence(document, mission, style)

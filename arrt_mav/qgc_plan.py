@@ -36,6 +36,7 @@ from arrt_mav.flown_route import (
     check_flown_points,
 )
 from arrt_mav.frames import enu_to_geodetic, geodetic_to_enu
+from arrt_mav.geofence import FenceZone, parse_geofence
 from arrt_mav.mission import (
     CMD_NAV_LAND,
     CMD_NAV_TAKEOFF,
@@ -163,6 +164,7 @@ class DrawnPlan:
     vehicle_type: int | None
     items: tuple[DrawnItem, ...]
     document: dict
+    fence: tuple[FenceZone, ...] = ()  # its geoFence's polygons and circles (arrt_mav.geofence)
 
 
 MAX_LISTED_PROBLEMS = 8  # in one error line; the count says how many more
@@ -302,12 +304,16 @@ def parse_drawn_plan(document: Any, source: str = "<plan>") -> DrawnPlan:
                                    tuple(_number_or_none(p) for p in params), mode if isinstance(mode, int) else None))
     if problems:
         raise PlanFileError(refused_items_error(source, problems, "cannot be read"))
+    fence, fence_problems = parse_geofence(document.get("geoFence") if document is not mission else None, source)
+    if fence_problems:  # QGroundControl refuses such a plan whole
+        raise PlanFileError(refused_items_error(source, fence_problems, "of its geoFence cannot be read"))
     firmware = mission.get("firmwareType", mission.get("MAV_AUTOPILOT"))
     vehicle = mission.get("vehicleType")
     firmware = firmware if isinstance(firmware, int) else None
     vehicle = vehicle if isinstance(vehicle, int) else None
     return DrawnPlan(source, Origin(*values), firmware, vehicle, tuple(items),
-                     _today_document(document, mission, values, [item.raw for item in items], firmware, vehicle))
+                     _today_document(document, mission, values, [item.raw for item in items], firmware, vehicle),
+                     tuple(fence))
 
 
 def _today_item(raw: dict, params: list) -> dict:

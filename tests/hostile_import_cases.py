@@ -1,5 +1,5 @@
 """Hostile input for `arrt-mav import` (part of tests/hostile_cases.py): huge, malformed and wrong OSM, GeoJSON,
-.plan and KML files, bad options and output paths. Each ends with exit 2 and one line naming the file and field
+.plan and KML files, bad options and output paths; and a .plan whose geoFence `show` must refuse. Each ends with exit 2 and one line naming the file and field
 (or the option)."""
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def import_cases(rng: np.random.Generator) -> list[HostileCase]:
          {"x.plan": fence_plan(polygons=[(False, rectangle(0, 0, 5, 5)), (True, [(0, 0), (1, 1)])],
                                circles=[(False, (0, 0), 5.0)]).replace('"radius": 5.0', '"radius": -5')
           .replace('"inclusion": false, "polygon"', '"inclusion": "no", "polygon"')},
-         ("x.plan",), ("x.plan", "3 fence zones cannot be read", "geoFence.polygons[0].inclusion",
+         ("x.plan",), ("x.plan", "3 items of its geoFence cannot be read", "geoFence.polygons[0].inclusion",
                        "geoFence.polygons[1].polygon", "geoFence.circles[0].circle.radius")),
         ("a .plan fence vertex off the globe",
          {"x.plan": json.dumps({"fileType": "Plan", "geoFence": {"version": 2, "circles": [], "polygons": [
@@ -121,4 +121,12 @@ def import_cases(rng: np.random.Generator) -> list[HostileCase]:
         result.append(HostileCase(f"import: {name}", {"x.geojson": good}, ("import", f"{d}/x.geojson", *extra), expect))
     result.append(HostileCase("import: a named pipe source", {}, ("import", f"{d}/x.osm", *out),
                               (f"{d}/x.osm", "not a regular file"), fifo="x.osm"))
+    broken = json.loads(fence_plan(polygons=[(False, rectangle(0, 0, 5, 5))], circles=[(True, (0, 0), 5.0)]))
+    broken["mission"]["items"] = [{"type": "SimpleItem", "command": 16, "frame": 3,
+                                   "params": [0, 0, 0, 0, 47.3978, 8.5456, 10]}]
+    broken["geoFence"]["polygons"][0]["polygon"][1] = ["x", 8]
+    broken["geoFence"]["circles"][0]["circle"]["radius"] = float(rng.choice([-1.0, 0.0, 1e9]))
+    result.append(HostileCase("show: a .plan with a broken geoFence", {"p.plan": json.dumps(broken)},
+                              ("show", f"{d}/p.plan"), (f"{d}/p.plan", "2 items of its geoFence cannot be read",
+                                                        "geoFence.polygons[0].polygon[1]", "geoFence.circles[0].circle.radius")))
     return result

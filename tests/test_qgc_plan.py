@@ -28,7 +28,7 @@ SMALL = str(ROOT / "missions/paper-small.yaml")
 def test_show_lists_every_item_with_command_frame_and_position(capsys):
     assert main(["show", str(SHAPES)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == 1 + 10
+    assert len(lines) == 1 + 10 + 1 and lines[-1] == "geoFence: none"
     assert lines[1].split()[:4] == ["1", "TAKEOFF", "frame", "3"] and "30.00 m above home" in lines[1]
     assert "DO_CHANGE_SPEED" in lines[3] and "params 1, 10, -1, 0" in lines[3]
     assert "159.50 m AMSL" in lines[4]

@@ -47,12 +47,10 @@ def read_plan_fence(path: Path, check_size) -> SourceResult:
     if "geoFence" not in document:
         raise SourceError(f"{path}: geoFence: missing; the plan has no fence to import")
     zones, problems = parse_geofence(document["geoFence"], str(path))
-    if problems:
-        from arrt_mav.qgc_plan import MAX_LISTED_PROBLEMS
+    if problems:  # QGroundControl refuses such a plan whole; so does the import
+        from arrt_mav.qgc_plan import refused_items_error
 
-        more = f"; and {len(problems) - MAX_LISTED_PROBLEMS} more" if len(problems) > MAX_LISTED_PROBLEMS else ""
-        raise SourceError(f"{path}: {len(problems)} fence zone{'s' if len(problems) != 1 else ''} cannot be read: "
-                          f"{'; '.join(problems[:MAX_LISTED_PROBLEMS])}{more}")
+        raise SourceError(refused_items_error(str(path), problems, "of its geoFence cannot be read"))
     if not zones:
         version = document["geoFence"].get("version") if isinstance(document["geoFence"], dict) else None
         why = " (version 1, which QGroundControl ignores too)" if version in (None, 1) else ""
