@@ -7,6 +7,7 @@ import pytest
 
 from arrt_mav.maps import hard
 from arrt_mav.planners.base import path_length_m
+from arrt_mav.planners.termination import Termination
 from arrt_mav.planners.visibility import graph_path_m, shortest_path_m
 from arrt_mav.world import World
 
@@ -75,8 +76,8 @@ def test_lazy_astar_gives_up_once_its_deadline_has_passed():
     assert graph_path_m(world, start, goal, **COARSE) is not None
     # the clock is read every DEADLINE_POPS_PER_SLICE pops: a search that pops fewer never looks
     nodes_kw = dict(edge_spacing_m=5.0, gap_reach_m=0.0, max_pair_length_m=400.0)
-    assert graph_path_m(world, start, goal, deadline_s=0.0, **nodes_kw) is None
-    assert graph_path_m(world, start, goal, deadline_s=float("inf"), **nodes_kw) is not None
+    assert graph_path_m(world, start, goal, termination=Termination(0.0), **nodes_kw) is None
+    assert graph_path_m(world, start, goal, termination=Termination(float("inf")), **nodes_kw) is not None
 
 
 @pytest.mark.parametrize("name", ["hard-city-100", "hard-warehouse", "hard-pillar-forest"])

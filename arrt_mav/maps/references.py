@@ -64,6 +64,7 @@ def compute_reference(map_name: str, vehicle_id: str, cache_root: Path) -> Refer
     from arrt_mav.planners.global_stage import COARSE_PAIR_SPACINGS, global_shortest_path, whole_world_path
     from arrt_mav.planners.visibility import default_edge_spacing_m
     from arrt_mav.planners.refine import refine_path
+    from arrt_mav.planners.termination import Termination
     from arrt_mav.world import load_mission
 
     [path] = ensure_mission_files([map_name], cache_root)
@@ -75,7 +76,7 @@ def compute_reference(map_name: str, vehicle_id: str, cache_root: Path) -> Refer
     if len(mission.world.boxes) <= GLOBAL_MAX_BOXES:
         t0 = time.perf_counter()
         g = global_shortest_path(
-            mission.world, start, goal, time_limit_s=GLOBAL_TIME_S, max_rounds=10_000,
+            mission.world, start, goal, termination=Termination(GLOBAL_TIME_S), max_rounds=10_000,
             edge_spacing_m=default_edge_spacing_m(mission.world),  # the full graph: a certified answer
         )
         if g.path_m is not None and path_collision_free(mission.world, g.path_m):
@@ -87,7 +88,7 @@ def compute_reference(map_name: str, vehicle_id: str, cache_root: Path) -> Refer
         spacing = default_edge_spacing_m(mission.world)
         path = whole_world_path(
             mission.world, start, goal, spacing_m=spacing, max_pair_length_m=COARSE_PAIR_SPACINGS * spacing,
-            weight=1.0, deadline_s=t0 + GLOBAL_TIME_S, max_pops=sys.maxsize,  # a reference: only its own clock
+            weight=1.0, termination=Termination(GLOBAL_TIME_S), max_pops=sys.maxsize,  # a reference: only its own clock
         )
         if path is not None:
             refined = refine_path(path, mission.world)

@@ -52,10 +52,11 @@ from arrt_mav.metaheuristics.update_rules import UPDATE_RULES
 from arrt_mav.metaheuristics.schedules import A_SCHEDULES
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, path_length_m
 from arrt_mav.planners.checker import WorldChecker
-from arrt_mav.planners.finish import Deadline, finish_plan, problem_checker
+from arrt_mav.planners.finish import finish_plan, problem_checker
 from arrt_mav.planners.global_stage import DEFAULT_MAX_ROUNDS, GlobalResult, global_shortest_path
 from arrt_mav.planners.obstacle_management import ObstacleManager
 from arrt_mav.planners.registry import register
+from arrt_mav.planners.termination import Termination
 
 STEP_MIN_R = 0.05
 STEP_MAX_R = 2.0
@@ -172,7 +173,7 @@ class AdaptedRrt:
         return UPDATE_RULES[self.variant](steps, fitness, leaders, a, rng, mean_of)
 
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
-        deadline = Deadline(settings.time_limit_s)
+        termination = Termination.from_settings(settings)
         options = AdaptedRrtOptions.from_settings(self.variant, settings)
         schedule = A_SCHEDULES[options.a_schedule]
         checker = problem_checker(problem)
@@ -181,7 +182,7 @@ class AdaptedRrt:
         r = float(np.linalg.norm(problem.goal_m - problem.start_m)) / (dim + 1)
         if r == 0.0:
             path = np.stack([problem.start_m, problem.goal_m])
-            return PlanResult("ok", path, 0.0, (0.0,) * iterations, deadline.elapsed_s())
+            return PlanResult("ok", path, 0.0, (0.0,) * iterations, termination.elapsed_s())
         step_lo, step_hi = STEP_MIN_R * r, STEP_MAX_R * r
         archive = _Archive(max(1, options.refine_candidates))
 
@@ -194,9 +195,10 @@ class AdaptedRrt:
         archive.offer_pack(paths, fitness)
         convergence: list[float] = []
         for t in range(iterations):
-            if deadline.expired():  # the best so far stands; the convergence repeats it
+            if termination():  # the best so far stands; the convergence repeats it
                 convergence += [archive.best_cost] * (iterations - t)
                 break
+            termination.spend()
             a = schedule(t, iterations)
             steps = self._update(steps, fitness, leader_steps, a, rng, options.mean_of)
             steps[:, :dim] = np.clip(_pull_towards_r(steps[:, :dim], r, rng), step_lo, step_hi)
@@ -210,7 +212,7 @@ class AdaptedRrt:
 
         stats: dict = {"r_m": r, "paper_cost_m": archive.best_cost}
         candidates = [path for _, path in archive.items]
-        return finish_with_global_stage(problem, settings, options, candidates, convergence, deadline, stats, checker)
+        return finish_with_global_stage(problem, settings, options, candidates, convergence, termination, stats, checker)
 
 
 def finish_with_global_stage(
@@ -219,7 +221,7 @@ def finish_with_global_stage(
     options: AdaptedRrtOptions,
     candidates: list[np.ndarray],
     convergence: list[float],
-    deadline: Deadline,
+    termination: Termination,
     stats: dict,
     checker: WorldChecker,
     source: str = "adapted-rrt",
@@ -231,11 +233,8 @@ def finish_with_global_stage(
     sources = [source] * len(candidates)
     found = None
     if settings.refine and options.global_stage:
-        remaining_s = None
-        if settings.time_limit_s is not None:
-            remaining_s = max(0.0, settings.time_limit_s - deadline.elapsed_s())
         found = global_shortest_path(
-            problem.world, problem.start_m, problem.goal_m, time_limit_s=remaining_s, checker=checker,
+            problem.world, problem.start_m, problem.goal_m, termination=termination, checker=checker,
             max_rounds=options.global_max_rounds, max_pops=options.global_max_pops,
         )
         stats["global_stage"] = {
@@ -249,7 +248,7 @@ def finish_with_global_stage(
             candidates = [found.path_m, *candidates[:REFINE_BESIDE_COARSE]]
             sources = ["global", *sources[:REFINE_BESIDE_COARSE]]
     method_cost_m = stats.get("paper_cost_m")
-    result = finish_plan(problem, settings, candidates, tuple(convergence), deadline, stats, checker)
+    result = finish_plan(problem, settings, candidates, tuple(convergence), termination, stats, checker)
     if method_cost_m is not None:
         result.stats["paper_cost_m"] = method_cost_m  # the method's own best, before refine and global stage
     if "winner" in result.stats and candidates:
@@ -278,14 +277,14 @@ class StraightMended:
     name = "straight-mended"
 
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
-        deadline = Deadline(settings.time_limit_s)
+        termination = Termination.from_settings(settings)
         options = AdaptedRrtOptions.from_settings("exgwo", settings)
         checker = problem_checker(problem)
         mended = ObstacleManager(problem.world, checker).detour_path(np.stack([problem.start_m, problem.goal_m]))
         candidates = [] if mended is None else [mended]
         convergence = [path_length_m(mended) if mended is not None else np.inf]
         return finish_with_global_stage(
-            problem, settings, options, candidates, convergence, deadline, {}, checker, source="straight-mended"
+            problem, settings, options, candidates, convergence, termination, {}, checker, source="straight-mended"
         )
 
 

@@ -1,4 +1,7 @@
-"""The planner seam, after OMPL: a problem, settings, a seeded rng in; a PlanResult out."""
+"""The planner seam, after OMPL: a problem, settings, a seeded rng in; a PlanResult out.
+
+Each planner's `solve` builds one `termination.Termination` from the settings (the user's
+`time_limit_s`, a `work_budget`) and passes it to everything that may end the search early."""
 
 from __future__ import annotations
 
@@ -35,7 +38,8 @@ class PlannerSettings:
     iterations: int = 40
     stations: int = 5
     refine: bool = True  # post-optimisation (planners/refine.py); False = the method alone (--paper)
-    time_limit_s: float | None = None  # wall-clock budget, for planners that run until it ends
+    time_limit_s: float | None = None  # the user's deadline, s (termination.py); None: no clock decides
+    work_budget: int | None = None  # steps of work in total (termination.py); None: each search's own budgets
     options: dict = field(default_factory=dict)  # planner-specific knobs, documented by each planner
 
     def __post_init__(self) -> None:
@@ -47,6 +51,8 @@ class PlannerSettings:
             raise ValueError(f"stations must be >= 1, got {self.stations}")
         if self.time_limit_s is not None and not self.time_limit_s > 0:
             raise ValueError(f"time_limit_s must be > 0, got {self.time_limit_s}")
+        if self.work_budget is not None and not (isinstance(self.work_budget, int) and self.work_budget >= 1):
+            raise ValueError(f"work_budget must be an integer >= 1 or None, got {self.work_budget!r}")
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,7 @@ import numpy as np
 
 from arrt_mav.collision import cached_per_world
 from arrt_mav.planners.checker import WorldChecker, world_checker
+from arrt_mav.planners.termination import Termination
 from arrt_mav.planners.visibility import (
     GraphNodes,
     GraphSearch,
@@ -140,20 +141,20 @@ def whole_world_search(
     spacing_m: float | None = None,
     max_pair_length_m: float | None = None,
     weight: float = COARSE_WEIGHT,
-    deadline_s: float | None = None,
+    termination: Termination | None = None,
     max_pops: int | None = None,
     checker: WorldChecker | None = None,
 ) -> GraphSearch:
     """Weighted lazy A* over the whole world's coarse graph, every pair tested against every box
-    (module notes); no path when the graph does not connect start and goal, `deadline_s` (a
-    perf_counter instant) passed first, or `max_pops` pops (None: `coarse_pop_budget`) ran out.
+    (module notes); no path when the graph does not connect start and goal, the termination's
+    deadline passed first, or `max_pops` pops (None: `coarse_pop_budget`) ran out.
     Defaults: the dense-map branch's graph and weight; the reference computation asks for a
     finer, longer-paired graph at weight 1. The bends are not slid here: refine does that and
     more (measured: sliding first saves refine no time)."""
     nodes = coarse_nodes(world, spacing_m)
     pair_m = coarse_pair_length_m(world, len(nodes.points_m)) if max_pair_length_m is None else max_pair_length_m
     return graph_search(
-        world, start_m, goal_m, nodes=nodes, max_pair_length_m=pair_m, weight=weight, deadline_s=deadline_s,
+        world, start_m, goal_m, nodes=nodes, max_pair_length_m=pair_m, weight=weight, termination=termination,
         max_pops=coarse_pop_budget(nodes) if max_pops is None else max_pops, world_checker=checker,
     )
 
@@ -163,7 +164,7 @@ def global_shortest_path(
     start_m: np.ndarray,
     goal_m: np.ndarray,
     *,
-    time_limit_s: float | None = None,
+    termination: Termination | None = None,
     max_rounds: int = DEFAULT_MAX_ROUNDS,
     max_pops: int | None = None,
     edge_spacing_m: float | None = None,
@@ -171,12 +172,14 @@ def global_shortest_path(
 ) -> GlobalResult:
     """The shortest free path by lazy obstacle inclusion (module notes). Start and goal must be free.
 
-    It gives up (path None, connected True, `stopped` = "budget") after `max_rounds` rounds or
-    `max_pops` pops of the whole-world search (None: sized from its graph), or ("deadline") once
-    the user's `time_limit_s` has passed (checked between rounds and inside the whole-world
-    search). checker: the problem's (`Problem.checker`), else the world's; the sub-worlds of the
+    It gives up (path None, connected True, `stopped` = "budget") after `max_rounds` rounds,
+    `max_pops` pops of the whole-world search (None: sized from its graph) or the termination's
+    work budget (a round is a step), or ("deadline") once the termination's deadline (the user's
+    time limit) has passed (checked between rounds and inside the whole-world search). checker: the problem's (`Problem.checker`), else the world's; the sub-worlds of the
     inclusion rounds have their own."""
     t0 = time.perf_counter()
+    termination = Termination.never() if termination is None else termination
+    timed = termination.time_limit_s is not None  # only searches that stop at a deadline
     checker = world_checker(world) if checker is None else checker
     start = np.asarray(start_m, dtype=float)
     goal = np.asarray(goal_m, dtype=float)
@@ -184,9 +187,9 @@ def global_shortest_path(
     rounds = 0
     while True:
         rounds += 1
+        termination.spend()
         if edge_spacing_m is None and len(included) > COARSE_ABOVE_BOXES:  # dense: one whole-world search
-            deadline_s = None if time_limit_s is None else t0 + time_limit_s
-            found = whole_world_search(world, start, goal, deadline_s=deadline_s, max_pops=max_pops, checker=checker)
+            found = whole_world_search(world, start, goal, termination=termination, max_pops=max_pops, checker=checker)
             return GlobalResult(found.path_m, False, found.stopped != "disconnected", rounds, len(world.obstacles),
                                 time.perf_counter() - t0, None if found.stopped == "disconnected" else found.stopped,
                                 found.pops)
@@ -201,9 +204,9 @@ def global_shortest_path(
         # instead of 0.07 s a vehicle, nothing cached).
         # With the user's deadline, only searches that stop at it: lazy A* (its path slid along
         # its one edge sequence), never a full graph, which cannot be cut short.
-        if time_limit_s is not None:
+        if timed:
             found = graph_search(sub, start, goal, edge_spacing_m=edge_spacing_m, optimise=True,
-                                 deadline_s=t0 + time_limit_s)
+                                 termination=termination)
             if found.stopped == "deadline":
                 return GlobalResult(None, False, True, rounds, len(included), time.perf_counter() - t0, "deadline")
             path = found.path_m
@@ -211,7 +214,7 @@ def global_shortest_path(
             path = graph_path_m(sub, start, goal, edge_spacing_m=edge_spacing_m)
         else:
             path = shortest_path_m(sub, start, goal, optimise=False, edge_spacing_m=edge_spacing_m)
-        if time_limit_s is None and path is not None and len(_boxes_hit(checker, path)) == 0:
+        if not timed and path is not None and len(_boxes_hit(checker, path)) == 0:
             path = shortest_path_m(sub, start, goal, edge_spacing_m=edge_spacing_m)
         elapsed = time.perf_counter() - t0
         if path is None:  # start and goal are apart among a subset of the boxes: so in the world
@@ -222,5 +225,5 @@ def global_shortest_path(
         included |= new
         if rounds >= max_rounds:
             return GlobalResult(None, False, True, rounds, len(included), elapsed, "budget")
-        if time_limit_s is not None and elapsed >= time_limit_s:
-            return GlobalResult(None, False, True, rounds, len(included), elapsed, "deadline")
+        if termination():
+            return GlobalResult(None, False, True, rounds, len(included), elapsed, termination.reason())

@@ -38,8 +38,9 @@ from ompl import util as ou
 
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
 from arrt_mav.planners.checker import EdgeChecker
-from arrt_mav.planners.finish import Deadline, finish_plan, problem_checker
+from arrt_mav.planners.finish import finish_plan, problem_checker
 from arrt_mav.planners.registry import register
+from arrt_mav.planners.termination import Termination
 
 DEFAULT_TIME_LIMIT_S = 0.1
 ENDPOINT_TOL_M = 1e-9
@@ -173,8 +174,9 @@ class OmplPeer:
         self._first_solution_only = first_solution_only  # RRT-Connect: stop, then simplify
 
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
-        # The budget is the search's (OMPL's termination condition); the refine after it is not cut.
-        clock = Deadline(None)
+        # The time budget is OMPL's own termination condition of its search; the refine after it
+        # is not cut (the termination handed to finish_plan never holds; it keeps the clock).
+        clock = Termination.never()
         unknown = set(settings.options) - {"max_edge_checks"}
         if unknown:
             raise ValueError(f"{self.name} takes only the option max_edge_checks, got {sorted(unknown)}")

@@ -49,6 +49,7 @@ from arrt_mav.planners.edge_geometry import (
     shortcut_indices,
 )
 from arrt_mav.planners.checker import WorldChecker, world_checker as get_world_checker
+from arrt_mav.planners.termination import Termination
 from arrt_mav.world import World
 
 DEFAULT_MAX_ROUNDS = 3
@@ -214,13 +215,16 @@ def refine_path(
     pieces_per_path: int = 16,
     pull_iterations: int = 12,
     world_checker: WorldChecker | None = None,
+    termination: Termination | None = None,
 ) -> np.ndarray:
     """A no-longer, still-free version of `path_m` (K, 3), map frame, same endpoints.
 
     See the module notes for the steps and guarantees. `max_rounds` bounds the outer loop;
     `pieces_per_path` and `pull_iterations` set the tightening resolution and effort.
     `world_checker`: the world's checker (`checker.world_checker(world)` when not given):
-    moves are checked on its planning boxes, the input and the result on its clearance boxes."""
+    moves are checked on its planning boxes, the input and the result on its clearance boxes.
+    `termination`: the planner's (`termination.py`); each round is a step of its work budget,
+    and no round starts once it holds (the best path so far is returned, verified as always)."""
     original = np.array(path_m, dtype=float)
     if original.ndim != 2 or original.shape[1] != 3:
         raise ValueError(f"path_m must have shape (K, 3), got {original.shape}")
@@ -236,8 +240,10 @@ def refine_path(
     best = start
     for _ in range(max_rounds):
         before = bends.length_m
-        if not _has_free_interior(bends):
+        if not _has_free_interior(bends) or (termination is not None and termination()):
             break
+        if termination is not None:
+            termination.spend()
         bends = _subdivide(bends, pieces_per_path)
         _pull_free_vertices(bends, checker, pull_iterations)
         drop_removable(bends, checker)

@@ -9,8 +9,9 @@ Budget: the paper runs every method at (population, iterations) = (25, 40), (50,
 (100, 100). A sampling planner here draws `population x iterations` samples, and one
 "iteration" of its convergence record is a block of `population` samples, so a 25x40 run
 reports 40 best-so-far costs after 1000 samples, like a 25-wolf, 40-iteration pack that
-evaluates 1000 paths. `settings.time_limit_s`, when set, stops the sampling at the end of the
-block that crosses it (the remaining convergence entries repeat the last best).
+evaluates 1000 paths. The termination (`settings.time_limit_s`, `settings.work_budget`: one step a
+block) stops the sampling at the end of the block that crosses it (the remaining convergence
+entries repeat the last best).
 
 Defaults, all overridable in `settings.options` (`SamplingOptions`):
 
@@ -40,8 +41,9 @@ import numpy as np
 
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path
 from arrt_mav.planners.checker import EdgeChecker, WorldChecker
-from arrt_mav.planners.finish import Deadline, finish_plan, problem_checker
+from arrt_mav.planners.finish import finish_plan, problem_checker
 from arrt_mav.planners.registry import register
+from arrt_mav.planners.termination import Termination
 from arrt_mav.planners.tree_kernels import COST_EPS_M, Forest, GrowingTree, bidirectional_block, rrt_star_block
 from arrt_mav.world import World
 
@@ -59,11 +61,10 @@ class SamplingBudget:
 
     samples: int
     block: int
-    time_limit_s: float | None
 
     @classmethod
     def from_settings(cls, settings: PlannerSettings) -> "SamplingBudget":
-        return cls(settings.population * settings.iterations, settings.population, settings.time_limit_s)
+        return cls(settings.population * settings.iterations, settings.population)
 
     @property
     def iterations(self) -> int:
@@ -186,12 +187,13 @@ class RrtStarSearch:
     def best_path(self) -> np.ndarray | None:
         return None if self.goal_vertex < 0 else self.forest.path_to(self.goal_vertex)
 
-    def run(self, budget: SamplingBudget, rng: np.random.Generator, deadline: Deadline) -> ConvergenceLog:
+    def run(self, budget: SamplingBudget, rng: np.random.Generator, termination: Termination) -> ConvergenceLog:
         log = ConvergenceLog(budget)
         forest, step = self.forest, self.options.steer_step_m
         for start in budget.blocks():
-            if deadline.expired():
+            if termination():
                 break
+            termination.spend()
             count = min(budget.block, budget.samples - start)
             points = uniform_in_bounds(self.problem.world, rng, count)
             to_goal = rng.random(count) < self.options.goal_bias
@@ -253,13 +255,14 @@ class BidirectionalSearch:
         a, b = (int(v) for v in self.links[k])
         return np.vstack([self.forest.path_to(a), self.forest.path_to(b)[::-1]])
 
-    def run(self, budget: SamplingBudget, rng: np.random.Generator, deadline: Deadline) -> ConvergenceLog:
+    def run(self, budget: SamplingBudget, rng: np.random.Generator, termination: Termination) -> ConvergenceLog:
         log = ConvergenceLog(budget)
         forest, step = self.forest, self.options.steer_step_m
         margin = PUSH_OUT_MARGIN_STEPS * step
         for start in budget.blocks():
-            if deadline.expired():
+            if termination():
                 break
+            termination.spend()
             count = min(budget.block, budget.samples - start)
             uniform = uniform_in_bounds(self.problem.world, rng, count)
             biased = rng.random(count) < self.options.bias_probability
@@ -336,18 +339,19 @@ class GreedyRrtSearch:
         if total < self.best_cost_m - COST_EPS_M and self.edges.free(tree.pos_m[i], goal):
             self.best_vertex, self.best_cost_m = i, total
 
-    def run(self, budget: SamplingBudget, rng: np.random.Generator, deadline: Deadline) -> ConvergenceLog:
+    def run(self, budget: SamplingBudget, rng: np.random.Generator, termination: Termination) -> ConvergenceLog:
         log = ConvergenceLog(budget)
         self._try_goal(0)
         goal = self.problem.goal_m
         for start in budget.blocks():
-            if self.best_vertex >= 0 and not self.options.anytime:
+            if (self.best_vertex >= 0 and not self.options.anytime) or termination():
                 return log
+            termination.spend()
             count = min(budget.block, budget.samples - start)
             points = uniform_in_bounds(self.problem.world, rng, count)
             to_goal = rng.random(count) < self.options.goal_bias
             for j in range(count):
-                if deadline.expired():
+                if termination.deadline_passed():
                     return log
                 self.samples_used += 1
                 self.extend(goal if to_goal[j] else points[j])
@@ -380,27 +384,27 @@ class SamplingPlanner:
         self._search_type, self._goal_bias = SEARCHES[name]
 
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
-        deadline = Deadline(settings.time_limit_s)
+        termination = Termination.from_settings(settings)
         budget = SamplingBudget.from_settings(settings)
         checker = problem_checker(problem)
         reason = checker.endpoint_problem(problem.start_m, problem.goal_m)
         if reason is not None:
-            return no_path(deadline.elapsed_s(), (math.inf,) * budget.iterations, reason=reason)
+            return no_path(termination.elapsed_s(), (math.inf,) * budget.iterations, reason=reason)
         if np.array_equal(problem.start_m, problem.goal_m):
             path = np.stack([problem.start_m, problem.goal_m])
-            return PlanResult("ok", path, 0.0, (0.0,) * budget.iterations, deadline.elapsed_s())
+            return PlanResult("ok", path, 0.0, (0.0,) * budget.iterations, termination.elapsed_s())
         options = SamplingOptions.from_settings(problem, settings, self._goal_bias)
         search = self._search_type(problem, options, budget.samples, checker)
-        log = search.run(budget, rng, deadline)
+        log = search.run(budget, rng, termination)
         stats = {
             "samples": budget.samples,
             "samples_used": int(search.counters[1]),
             "edge_checks": int(search.counters[0]),
             "steer_step_m": options.steer_step_m,
-            "search_time_s": deadline.elapsed_s(),
+            "search_time_s": termination.elapsed_s(),
         }
         best = search.best_path()
-        return finish_plan(problem, settings, [] if best is None else [best], log.finish(search.best_cost_m), deadline, stats, checker)
+        return finish_plan(problem, settings, [] if best is None else [best], log.finish(search.best_cost_m), termination, stats, checker)
 
 
 for _name in SEARCHES:

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import functools
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +61,7 @@ from arrt_mav.planners.edge_geometry import (
     slab_checker,
 )
 from arrt_mav.planners.registry import register
+from arrt_mav.planners.termination import Termination
 from arrt_mav.world import World
 
 DEFAULT_MAX_POINTS_PER_EDGE = 200
@@ -291,7 +291,7 @@ def graph_search(
     max_pair_length_m: float | None = None,
     optimise: bool = False,
     weight: float = 1.0,
-    deadline_s: float | None = None,
+    termination: Termination | None = None,
     max_pops: int | None = None,
     nodes: GraphNodes | None = None,
     world_checker: WorldChecker | None = None,
@@ -300,7 +300,7 @@ def graph_search(
     tested only when they come first to their node (`_visibility_kernels.astar_path`). optimise=True:
     its bends then slid along their edges (this one edge sequence; `shortest_path_m` refines
     several). weight > 1: weighted A*, a path at most that many times the graph's shortest,
-    found much faster on dense maps. deadline_s (a `time.perf_counter()` instant) and max_pops
+    found much faster on dense maps. The termination's deadline (termination.py) and max_pops
     (pairs popped) end the search without a path once passed. nodes: `graph_nodes(world, ...)`
     built before (the other node arguments are then unused). world_checker: the problem's
     (`Problem.checker`), else the world's.
@@ -319,7 +319,7 @@ def graph_search(
     order, pops = astar_path_kernel(
         np.ascontiguousarray(nodes.points_m), np.ascontiguousarray(nodes.node_sides, dtype=float),
         np.ascontiguousarray(nodes.node_edge, dtype=np.int64), start, goal, limit, len(checker.lo_m) > 0, checker.grid,
-        weight, deadline_s, max_pops,
+        weight, None if termination is None else termination.deadline_s, max_pops,
     )
     if len(order) == 1 and order[0] < 0:
         return GraphSearch(None, STOPPED_BY[int(order[0])], pops)
@@ -495,11 +495,11 @@ class VisibilityPlanner:
     name = "visibility"
 
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
-        t0 = time.perf_counter()
+        termination = Termination.from_settings(settings)
         for point, label in ((problem.start_m, "start"), (problem.goal_m, "goal")):
             reason = _endpoint_problem(problem.world, point, label)
             if reason:
-                return no_path(time.perf_counter() - t0, reason=reason)
+                return no_path(termination.elapsed_s(), reason=reason)
         opts = settings.options
         graph = dict(edge_spacing_m=opts.get("edge_spacing_m"),
                      max_points_per_edge=int(opts.get("max_points_per_edge", DEFAULT_MAX_POINTS_PER_EDGE)))
@@ -512,9 +512,9 @@ class VisibilityPlanner:
             )
         else:
             found = graph_search(problem.world, problem.start_m, problem.goal_m, **graph, optimise=True,
-                                 deadline_s=t0 + settings.time_limit_s, world_checker=problem_checker(problem))
+                                 termination=termination, world_checker=problem_checker(problem))
             path, stopped = found.path_m, found.stopped
-        elapsed = time.perf_counter() - t0
+        elapsed = termination.elapsed_s()
         if path is None:
             reason = "time limit reached" if stopped == "deadline" else "start and goal are not connected"
             return no_path(elapsed, reason=reason, no_path_reason=stopped)

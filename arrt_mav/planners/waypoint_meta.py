@@ -25,9 +25,10 @@ import numpy as np
 from arrt_mav.metaheuristics.base import OPTIMIZERS, Optimizer
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path
 from arrt_mav.planners.checker import WorldChecker
-from arrt_mav.planners.finish import Deadline, finish_plan, problem_checker
+from arrt_mav.planners.finish import finish_plan, problem_checker
 from arrt_mav.planners.obstacle_management import ObstacleManager
 from arrt_mav.planners.registry import register
+from arrt_mav.planners.termination import Terminated, Termination
 
 INFEASIBLE_OFFSET_M = 1e6
 REFINE_CANDIDATES = 4
@@ -55,18 +56,15 @@ class PathArchive:
         del self.items[self.size :]
 
 
-class OutOfTime(Exception):
-    """Raised by the fitness once the deadline has passed: the optimiser's loop ends there."""
-
-
 class WaypointFitness:
     """Eq. 3 of S, waypoints, D after Algorithms 1 and 2, vectorised over a population.
 
     It keeps the best feasible cost after each evaluated population (the convergence when the
-    deadline cuts the optimiser short) and raises OutOfTime once `deadline` has expired."""
+    termination cuts the optimiser short). Each call is a step of `termination`'s work budget;
+    once the termination holds, a call raises `Terminated` and the optimiser's loop ends there."""
 
     def __init__(self, problem: Problem, stations: int, archive: PathArchive, checker: WorldChecker | None = None,
-                 deadline: Deadline | None = None) -> None:
+                 termination: Termination | None = None) -> None:
         checker = problem_checker(problem) if checker is None else checker
         self.problem = problem
         self.stations = stations
@@ -76,7 +74,7 @@ class WaypointFitness:
         lo, hi = checker.bounds_lo_m, checker.bounds_hi_m
         self.diagonal_m = float(np.linalg.norm(hi - lo))
         self.evaluations = 0
-        self.deadline = deadline
+        self.termination = termination
         self.best_after_call: list[float] = []
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -98,8 +96,10 @@ class WaypointFitness:
         return paths, np.asarray(costs, dtype=float), stations
 
     def __call__(self, positions: np.ndarray) -> np.ndarray:
-        if self.deadline is not None and self.deadline.expired() and self.evaluations:
-            raise OutOfTime
+        if self.termination is not None:
+            if self.evaluations:
+                self.termination.check()
+            self.termination.spend()
         paths, costs, stations = self.mend(positions)
         self.evaluations += len(positions)
         for path, cost in zip(paths, costs):
@@ -141,26 +141,28 @@ class WaypointMetaheuristic:
         return optimizer if mean_of is None else dataclasses.replace(optimizer, mean_of=mean_of)
 
     def solve(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator) -> PlanResult:
-        deadline = Deadline(settings.time_limit_s)
+        termination = Termination.from_settings(settings)
         optimizer = self.optimizer(settings)
         checker = problem_checker(problem)
         archive = PathArchive(REFINE_CANDIDATES)
-        fitness = WaypointFitness(problem, settings.stations, archive, checker, deadline)
+        fitness = WaypointFitness(problem, settings.stations, archive, checker, termination)
         lower, upper = fitness.bounds()
         try:
             result = optimizer.minimize(fitness, lower, upper, settings.population, settings.iterations, rng)
-        except OutOfTime:  # the best so far is the archive's
-            stats: dict = {"evaluations": fitness.evaluations, "timed_out": True}
+        except Terminated as ended:  # the best so far is the archive's
+            stats: dict = {"evaluations": fitness.evaluations}
+            if ended.reason == "deadline":
+                stats["timed_out"] = True
             after = fitness.best_after_call[1:settings.iterations + 1] or fitness.best_after_call
             convergence = tuple(after + after[-1:] * (settings.iterations - len(after)))
-            return finish_plan(problem, settings, [p for _, p in archive.items], convergence, deadline, stats, checker)
+            return finish_plan(problem, settings, [p for _, p in archive.items], convergence, termination, stats, checker)
         convergence = as_convergence(result.convergence)
         stats = {"evaluations": fitness.evaluations, "best_fitness": float(result.best_f)}
         paths, _, _ = fitness.mend(result.best_x[None])
         if paths[0] is None:
-            return no_path(deadline.elapsed_s(), convergence, reason="no feasible waypoints found", **stats)
+            return no_path(termination.elapsed_s(), convergence, reason="no feasible waypoints found", **stats)
         candidates = [paths[0]] + [p for _, p in archive.items]
-        return finish_plan(problem, settings, candidates, convergence, deadline, stats, checker)
+        return finish_plan(problem, settings, candidates, convergence, termination, stats, checker)
 
 
 for _name in ("gwo", "igwo", "exgwo", "pso", "woa", "iba"):
