@@ -546,7 +546,7 @@ def _run_mock_vehicle(args: argparse.Namespace) -> int:
 
 
 def _add_serve(sub: argparse._SubParsersAction) -> None:
-    from arrt_mav.mavlink.daemon import add_arguments
+    from arrt_mav.mavlink.daemon_config import add_arguments
 
     p = sub.add_parser("serve", help="run the planning daemon beside an autopilot",
                        description="Companion-computer daemon: plans MAVLink requests and uploads verified missions; "
@@ -560,9 +560,13 @@ def _add_serve(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_serve(args: argparse.Namespace) -> int:
-    from arrt_mav.mavlink.daemon import config_from_args, run_daemon
+    from arrt_mav.mavlink.daemon_config import check_before_start, config_from_args
 
-    return run_daemon(config_from_args(args))
+    config = config_from_args(args)  # a bad setting or map is refused before the daemon's imports
+    mission = check_before_start(config)
+    from arrt_mav.mavlink.daemon import run_daemon
+
+    return run_daemon(config, mission)
 
 
 def _add_request(sub: argparse._SubParsersAction) -> None:

@@ -338,13 +338,16 @@ def test_version_help_and_a_mistyped_command_import_nothing_heavy(args):
     assert proc.stderr.strip().splitlines()[-1] == "[]", proc.stderr
 
 
-@pytest.mark.parametrize("command", [["plan"], ["show"], ["bench", "--no-figures", "--quiet", "--maps"]])
+@pytest.mark.parametrize("command", [["plan"], ["show"], ["bench", "--no-figures", "--quiet", "--maps"],
+                                     ["serve", "--config"]])
 def test_a_bad_mission_file_is_refused_before_the_planners_are_imported(command, tmp_path):
-    # Refusing bad input costs a read of the file, not numba's and the planners' imports.
+    # Refusing bad input costs a read of the file (a mission, or serve's config), not numba's and the
+    # planners' imports.
     bad = tmp_path / "m.yaml"
     bad.write_text("name: x\nname: again\n")
     code = ("import sys\nfrom arrt_mav.cli import main\nsys.argv[0] = 'arrt-mav'\nrc = main(sys.argv[1:])\n"
-            "print(rc, sorted(m for m in ('numba', 'fcl', 'matplotlib', 'arrt_mav.planners', 'arrt_mav.fleet.resolve')"
+            "print(rc, sorted(m for m in ('numba', 'fcl', 'matplotlib', 'arrt_mav.planners', 'arrt_mav.fleet.resolve',"
+            " 'arrt_mav.mavlink.daemon', 'mavsdk')"
             " if m in sys.modules), file=sys.stderr)")
     args = [*command, str(bad)] + (["--out", str(tmp_path / "bench")] if command[0] == "bench" else [])
     proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120)

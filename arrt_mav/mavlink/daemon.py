@@ -57,7 +57,14 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from arrt_mav.mavlink.daemon_config import DaemonConfig, DaemonConfigError, load_daemon_config
+from arrt_mav.mavlink.daemon_config import (
+    DaemonConfig,
+    DaemonConfigError,
+    add_arguments,
+    check_before_start,
+    config_from_args,
+    load_daemon_config,
+)
 from arrt_mav.mavlink.autopilot_pin import NOT_A_VEHICLE, AutopilotPin, PeerAddress, is_autopilot_heartbeat
 from arrt_mav.mavlink.daemon_log import DropReport, SdNotify, event, log, route_mavsdk_logs, setup_logging
 from arrt_mav.mavlink.flight_mode import decode_heartbeat
@@ -70,7 +77,6 @@ from arrt_mav.mavlink.links import (
     Outgoing,
     UdpInLink,
     make_link,
-    parse_link_url,
 )
 from arrt_mav.mavlink.requests import (
     CancelJob,
@@ -615,32 +621,14 @@ class Daemon:
         self._stop.set()
 
 
-def run_daemon(config: DaemonConfig) -> int:
-    """Run until SIGTERM/SIGINT. 0 = clean stop; 1 = an internal task failed; 2 = bad map or connection URL."""
+def run_daemon(config: DaemonConfig, mission: Mission | None = None) -> int:
+    """Run until SIGTERM/SIGINT. 0 = clean stop; 1 = an internal task failed; 2 = bad map or connection URL.
+    `mission`: the map `check_before_start(config)` already read, else it is read (and checked) here."""
     setup_logging(config.log_format, config.log_level)
-    try:
-        mission = load_mission(config.map_path)
-    except MissionError as exc:  # one line, as for every bad input
-        print(f"arrt-mav serve: {exc}", file=sys.stderr)
-        return 2
-    # as `plan --takeoff-alt`: a climb set above the map is refused, not clamped (None: the map's default)
-    if config.takeoff_alt_m is not None and (problem := mission.takeoff_alt_problem(config.takeoff_alt_m)):
-        print(f"arrt-mav serve: takeoff_alt_m: {problem}", file=sys.stderr)
-        return 2
-    for name, url in (("autopilot", config.autopilot_url), ("gcs", config.gcs_url)):
-        spec = parse_link_url(url) if url else None
-        if spec is not None and spec.scheme == "serial" and not os.path.exists(spec.path):  # before any start-up
-            print(f"arrt-mav serve: cannot open the {name} link {url}: {spec.path} does not exist", file=sys.stderr)
-            return 2
-    state_dir = config.state_dir or os.environ.get("STATE_DIRECTORY", "").split(":")[0]
-    if state_dir:  # where last-mission.json/.plan go: checked before READY, not at the first request
-        import pathlib
-
-        from arrt_mav.output_paths import OutputPathError, check_output_dir
-
+    if mission is None:
         try:
-            check_output_dir(pathlib.Path(state_dir), "state_dir")
-        except OutputPathError as exc:
+            mission = check_before_start(config)
+        except DaemonConfigError as exc:  # one line, as for every bad input
             print(f"arrt-mav serve: {exc}", file=sys.stderr)
             return 2
     from arrt_mav.planners import registry
@@ -652,33 +640,6 @@ def run_daemon(config: DaemonConfig) -> int:
         print(f"arrt-mav serve: {exc}", file=sys.stderr)
         return 2
     return asyncio.run(Daemon(config, mission).run())
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The `arrt-mav serve` arguments (for cli.py)."""
-    parser.add_argument("--autopilot", metavar="URL", help="autopilot link, MAVSDK form, e.g. udpin://127.0.0.1:14540")
-    parser.add_argument("--gcs", metavar="URL", help="GCS link, MAVSDK form, e.g. udpin://127.0.0.1:14550; without "
-                        "it requests are taken on the autopilot link (a router such as mavlink-router serves the GCS)")
-    parser.add_argument("--map", metavar="MISSION.yaml", help="mission/map file whose world and origin are used "
-                        "(config map_path; required in one of the two)")
-    parser.add_argument("--config", metavar="FILE", help="daemon settings YAML; `arrt-mav systemd-unit --config` "
-                        "prints an example with every setting and its default")
-    parser.add_argument("--planner", metavar="NAME", help="planner name (default: the map file's planner.algorithm)")
-    parser.add_argument("--system-id", type=int, metavar="N", help="the vehicle's MAVLink system id, 1..255 (default 1)")
-    parser.add_argument("--component-id", type=int, metavar="N", help="the daemon's MAVLink component id (default 195, "
-                        "MAV_COMP_ID_PATHPLANNER; 191 as the first release)")
-    parser.add_argument("--log-format", choices=("json", "text"), help="log line format (default json)")
-    parser.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key for the GCS link: 64 hex "
-                        "characters on one line, file mode 0600 (default: unsigned)")
-    parser.add_argument("--allow-gcs", metavar="SYSID[,SYSID...]", help="serve requests only from these GCS system "
-                        "ids (default: any but the vehicle's own)")
-
-
-def config_from_args(args: argparse.Namespace) -> DaemonConfig:
-    return load_daemon_config(args.config, autopilot_url=args.autopilot, gcs_url=args.gcs, map_path=args.map,
-                              planner=args.planner, system_id=args.system_id,
-                              component_id=getattr(args, "component_id", None), log_format=args.log_format,
-                              signing_key_path=args.signing_key, allowed_gcs_system_ids=args.allow_gcs)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,15 +7,19 @@ request later. Unknown keys in the YAML are refused with the closest known name.
 
 from __future__ import annotations
 
+import argparse
 import difflib
 import math
 import os
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from arrt_mav.safe_yaml import YamlInputError, load_yaml_file
 from arrt_mav.world import LIMITS
+
+if TYPE_CHECKING:
+    from arrt_mav.world import Mission
 
 #: Upper bounds of the planner settings: the same as for mission files and `plan` options.
 MAX_POPULATION = LIMITS.population
@@ -280,3 +284,61 @@ def load_daemon_config(path: str | os.PathLike | None, **overrides: Any) -> Daem
         if path is not None and setting in file_keys and overrides.get(setting) is None:
             message = f"{path}: {message}"
         raise DaemonConfigError(message) from None
+
+
+# The `arrt-mav serve` options live here, not in daemon.py, so a bad setting is refused after reading
+# the config alone, before the daemon's imports (pymavlink, numba, the planners: about 1.5 s).
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The `arrt-mav serve` arguments (for cli.py)."""
+    parser.add_argument("--autopilot", metavar="URL", help="autopilot link, MAVSDK form, e.g. udpin://127.0.0.1:14540")
+    parser.add_argument("--gcs", metavar="URL", help="GCS link, MAVSDK form, e.g. udpin://127.0.0.1:14550; without "
+                        "it requests are taken on the autopilot link (a router such as mavlink-router serves the GCS)")
+    parser.add_argument("--map", metavar="MISSION.yaml", help="mission/map file whose world and origin are used "
+                        "(config map_path; required in one of the two)")
+    parser.add_argument("--config", metavar="FILE", help="daemon settings YAML; `arrt-mav systemd-unit --config` "
+                        "prints an example with every setting and its default")
+    parser.add_argument("--planner", metavar="NAME", help="planner name (default: the map file's planner.algorithm)")
+    parser.add_argument("--system-id", type=int, metavar="N", help="the vehicle's MAVLink system id, 1..255 (default 1)")
+    parser.add_argument("--component-id", type=int, metavar="N", help="the daemon's MAVLink component id (default 195, "
+                        "MAV_COMP_ID_PATHPLANNER; 191 as the first release)")
+    parser.add_argument("--log-format", choices=("json", "text"), help="log line format (default json)")
+    parser.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key for the GCS link: 64 hex "
+                        "characters on one line, file mode 0600 (default: unsigned)")
+    parser.add_argument("--allow-gcs", metavar="SYSID[,SYSID...]", help="serve requests only from these GCS system "
+                        "ids (default: any but the vehicle's own)")
+
+
+def config_from_args(args: argparse.Namespace) -> DaemonConfig:
+    return load_daemon_config(args.config, autopilot_url=args.autopilot, gcs_url=args.gcs, map_path=args.map,
+                              planner=args.planner, system_id=args.system_id,
+                              component_id=getattr(args, "component_id", None), log_format=args.log_format,
+                              signing_key_path=args.signing_key, allowed_gcs_system_ids=args.allow_gcs)
+
+
+def check_before_start(config: DaemonConfig) -> "Mission":
+    """The map, read; raises DaemonConfigError for what must stop the daemon before any start-up:
+    a bad map, a takeoff_alt_m above it, a missing serial device, a state folder that cannot be one."""
+    from arrt_mav.mavlink.links import parse_link_url
+    from arrt_mav.output_paths import OutputPathError, check_output_dir
+    from arrt_mav.world import MissionError, load_mission
+
+    try:
+        mission = load_mission(config.map_path)
+    except MissionError as exc:
+        raise DaemonConfigError(str(exc)) from None
+    # as `plan --takeoff-alt`: a climb set above the map is refused, not clamped (None: the map's default)
+    if config.takeoff_alt_m is not None and (problem := mission.takeoff_alt_problem(config.takeoff_alt_m)):
+        raise DaemonConfigError(f"takeoff_alt_m: {problem}")
+    for name, url in (("autopilot", config.autopilot_url), ("gcs", config.gcs_url)):
+        spec = parse_link_url(url) if url else None
+        if spec is not None and spec.scheme == "serial" and not os.path.exists(spec.path):
+            raise DaemonConfigError(f"cannot open the {name} link {url}: {spec.path} does not exist")
+    state_dir = config.state_dir or os.environ.get("STATE_DIRECTORY", "").split(":")[0]
+    if state_dir:  # where last-mission.json/.plan go: checked before READY, not at the first request
+        try:
+            check_output_dir(Path(state_dir), "state_dir")
+        except OutputPathError as exc:
+            raise DaemonConfigError(str(exc)) from None
+    return mission
