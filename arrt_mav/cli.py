@@ -373,8 +373,9 @@ def _run_show(args: argparse.Namespace) -> int:
         for item in drawn.items:
             print(item.describe())
         inclusion = sum(zone.inclusion for zone in drawn.fence)
-        print(f"geoFence: {len(drawn.fence)} zones ({len(drawn.fence) - inclusion} exclusion, {inclusion} inclusion), "
-              "each held at every height" if drawn.fence else "geoFence: none")
+        zones = f"{len(drawn.fence)} zone{'s' if len(drawn.fence) != 1 else ''}"
+        print(f"geoFence: {zones} ({len(drawn.fence) - inclusion} exclusion, {inclusion} inclusion), each held at "
+              "every height" if drawn.fence else "geoFence: none")
         for zone in drawn.fence:
             print(f"  {zone.describe()}")
         return EXIT_OK

@@ -96,7 +96,7 @@ def test_plan_out_writes_the_maps_fence_and_show_and_mavsdk_read_it(tmp_path, ca
     capsys.readouterr()
     assert main(["show", str(target)]) == 0
     shown = capsys.readouterr().out
-    assert "geoFence: 1 zones (1 exclusion, 0 inclusion)" in shown and "geoFence.polygons[0]: exclusion polygon" in shown
+    assert "geoFence: 1 zone (1 exclusion, 0 inclusion)" in shown and "geoFence.polygons[0]: exclusion polygon" in shown
     imported = mavsdk_importer["px4"].import_qgroundcontrol_mission(str(target))
     assert len(imported.geofence_items) == 4  # MAVSDK: one MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION per vertex
     assert {item.command for item in imported.geofence_items} == {5002}
