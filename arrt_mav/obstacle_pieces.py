@@ -14,6 +14,7 @@ and indices are unchanged), then each prism's pieces in world order. `owner[i]` 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,15 +41,26 @@ class ConvexPieces:
         return len(self.planes) > 0
 
 
+@functools.lru_cache(maxsize=65536)
 def prism_piece_arrays(prism: Prism, inflate_m: float) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]:
     """(lo (k, 3), hi (k, 3), half-planes per piece, piece polygons (counter-clockwise (n, 2))) of one
-    prism inflated by `inflate_m` (mitred)."""
+    prism inflated by `inflate_m` (mitred). Cached per prism and inflation (a map's checkers share
+    them): the arrays are read-only."""
     polygon = offset_footprint(prism.polygon_m, prism.holes_m, float(inflate_m))
     pieces = convex_pieces(polygon)
     z0, z1 = prism.z_min_m - inflate_m, prism.z_max_m + inflate_m
-    lo = np.array([[p[:, 0].min(), p[:, 1].min(), z0] for p in pieces], dtype=float)
-    hi = np.array([[p[:, 0].max(), p[:, 1].max(), z1] for p in pieces], dtype=float)
-    return lo, hi, [half_planes(p) for p in pieces], pieces
+    vertices = np.concatenate(pieces)
+    sizes = np.array([len(p) for p in pieces])
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    lo_xy, hi_xy = np.minimum.reduceat(vertices, first), np.maximum.reduceat(vertices, first)
+    lo = np.column_stack([lo_xy, np.full(len(pieces), z0)])
+    hi = np.column_stack([hi_xy, np.full(len(pieces), z1)])
+    planes = half_planes(vertices, first, sizes)
+    ends = np.cumsum(planes[1])
+    out = lo, hi, np.split(planes[0], ends[:-1]), pieces
+    for array in (lo, hi, *out[2], *pieces):
+        array.flags.writeable = False
+    return out
 
 
 def convex_pieces_of(

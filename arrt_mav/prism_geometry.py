@@ -44,11 +44,11 @@ MITRE_LIMIT = 5.0
 Ring = tuple[tuple[float, float], ...]
 
 
-def signed_area_m2(ring: Ring | np.ndarray) -> float:
+def signed_area_m2(ring) -> float:
     """Shoelace area: positive for a counter-clockwise ring (no closing vertex)."""
     xy = np.asarray(ring, dtype=float).reshape(-1, 2)
     x, y = xy[:, 0], xy[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    return 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1]) + x[-1] * y[0] - x[0] * y[-1])
 
 
 def distinct_ring(points: list[tuple[float, float]]) -> Ring:
@@ -153,83 +153,83 @@ def convex_pieces(polygon: Polygon) -> list[np.ndarray]:
 
     A constrained Delaunay triangulation, then Hertel–Mehlhorn: a diagonal shared by two pieces
     is removed when the merged piece stays convex (at most 4x the minimum number of pieces)."""
-    if _is_convex(polygon):
-        ring = polygon_rings(polygon)[0]
-        return [ring]
-    triangles = [np.asarray(t.exterior.coords, dtype=float)[:-1] for t in shapely.constrained_delaunay_triangles(polygon).geoms]
-    pieces = [_ccw_points(t) for t in triangles if abs(signed_area_m2(t)) > 0.0]
-    return _merge_convex(pieces)
+    rings = polygon_rings(polygon)
+    if len(rings) == 1 and _ring_convex([tuple(p) for p in rings[0].tolist()]):
+        return [rings[0]]
+    corners = shapely.get_coordinates(shapely.constrained_delaunay_triangles(polygon)).reshape(-1, 4, 2)[:, :3]
+    cross = _cross(corners[:, 0], corners[:, 1], corners[:, 2])
+    corners = np.where((cross < 0)[:, None, None], corners[:, ::-1], corners)[cross != 0]
+    return [np.array(ring, dtype=float) for ring in _merge_convex([[tuple(p) for p in t] for t in corners.tolist()])]
 
 
-def _is_convex(polygon: Polygon) -> bool:
-    if len(polygon.interiors):
-        return False
-    ring = polygon_rings(polygon)[0]
-    return _ring_convex(ring)
+def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
 
 
-def _ring_convex(ring: np.ndarray) -> bool:
+def _turn(o: tuple, a: tuple, b: tuple) -> float:
+    """> 0: o -> a -> b turns left."""
+    return (a[0] - o[0]) * (b[1] - a[1]) - (a[1] - o[1]) * (b[0] - a[0])
+
+
+def _ring_convex(ring: list[tuple]) -> bool:
     """No right turn along a counter-clockwise ring (collinear vertices allowed)."""
-    d = np.roll(ring, -1, axis=0) - ring
-    cross = d[:, 0] * np.roll(d[:, 1], -1) - d[:, 1] * np.roll(d[:, 0], -1)
-    return bool(np.all(cross >= 0.0))
+    n = len(ring)
+    return all(_turn(ring[k - 1], ring[k], ring[(k + 1) % n]) >= 0.0 for k in range(n))
 
 
-def _ccw_points(points: np.ndarray) -> np.ndarray:
-    return points if signed_area_m2(points) > 0 else points[::-1].copy()
-
-
-def _merge_convex(pieces: list[np.ndarray]) -> list[np.ndarray]:
-    """Greedy Hertel–Mehlhorn over pieces that share whole edges (vertex coordinates exactly equal)."""
-    alive = {i: [tuple(p) for p in piece.tolist()] for i, piece in enumerate(pieces)}
-    changed = True
-    while changed:
-        changed = False
-        owner: dict[tuple, int] = {}
-        for i, ring in alive.items():
-            for k in range(len(ring)):
-                owner[(ring[k], ring[(k + 1) % len(ring)])] = i
-        for i in sorted(alive):
-            if i not in alive:
-                continue
+def _merge_convex(pieces: list[list[tuple]]) -> list[list[tuple]]:
+    """Greedy Hertel–Mehlhorn over counter-clockwise pieces sharing whole edges (equal vertex
+    coordinates): merging i (with edge a->b) and j (with b->a) stays convex iff the merged ring
+    turns left (or goes straight) at a and at b, the only vertices whose angles change."""
+    alive: dict[int, list[tuple]] = dict(enumerate(pieces))
+    owner: dict[tuple, int] = {}
+    for i, ring in alive.items():
+        for k in range(len(ring)):
+            owner[(ring[k], ring[(k + 1) % len(ring)])] = i
+    for i in range(len(pieces)):
+        k = 0
+        while i in alive and k < len(alive[i]):
             ring = alive[i]
-            for k in range(len(ring)):
-                a, b = ring[k], ring[(k + 1) % len(ring)]
-                j = owner.get((b, a))
-                if j is None or j == i or j not in alive:
-                    continue
-                merged = _join(ring, alive[j], a, b)
-                if merged is not None and _ring_convex(np.array(merged)):
-                    alive[i] = merged
-                    del alive[j]
-                    for kk in range(len(merged)):
-                        owner[(merged[kk], merged[(kk + 1) % len(merged)])] = i
-                    changed = True
-                    break
-    return [np.array(ring, dtype=float) for _, ring in sorted(alive.items())]
+            n = len(ring)
+            a, b = ring[k], ring[(k + 1) % n]
+            j = owner.get((b, a))
+            if j is None or j == i:
+                k += 1
+                continue
+            other = alive[j]
+            m = len(other)
+            kb = other.index(b)  # other: ..., b, a, ...
+            before_a, after_b = ring[k - 1], ring[(k + 2) % n]
+            after_a, before_b = other[(kb + 2) % m], other[kb - 1]
+            if _turn(before_a, a, after_a) < 0.0 or _turn(before_b, b, after_b) < 0.0:
+                k += 1
+                continue
+            # ring from b around to a, then the other ring's vertices after a up to before b
+            merged = [ring[(k + 1 + s) % n] for s in range(n)] + [other[(kb + 2 + s) % m] for s in range(m - 2)]
+            del alive[j]
+            alive[i] = merged
+            for q in range(len(merged)):
+                owner[(merged[q], merged[(q + 1) % len(merged)])] = i
+            owner.pop((a, b), None)
+            owner.pop((b, a), None)
+            k = 0
+    return [ring for _, ring in sorted(alive.items())]
 
 
-def _join(ring_i: list, ring_j: list, a: tuple, b: tuple) -> list | None:
-    """The ring of two counter-clockwise rings sharing the edge a->b (in ring_i) and b->a (in ring_j)."""
-    ka = ring_i.index(a)
-    kb = ring_j.index(b)
-    n_i, n_j = len(ring_i), len(ring_j)
-    # ring_i from b around to a, then ring_j from a (after b->a) around to b, without repeating a, b
-    out = [ring_i[(ka + 1 + s) % n_i] for s in range(n_i)]  # starts at b, ends at a
-    rest = [ring_j[(kb + 2 + s) % n_j] for s in range(n_j - 2)]  # after a, up to before b
-    merged = out + rest
-    return merged if len(set(merged)) == len(merged) else None
-
-
-def half_planes(piece: np.ndarray) -> np.ndarray:
-    """(k, 3) rows (nx, ny, c): the closed piece is {p : nx px + ny py <= c} for every row, one per
-    edge of the counter-clockwise piece (outward unit normals)."""
-    d = np.roll(piece, -1, axis=0) - piece
+def half_planes(vertices: np.ndarray, first: np.ndarray, sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Half-planes of several counter-clockwise convex pieces stored one after another in
+    `vertices` (piece i: `sizes[i]` rows from `first[i]`): ((P, 3) rows (nx, ny, c), so that the
+    closed piece is {p : nx px + ny py <= c} for each of its rows (outward unit normals, one per
+    edge of non-zero length), and how many rows each piece has)."""
+    index = np.arange(len(vertices))
+    piece = np.repeat(np.arange(len(sizes)), sizes)
+    following = np.where(index + 1 == first[piece] + sizes[piece], first[piece], index + 1)
+    d = vertices[following] - vertices
     length = np.hypot(d[:, 0], d[:, 1])
     keep = length > 0.0
     normal = np.column_stack([d[keep, 1], -d[keep, 0]]) / length[keep, None]
-    c = np.einsum("ij,ij->i", normal, piece[keep])
-    return np.column_stack([normal, c])
+    c = np.einsum("ij,ij->i", normal, vertices[keep])
+    return np.column_stack([normal, c]), np.bincount(piece[keep], minlength=len(sizes))
 
 
 def ring_bounds(polygon: Polygon) -> tuple[float, float, float, float]:

@@ -200,3 +200,38 @@ def test_plots_draw_prisms_in_3d_and_from_above(tmp_path):
     path = patches.get_paths()[0]
     assert list(path.codes).count(path.MOVETO) == 2  # the outer ring and the courtyard, filled by winding
     plt.close(fig)
+
+
+def test_prism_edges_sit_on_convex_vertices_roof_and_floor_outlines():
+    from arrt_mav.planners.checker import world_checker
+
+    world = World((-20, -20, 0), (60, 60, 30), (), R, (_prism("ell", [[0, 0], [30, 0], [30, 10], [10, 10], [10, 30], [0, 30]], 5, 20),))
+    edges = world_checker(world).edges
+    vertical = np.all(edges.vector_m[:, :2] == 0.0, axis=1)
+    assert vertical.sum() == 5  # the reflex corner (10, 10) carries none: no shortest path bends there
+    assert (~vertical).sum() == 12  # roof and floor outlines, 6 edges each
+    top = edges.start_m[~vertical][:, 2]
+    inflate = R + 2e-6  # clearance + margin + node offset
+    assert set(np.round(top, 9)) == {round(5 - inflate, 9), round(20 + inflate, 9)}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_tangency_screen_on_prism_nodes_changes_no_shortest_path(case, monkeypatch):
+    """Nodes on prism edges are screened by their walls' normals; without any screen the graph's
+    shortest path is the same length."""
+    from arrt_mav.planners import visibility
+
+    world, start, goal, _ = CASES[case]()
+    screened = visibility.shortest_path_m(world, np.array(start, float), np.array(goal, float), optimise=False)
+    original = visibility.graph_nodes
+
+    def unscreened(*args, **kwargs):
+        nodes = original(*args, **kwargs)
+        return visibility.GraphNodes(nodes.edges, nodes.points_m, nodes.node_edge, nodes.node_t, nodes.node_sides,
+                                     np.zeros_like(nodes.node_normals))
+
+    monkeypatch.setattr(visibility, "graph_nodes", unscreened)
+    visibility.visibility_graph.cache_clear()
+    plain = visibility.shortest_path_m(world, np.array(start, float), np.array(goal, float), optimise=False)
+    visibility.visibility_graph.cache_clear()
+    assert path_length_m(screened) == pytest.approx(path_length_m(plain), abs=1e-9)

@@ -21,17 +21,21 @@ from arrt_mav.broad_phase import seg_free
 
 
 @njit(cache=True, inline="always")
-def _useful(sides, i, d0, d1, d2, sign) -> bool:
-    """`visibility._useful_direction` for node i and direction sign * d."""
+def _useful(normals, i, d0, d1, d2, sign) -> bool:
+    """`visibility._useful_direction` for node i and direction sign * d: normals[i] holds up to
+    three outward face normals (3 components each; all zero: none). A box node's normals are its
+    axis signs times the axes, so the products are those of the axis-sign test, bit for bit."""
     count = 0
     pos = 0
     neg = 0
-    for axis in range(3):
-        s = sides[i, axis]
-        d = d0 if axis == 0 else (d1 if axis == 1 else d2)
-        proj = s * (sign * d)
-        if s != 0.0:
-            count += 1
+    for k in range(3):
+        nx = normals[i, 3 * k]
+        ny = normals[i, 3 * k + 1]
+        nz = normals[i, 3 * k + 2]
+        if nx == 0.0 and ny == 0.0 and nz == 0.0:
+            continue
+        count += 1
+        proj = nx * (sign * d0) + ny * (sign * d1) + nz * (sign * d2)
         if proj > 0.0:
             pos += 1
         elif proj < 0.0:
@@ -40,7 +44,7 @@ def _useful(sides, i, d0, d1, d2, sign) -> bool:
 
 
 @njit(cache=True, inline="always")
-def _keep(points, sides, node_edge, i, j, max_length_sq, check, g) -> bool:
+def _keep(points, normals, node_edge, i, j, max_length_sq, check, g) -> bool:
     if node_edge[i] == node_edge[j]:
         return False
     a = points[i]
@@ -50,13 +54,13 @@ def _keep(points, sides, node_edge, i, j, max_length_sq, check, g) -> bool:
     d2 = b[2] - a[2]
     if d0 * d0 + d1 * d1 + d2 * d2 > max_length_sq:
         return False
-    if not _useful(sides, i, d0, d1, d2, 1.0) or not _useful(sides, j, d0, d1, d2, -1.0):
+    if not _useful(normals, i, d0, d1, d2, 1.0) or not _useful(normals, j, d0, d1, d2, -1.0):
         return False
     return not check or seg_free(a, b, g)
 
 
 @njit(cache=True)
-def visible_pairs(points, sides, node_edge, max_length_sq, check, g):
+def visible_pairs(points, normals, node_edge, max_length_sq, check, g):
     """(pair_i, pair_j): tangency-screened pairs i < j on different edges, at most
     sqrt(max_length_sq) apart (inf: any), and, if `check`, free for the grid's boxes."""
     n = points.shape[0]
@@ -66,7 +70,7 @@ def visible_pairs(points, sides, node_edge, max_length_sq, check, g):
     k = 0
     for i in range(n):
         for j in range(i + 1, n):
-            if not _keep(points, sides, node_edge, i, j, max_length_sq, check, g):
+            if not _keep(points, normals, node_edge, i, j, max_length_sq, check, g):
                 continue
             if k == cap:
                 cap *= 2
@@ -185,7 +189,7 @@ def _astar_setup(points, start, goal, max_length_sq, weight):
 
 @njit(cache=True)
 def _astar_run(pts, h, parent, closed, origin, shape, cell_start, cell_nodes, keys, pairs, size,
-               sides, node_edge, max_length_sq, check, g, max_pops):
+               normals, node_edge, max_length_sq, check, g, max_pops):
     """Pop up to max_pops pairs. Returns (status, keys, pairs, size): status 0 = the goal is
     closed, 1 = the queue ran empty (no path), 2 = the pops ran out (call again with the state)."""
     n = pts.shape[0] - 2
@@ -244,9 +248,9 @@ def _astar_run(pts, h, parent, closed, origin, shape, cell_start, cell_nodes, ke
             length_sq = d0 * d0 + d1 * d1 + d2 * d2
             if node_pair and length_sq > max_length_sq:
                 continue
-            if u < n and not _useful(sides, u, d0, d1, d2, 1.0):
+            if u < n and not _useful(normals, u, d0, d1, d2, 1.0):
                 continue
-            if v < n and not _useful(sides, v, d0, d1, d2, -1.0):
+            if v < n and not _useful(normals, v, d0, d1, d2, -1.0):
                 continue
             if size == keys.shape[0]:
                 keys = _grown(keys, size, 2 * size)
@@ -273,7 +277,7 @@ def _bend_chain(parent, n):
     return out
 
 
-def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, weight=1.0, deadline_s=None,
+def astar_path(points, normals, node_edge, start, goal, max_length_sq, check, g, weight=1.0, deadline_s=None,
                max_pops=None):
     """(bends, pops): bend nodes (indices into points) of a shortest graph path start -> goal, in
     order, and the pairs popped; bends [-1] when the graph does not connect them, [-2] when
@@ -304,7 +308,7 @@ def astar_path(points, sides, node_edge, start, goal, max_length_sq, check, g, w
             return np.full(1, -3, dtype=np.int64), pops
         status, keys, pairs, size = _astar_run(
             pts, h, parent, closed, origin, shape, cell_start, cell_nodes, keys, pairs, size,
-            sides, node_edge, max_length_sq, check, g, slice_pops,
+            normals, node_edge, max_length_sq, check, g, slice_pops,
         )
         pops += slice_pops  # a slice that ended the search may have popped fewer: an upper bound
         if status == 0:

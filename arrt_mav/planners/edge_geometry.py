@@ -87,6 +87,17 @@ class EdgeSet:
     box_edge_start: np.ndarray  # (boxes + 1,)
     item_first: np.ndarray | None = None  # (items,): the first grid item of each item's obstacle (None: itself)
     item_last: np.ndarray | None = None  # (items,): its last item
+    edge_normals: np.ndarray | None = None  # (E, 9): up to 3 outward normals per edge (None: from edge_sides)
+    corner_normals: np.ndarray | None = None  # (C, 9): the same per corner (None: from corner_sides)
+
+    @functools.cached_property
+    def edge_normals_all(self) -> np.ndarray:
+        """(E, 9) the tangency screen's normals of every edge: a box edge's are its sides times the axes."""
+        return normals_from_sides(self.edge_sides) if self.edge_normals is None else self.edge_normals
+
+    @functools.cached_property
+    def corner_normals_all(self) -> np.ndarray:
+        return normals_from_sides(self.corner_sides) if self.corner_normals is None else self.corner_normals
 
     @property
     def count(self) -> int:
@@ -346,9 +357,11 @@ def build_box_edges(world: World, planning) -> EdgeSet:
     # clipped and one collapsed) lies on its own box (or within NODE_OFFSET_M of it): drop it.
     useful = np.any(edge_sides != 0, axis=1)
     rows, vector, edge_sides, edge_box = rows[useful], vector[useful], edge_sides[useful], edge_box[useful]
-    item_first = item_last = None
+    item_first = item_last = edge_normals = corner_normals = None
     if m_items > m:  # prisms: their edges follow the boxes'
-        p_corners, p_corner_box, p_rows, p_box = prism_edges(world, planning)
+        p_corners, p_corner_box, p_rows, p_box, p_corner_normals, p_edge_normals = prism_edges(world, planning)
+        edge_normals = np.concatenate([normals_from_sides(edge_sides), p_edge_normals])
+        corner_normals = np.concatenate([normals_from_sides(sides_arr), p_corner_normals])
         rows = np.concatenate([rows, p_rows + len(corners_m)]).astype(int)
         corners_m = np.concatenate([corners_m, p_corners])
         sides_arr = np.concatenate([sides_arr, np.zeros((len(p_corners), 3), dtype=int)])
@@ -369,7 +382,18 @@ def build_box_edges(world: World, planning) -> EdgeSet:
         box_edge_start=np.searchsorted(edge_box, np.arange(m_items + 1)),
         item_first=item_first,
         item_last=item_last,
+        edge_normals=edge_normals,
+        corner_normals=corner_normals,
     )
+
+
+def normals_from_sides(sides: np.ndarray) -> np.ndarray:
+    """(n, 3) axis signs -> (n, 9): normal k = sides[:, k] times axis k (zero where no side)."""
+    sides = np.asarray(sides, dtype=float).reshape(-1, 3)
+    out = np.zeros((len(sides), 3, 3))
+    for k in range(3):
+        out[:, k, k] = sides[:, k]
+    return out.reshape(-1, 9)
 
 
 def obstacle_item_ranges(owner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -382,20 +406,23 @@ def obstacle_item_ranges(owner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return starts[run], ends[run]
 
 
-def prism_edges(world: World, planning) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def prism_edges(world: World, planning) -> tuple[np.ndarray, ...]:
     """The prisms' offset edges (module notes): corners (C, 3), each corner's grid item (C,), edges as
-    corner-index pairs (E, 2) and each edge's grid item (E,), sorted by item."""
+    corner-index pairs (E, 2) and each edge's grid item (E,), sorted by item, and the corners' and
+    edges' outward normals for the tangency screen ((C, 9), (E, 9)).
+
+    Only convex vertices carry a vertical edge: a shortest path never bends on a reflex (or flat)
+    vertex of an obstacle, where the free space is locally convex. A vertical edge's normals are
+    its two walls'; a roof (floor) edge's its wall's and up (down); a convex roof (floor) corner's
+    its two walls' and up (down); any other corner only up (down), so it is never screened."""
     from arrt_mav.planners.checker import PLANNING_MARGIN_M
     from arrt_mav.prism_geometry import offset_footprint, polygon_rings
 
     inflate = world.clearance_m + PLANNING_MARGIN_M + NODE_OFFSET_M
     bounds_lo = np.asarray(world.bounds_min_m, dtype=float)
     bounds_hi = np.asarray(world.bounds_max_m, dtype=float)
-    first_item, _ = obstacle_item_ranges(planning.owner)
-    corners: list[np.ndarray] = []
-    corner_item: list[np.ndarray] = []
-    pairs: list[np.ndarray] = []
-    pair_item: list[np.ndarray] = []
+    out: dict[str, list[np.ndarray]] = {k: [] for k in ("corners", "corner_item", "corner_normals", "rows", "item",
+                                                        "normals")}
     count = 0
     for k, prism in enumerate(world.prisms):
         items = np.flatnonzero(planning.owner == len(world.boxes) + k)
@@ -406,35 +433,56 @@ def prism_edges(world: World, planning) -> tuple[np.ndarray, np.ndarray, np.ndar
         z1 = min(prism.z_max_m + inflate, bounds_hi[2])
         if z0 > z1:
             continue
-        floor = prism.z_min_m - inflate >= bounds_lo[2]
-        roof = prism.z_max_m + inflate <= bounds_hi[2]
+        levels = [(z1, 1.0, prism.z_max_m + inflate <= bounds_hi[2])]
+        if z1 > z0:
+            levels.append((z0, -1.0, prism.z_min_m - inflate >= bounds_lo[2]))
         for ring in polygon_rings(offset_footprint(prism.polygon_m, prism.holes_m, inflate)):
             n = len(ring)
-            inside = np.all((ring >= bounds_lo[:2]) & (ring <= bounds_hi[:2]), axis=1)
-            item = items[_holding_item(ring, lo_items, hi_items)]
-            bottom = np.arange(n) + count
-            top = bottom + n
-            corners += [np.column_stack([ring, np.full(n, z0)]), np.column_stack([ring, np.full(n, z1)])]
-            corner_item += [item, item]
-            count += 2 * n
-            ids = np.flatnonzero(inside)
-            if z1 > z0:
-                pairs.append(np.column_stack([bottom[ids], top[ids]]))
-                pair_item.append(item[ids])
             nxt = (np.arange(n) + 1) % n
+            prv = (np.arange(n) - 1) % n
+            wall = ring[nxt] - ring
+            wall_normal = np.column_stack([wall[:, 1], -wall[:, 0]]) / np.hypot(wall[:, 0], wall[:, 1])[:, None]
+            turn = wall[prv, 0] * wall[:, 1] - wall[prv, 1] * wall[:, 0]
+            convex = turn > 0.0  # interior on the left of every directed edge (outer ring ccw, holes cw)
+            inside = np.all((ring >= bounds_lo[:2]) & (ring <= bounds_hi[:2]), axis=1)
+            vertex_item = items[_holding_item(ring, lo_items, hi_items)]
             along = np.flatnonzero(inside & inside[nxt])
-            mid = (ring[along] + ring[nxt[along]]) / 2.0
-            along_item = items[_holding_item(mid, lo_items, hi_items)]
-            for level, wanted in ((top, roof), (bottom, floor and z1 > z0)):
-                if wanted:
-                    pairs.append(np.column_stack([level[along], level[nxt[along]]]))
-                    pair_item.append(along_item)
-    if not pairs:
-        return np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros((0, 2), dtype=int), np.zeros(0, dtype=int)
-    rows = np.concatenate(pairs)
-    row_item = np.concatenate(pair_item)
-    order = np.argsort(row_item, kind="stable")
-    return np.concatenate(corners), np.concatenate(corner_item), rows[order], row_item[order]
+            along_item = items[_holding_item((ring[along] + ring[nxt[along]]) / 2.0, lo_items, hi_items)]
+            index = {}
+            for z, up, wanted in levels:
+                ids = np.arange(n) + count
+                index[up] = ids
+                corner_normals = np.zeros((n, 9))
+                corner_normals[:, 2] = up
+                walls = np.column_stack([wall_normal[prv], np.zeros(n), wall_normal, np.zeros(n), np.zeros(n), np.zeros(n),
+                                         np.full(n, up)])
+                corner_normals[convex] = walls[convex]
+                out["corners"].append(np.column_stack([ring, np.full(n, z)]))
+                out["corner_item"].append(vertex_item)
+                out["corner_normals"].append(corner_normals)
+                count += n
+                if wanted:  # the roof (floor) outline
+                    out["rows"].append(np.column_stack([ids[along], ids[nxt[along]]]))
+                    out["item"].append(along_item)
+                    normals = np.zeros((len(along), 9))
+                    normals[:, :2] = wall_normal[along]
+                    normals[:, 5] = up
+                    out["normals"].append(normals)
+            if z1 > z0:
+                vertical = np.flatnonzero(convex & inside)
+                out["rows"].append(np.column_stack([index[-1.0][vertical], index[1.0][vertical]]))
+                out["item"].append(vertex_item[vertical])
+                normals = np.zeros((len(vertical), 9))
+                normals[:, :2] = wall_normal[prv[vertical]]
+                normals[:, 3:5] = wall_normal[vertical]
+                out["normals"].append(normals)
+    if not out["rows"]:
+        return (np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros((0, 2), dtype=int), np.zeros(0, dtype=int),
+                np.zeros((0, 9)), np.zeros((0, 9)))
+    rows, item, normals = (np.concatenate(out[key]) for key in ("rows", "item", "normals"))
+    order = np.argsort(item, kind="stable")
+    return (np.concatenate(out["corners"]), np.concatenate(out["corner_item"]), rows[order].astype(int), item[order],
+            np.concatenate(out["corner_normals"]), normals[order])
 
 
 def _holding_item(points_xy: np.ndarray, lo_xy: np.ndarray, hi_xy: np.ndarray) -> np.ndarray:

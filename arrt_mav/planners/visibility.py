@@ -84,6 +84,7 @@ class VisibilityGraph:
     node_edge: np.ndarray  # (N,) an edge the node lies on
     node_t: np.ndarray  # (N,) its parameter on that edge
     node_sides: np.ndarray  # (N, 3) outward face normals (signs), 0 where none
+    node_normals: np.ndarray  # (N, 9) the tangency screen's normals (`_useful_direction`)
     pair_i: np.ndarray  # visible pairs, i < j
     pair_j: np.ndarray
     pair_length_m: np.ndarray
@@ -105,7 +106,8 @@ def _edge_nodes(edges: EdgeSet, spacing_m: float, max_points: int) -> tuple[np.n
 
 
 def _gap_nodes(
-    edges: EdgeSet, lo_m: np.ndarray, hi_m: np.ndarray, reach_m: float, grid: BoxGrid | None = None
+    edges: EdgeSet, lo_m: np.ndarray, hi_m: np.ndarray, reach_m: float, grid: BoxGrid | None = None,
+    box_count: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nodes just past the face planes of the boxes near each edge: (edge ids, t, sides).
 
@@ -115,20 +117,48 @@ def _gap_nodes(
     `2 * NODE_OFFSET_M` beyond that face plane on the edge. So every opening narrower than the
     edge spacing still has nodes at its corners, however narrow it is. Each edge looks only at
     the boxes in the cells of a uniform grid around it (`_gap_kernels`), not at every box: `grid`,
-    a `broad_phase.BoxGrid` over exactly these boxes (the world checker's), else one built here."""
+    a `broad_phase.BoxGrid` over exactly these boxes (the world checker's), else one built here.
+
+    With prisms (`box_count`: the grid items from there on are prisms' convex pieces): box edges
+    get nodes at the boxes' faces as above, and every vertical edge (a box's or a prism's) also
+    at the roof and floor planes of the prisms near it; a piece's other bounding-box faces are
+    no obstacle faces, and a prism's sloping roof edges have no axis to place them on."""
     if edges.count == 0 or len(lo_m) == 0:
         return np.zeros(0, dtype=int), np.zeros(0), np.zeros((0, 3), dtype=int)
     if grid is None:
         grid = build_grid(lo_m, hi_m, np.min(lo_m, axis=0), np.max(hi_m, axis=0))
-    edge_ids, t_all = gap_nodes_kernel(
-        np.ascontiguousarray(edges.start_m, dtype=float), np.ascontiguousarray(edges.vector_m, dtype=float),
-        np.argmax(np.abs(edges.vector_m), axis=1).astype(np.int64), grid.lo, grid.hi, float(reach_m),
-        2 * NODE_OFFSET_M, grid.origin, grid.inv_cell, grid.shape, grid.cell_start, grid.cell_boxes,
-    )
+    if box_count is None or box_count >= len(lo_m):
+        edge_ids, t_all = _gap_nodes_of(edges, np.arange(edges.count), grid.lo, grid.hi, reach_m, grid)
+    else:
+        boxes_only = np.arange(len(lo_m)) < box_count
+        box_edges = np.flatnonzero(edges.box_index < box_count)
+        vertical = np.flatnonzero(np.all(edges.vector_m[:, :2] == 0.0, axis=1) & (edges.vector_m[:, 2] != 0.0))
+        e1, t1 = _gap_nodes_of(edges, box_edges, *_only(grid, boxes_only), reach_m, grid)
+        e2, t2 = _gap_nodes_of(edges, vertical, *_only(grid, ~boxes_only), reach_m, grid)
+        edge_ids, t_all = np.concatenate([e1, e2]), np.concatenate([t1, t2])
     if len(edge_ids):  # one node per distinct place on an edge (the first of each, in kernel order)
         keys = np.unique(np.stack([edge_ids, np.round(t_all * 1e12)], axis=1), axis=0, return_index=True)[1]
         edge_ids, t_all = edge_ids[keys], t_all[keys]
     return edge_ids, t_all, edges.edge_sides[edge_ids]
+
+
+def _only(grid: BoxGrid, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The grid's lo, hi with the rows not kept emptied (lo +inf, hi -inf: near no edge)."""
+    return np.where(keep[:, None], grid.lo, np.inf), np.where(keep[:, None], grid.hi, -np.inf)
+
+
+def _gap_nodes_of(edges: EdgeSet, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, reach_m: float,
+                  grid: BoxGrid) -> tuple[np.ndarray, np.ndarray]:
+    """The gap-node kernel over the edges `ids` and the items lo/hi (`_gap_nodes`): (edge ids, t)."""
+    if len(ids) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    vector = np.ascontiguousarray(edges.vector_m[ids], dtype=float)
+    found, t_all = gap_nodes_kernel(
+        np.ascontiguousarray(edges.start_m[ids], dtype=float), vector,
+        np.argmax(np.abs(vector), axis=1).astype(np.int64), np.ascontiguousarray(lo), np.ascontiguousarray(hi),
+        float(reach_m), 2 * NODE_OFFSET_M, grid.origin, grid.inv_cell, grid.shape, grid.cell_start, grid.cell_boxes,
+    )
+    return np.asarray(ids)[found], t_all
 
 
 def _corner_nodes(edges: EdgeSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -142,18 +172,21 @@ def _corner_nodes(edges: EdgeSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return edge_ids, ts, edges.corner_sides
 
 
-def _useful_direction(sides: np.ndarray, direction: np.ndarray) -> np.ndarray:
+def _useful_direction(normals: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """Tangency screen (N,): False where the line along `direction` through a node enters its
-    box locally, i.e. all of the node's (two or three) outward normals see the direction with
-    one strict sign: into the box it collides; away from every face, a taut path would not
-    bend there. Nodes with fewer than two normals (plates, clipped edges) are never screened."""
-    count = np.zeros(len(sides), dtype=np.int8)
-    pos = np.zeros(len(sides), dtype=np.int8)
-    neg = np.zeros(len(sides), dtype=np.int8)
-    for axis in range(3):
-        s = sides[:, axis]
-        proj = s * direction[:, axis]
-        count += s != 0
+    obstacle locally, i.e. all of the node's (two or three) outward normals (`normals` (N, 9): up
+    to three per node, all-zero rows none; a box node's are its axis signs times the axes) see
+    the direction with one strict sign: into the obstacle it collides; away from every face, a
+    taut path would not bend there (at any convex corner: were the leg strictly away from every
+    face there, the chord cutting the bend would be free). Nodes with fewer than two normals
+    (plates, clipped edges) are never screened."""
+    count = np.zeros(len(normals), dtype=np.int8)
+    pos = np.zeros(len(normals), dtype=np.int8)
+    neg = np.zeros(len(normals), dtype=np.int8)
+    for k in range(3):
+        n = normals[:, 3 * k : 3 * k + 3]
+        proj = n[:, 0] * direction[:, 0] + n[:, 1] * direction[:, 1] + n[:, 2] * direction[:, 2]
+        count += np.any(n != 0.0, axis=1)
         pos += proj > 0.0
         neg += proj < 0.0
     return (count < 2) | ((pos < count) & (neg < count))
@@ -180,7 +213,7 @@ def segments_hit_box_by_columns(a_m: np.ndarray, b_m: np.ndarray, lo_m: np.ndarr
 
 
 def _visible_pairs(
-    points_m: np.ndarray, sides: np.ndarray, node_edge: np.ndarray, checker: GridChecker,
+    points_m: np.ndarray, normals: np.ndarray, node_edge: np.ndarray, checker: GridChecker,
     max_length_m: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Visible, tangency-screened node pairs i < j (pairs on one edge are never needed: a
@@ -189,7 +222,7 @@ def _visible_pairs(
     loop is compiled (`_visibility_kernels`)."""
     limit = np.inf if max_length_m is None else float(max_length_m) ** 2
     return visible_pairs_kernel(
-        np.ascontiguousarray(points_m, dtype=float), np.ascontiguousarray(sides, dtype=float),
+        np.ascontiguousarray(points_m, dtype=float), np.ascontiguousarray(normals, dtype=float),
         np.ascontiguousarray(node_edge, dtype=np.int64), limit, len(checker.lo_m) > 0, checker.grid,
     )
 
@@ -203,6 +236,7 @@ class GraphNodes:
     node_edge: np.ndarray  # (N,)
     node_t: np.ndarray  # (N,)
     node_sides: np.ndarray  # (N, 3)
+    node_normals: np.ndarray  # (N, 9): the tangency screen's outward normals (`_useful_direction`)
 
 
 @functools.lru_cache(maxsize=8)
@@ -216,15 +250,17 @@ def graph_nodes(
     ee, et, es = _edge_nodes(edges, spacing_m, max_points_per_edge)
     reach = min(spacing_m, default_edge_spacing_m(world)) if gap_reach_m is None else gap_reach_m
     grid = slab_checker(world).grid if len(lo_c) else None  # the broad phase over exactly lo_c, hi_c
-    ge, gt, gs = _gap_nodes(edges, lo_c, hi_c, reach, grid)
+    prisms_from = (slab_checker(world).box_count,) if world.prisms else ()  # where the grid's prism pieces begin
+    ge, gt, gs = _gap_nodes(edges, lo_c, hi_c, reach, grid, *prisms_from)
     ee, et, es = np.concatenate([ee, ge]), np.concatenate([et, gt]), np.concatenate([es, gs])
     node_edge = np.concatenate([ce, ee])
     node_t = np.concatenate([ct, et])
     sides = np.concatenate([cs, es]).astype(float)
+    normals = np.concatenate([edges.corner_normals_all, edges.edge_normals_all[ee]]).reshape(-1, 9)
     points = np.concatenate([edges.corners_m, edges.points_m(ee, et)]).reshape(-1, 3)
     free = slab_checker(world).points_free(points) if len(lo_c) else np.ones(len(points), bool)
     free &= node_edge >= 0
-    return GraphNodes(edges, points[free], node_edge[free], node_t[free], sides[free])
+    return GraphNodes(edges, points[free], node_edge[free], node_t[free], sides[free], normals[free])
 
 
 @functools.lru_cache(maxsize=8)
@@ -239,13 +275,14 @@ def visibility_graph(
     max_pair_length_m: join only nodes this close (a sparser, faster, no longer exact graph)."""
     nodes = graph_nodes(world, spacing_m, max_points_per_edge, gap_reach_m)
     points, node_edge, sides = nodes.points_m, nodes.node_edge, nodes.node_sides
-    pi, pj = _visible_pairs(points, sides, node_edge, slab_checker(world), max_pair_length_m)
+    pi, pj = _visible_pairs(points, nodes.node_normals, node_edge, slab_checker(world), max_pair_length_m)
     lengths = np.linalg.norm(points[pj] - points[pi], axis=1)
     n = len(points)
     # csgraph treats explicit zeros as missing edges; coincident nodes are joined at ~0 cost.
     weights = np.maximum(lengths, 1e-12)
     matrix = coo_matrix((np.concatenate([weights, weights]), (np.concatenate([pi, pj]), np.concatenate([pj, pi]))), shape=(n, n)).tocsr()
-    return VisibilityGraph(nodes.edges, points, node_edge, nodes.node_t, sides, pi, pj, lengths, matrix)
+    return VisibilityGraph(nodes.edges, points, node_edge, nodes.node_t, sides, nodes.node_normals, pi, pj, lengths,
+                           matrix)
 
 
 def _endpoints(
@@ -317,7 +354,7 @@ def graph_search(
         nodes = graph_nodes(world, spacing, int(max_points_per_edge), gap_reach_m)
     limit = np.inf if max_pair_length_m is None else float(max_pair_length_m) ** 2
     order, pops = astar_path_kernel(
-        np.ascontiguousarray(nodes.points_m), np.ascontiguousarray(nodes.node_sides, dtype=float),
+        np.ascontiguousarray(nodes.points_m), np.ascontiguousarray(nodes.node_normals, dtype=float),
         np.ascontiguousarray(nodes.node_edge, dtype=np.int64), start, goal, limit, len(checker.lo_m) > 0, checker.grid,
         weight, None if termination is None else termination.deadline_s, max_pops,
     )
@@ -335,7 +372,7 @@ def _endpoint_links(graph: VisibilityGraph, point_m: np.ndarray, checker: GridCh
     """Indices of graph nodes visible from a free point (tangency-screened at the node)."""
     n = len(graph.points_m)
     a = np.repeat(point_m[None], n, axis=0)
-    useful = _useful_direction(graph.node_sides, a - graph.points_m)
+    useful = _useful_direction(graph.node_normals, a - graph.points_m)
     idx = np.flatnonzero(useful)
     if len(checker.lo_m) == 0 or len(idx) == 0:
         return idx
