@@ -477,7 +477,9 @@ def _run_import(args: argparse.Namespace) -> int:
     if not name.strip() or len(name) > LIMITS.name_chars:
         raise BadInput(f"--name: expected a name of 1..{LIMITS.name_chars} characters, got {len(name)}")
 
-    from arrt_mav.importers import HeightRule, MapOptions, import_map
+    from arrt_mav.importers.heights import HeightRule
+    from arrt_mav.importers.map_builder import MapOptions
+    from arrt_mav.importers.pipeline import import_map
 
     rule = (HeightRule.from_levels(args.default_levels, args.level_height) if args.default_levels
             else HeightRule(args.level_height, args.default_height or 10.0))

@@ -163,7 +163,7 @@ def _entries(name: str, polygon, z_min: float, z_max: float, comment: str | None
 
 def build_map(sources: list[SourceResult], options: MapOptions) -> ImportedMap:
     import shapely
-    from shapely.geometry import Point, box
+    from shapely.geometry import box
 
     footprints = [f for s in sources for f in s.footprints]
     if not footprints:
@@ -195,10 +195,12 @@ def build_map(sources: list[SourceResult], options: MapOptions) -> ImportedMap:
         lo, hi = options.bounds
         bounds_said = "given with --bounds"
     else:
-        extent = inside if inside is not None else shapely.union_all([p for _, pieces, _ in obstacles for p in pieces])
-        if extent.is_empty:
+        shapes = [inside] if inside is not None else [p for _, pieces, _ in obstacles for p in pieces]
+        if not shapes:
             raise SourceError(f"{', '.join(s.path for s in sources)}: no obstacle to import")
-        x0, y0, x1, y1 = extent.bounds
+        corners = shapely.bounds(shapes)
+        x0, y0 = corners[:, 0].min(), corners[:, 1].min()
+        x1, y1 = corners[:, 2].max(), corners[:, 3].max()
         m = options.margin_m
         top = max(tops) + m if tops else INCLUSION_CEILING_M
         lo, hi = (_r(x0 - m), _r(y0 - m), 0.0), (_r(x1 + m), _r(y1 + m), _r(top))
@@ -242,20 +244,28 @@ def _r(value: float) -> float:
 
 
 def _example_vehicle(result: ImportedMap, area) -> tuple[Vec3, Vec3]:
-    """A start on the ground near the south-west and a goal near the north-east, FREE_MARGIN_M from everything."""
+    """A start on the ground near the south-west and a goal near the north-east: the first points FREE_MARGIN_M
+    clear of every obstacle and of the bounds, walking in 1 m steps along the diagonal from each corner."""
     import shapely
-    from shapely.geometry import Point, Polygon
-    from shapely.ops import nearest_points
+    from shapely.geometry import Polygon
 
     lo, hi = result.bounds
-    taken = shapely.union_all([Polygon(p.outer, p.holes) for p in result.prisms]).buffer(FREE_MARGIN_M)
-    free = area.buffer(-FREE_MARGIN_M).difference(taken)
-    if free.is_empty:
-        raise SourceError(f"no free space inside the bounds {list(lo)}..{list(hi)} for a vehicle; widen them")
+    tree = shapely.STRtree([Polygon(p.outer, p.holes) for p in result.prisms])
+    inner = area.buffer(-FREE_MARGIN_M, join_style="mitre")
+    diagonal = math.hypot(hi[0] - lo[0], hi[1] - lo[1])
+    steps = np.linspace(0.0, 1.0, max(2, int(diagonal) + 1))
     goal_z = min(lo[2] + GOAL_ALT_M, (lo[2] + hi[2]) / 2)
     ends = []
-    for corner, z in (((lo[0], lo[1]), lo[2]), ((hi[0], hi[1]), goal_z)):
-        point = nearest_points(free, Point(corner))[0]
+    for (ax, ay), (bx, by), z in (((lo[0], lo[1]), (hi[0], hi[1]), lo[2]), ((hi[0], hi[1]), (lo[0], lo[1]), goal_z)):
+        points = shapely.points(np.stack([ax + (bx - ax) * steps, ay + (by - ay) * steps], axis=-1))
+        near = tree.query(points, predicate="dwithin", distance=FREE_MARGIN_M)  # (point index, obstacle index)
+        blocked = np.zeros(len(points), dtype=bool)
+        blocked[near[0]] = True
+        free = np.flatnonzero(~blocked & shapely.contains(inner, points))
+        if not len(free):
+            raise SourceError(f"no free point on the diagonal of the bounds {list(lo)}..{list(hi)} for the example "
+                              "vehicle; widen the bounds")
+        point = points[free[0]]
         ends.append((_r(point.x), _r(point.y), _r(z)))
     if math.dist(ends[0], ends[1]) < 1.0:
         ends[1] = (ends[1][0], ends[1][1], _r(hi[2] - FREE_MARGIN_M))
