@@ -10,7 +10,8 @@ import pytest
 from arrt_mav import broad_phase
 from arrt_mav.maps.hard import hard_case, hard_cases
 from arrt_mav.planners import visibility
-from arrt_mav.planners.edge_geometry import NODE_OFFSET_M, EdgeSet, box_edges, planning_box_arrays, slab_checker
+from arrt_mav.planners.checker import box_edges, planning_box_arrays, slab_checker
+from arrt_mav.planners.edge_geometry import NODE_OFFSET_M, EdgeSet
 from arrt_mav.world import Box, World
 
 

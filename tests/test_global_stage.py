@@ -45,7 +45,7 @@ def test_lazy_astar_reports_no_path_when_the_graph_is_apart():
 
 @pytest.mark.parametrize("world,start,goal", list(_pairs()))
 def test_sliding_the_lazy_paths_bends_keeps_it_free_and_no_longer(world, start, goal):
-    from arrt_mav.planners.edge_geometry import exact_checker
+    from arrt_mav.planners.checker import exact_checker
 
     raw = graph_path_m(world, start, goal, **COARSE)
     if raw is None:
@@ -58,7 +58,7 @@ def test_sliding_the_lazy_paths_bends_keeps_it_free_and_no_longer(world, start, 
 @pytest.mark.parametrize("world,start,goal", list(_pairs()))
 @pytest.mark.parametrize("weight", [1.02, 1.5])
 def test_weighted_astar_is_free_and_within_its_weight_of_the_shortest(world, start, goal, weight):
-    from arrt_mav.planners.edge_geometry import exact_checker
+    from arrt_mav.planners.checker import exact_checker
 
     shortest = graph_path_m(world, start, goal, **COARSE)
     weighted = graph_path_m(world, start, goal, weight=weight, **COARSE)
@@ -85,7 +85,7 @@ def test_whole_world_coarse_search_is_free_and_never_beats_the_certified_optimum
     """The dense-map branch (forced here on maps where inclusion would stay small): its path is
     free in the whole world as found, so it cannot be shorter than the certified optimum."""
     from arrt_mav.planners import global_stage
-    from arrt_mav.planners.edge_geometry import exact_checker
+    from arrt_mav.planners.checker import exact_checker
 
     case = hard.hard_case(name)
     world = World(case.bounds_min_m, case.bounds_max_m, case.boxes, case.clearance_m)

@@ -16,7 +16,7 @@ from arrt_mav.planners import registry  # noqa: E402
 from arrt_mav.planners.base import PlannerSettings, Problem  # noqa: E402
 from arrt_mav.planners.ompl_peers import PEERS, CostTrace, OmplSetup  # noqa: E402
 from arrt_mav.planners.checker import EdgeChecker  # noqa: E402
-from arrt_mav.planners.edge_geometry import planning_box_arrays  # noqa: E402
+from arrt_mav.planners.checker import planning_box_arrays  # noqa: E402
 from arrt_mav.world import Box, World, load_mission  # noqa: E402
 
 from planner_checks import MISSIONS, assert_valid_plan, paper_problems  # noqa: E402

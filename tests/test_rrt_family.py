@@ -13,7 +13,7 @@ from arrt_mav.planners import registry
 from arrt_mav.planners.base import PlannerSettings, Problem
 from arrt_mav.broad_phase import build_grid
 from arrt_mav.planners.checker import EdgeChecker
-from arrt_mav.planners.edge_geometry import planning_box_arrays
+from arrt_mav.planners.checker import planning_box_arrays
 from arrt_mav.planners.rrt_family import SamplingBudget, free_volume_m3, rewire_radius_m, rrt_star_gamma
 from arrt_mav.planners.tree_kernels import Forest, _add_vertex, _near, _nearest, _push_out, _reparent
 from arrt_mav.world import Box, World, load_mission

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from arrt_mav.collision import NumpyChecker, path_collision_free, segments_hit_boxes
 from arrt_mav.planners import registry
 from arrt_mav.planners.base import PlannerSettings, Problem, path_length_m
-from arrt_mav.planners.checker import PLANNING_MARGIN_M
-from arrt_mav.planners.edge_geometry import NODE_OFFSET_M, box_edges
+from arrt_mav.planners.checker import PLANNING_MARGIN_M, box_edges
+from arrt_mav.planners.edge_geometry import NODE_OFFSET_M
 from arrt_mav.planners.refine import refine_path
 from arrt_mav.planners.visibility import (
     VisibilityPlanner,

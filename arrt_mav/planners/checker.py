@@ -27,18 +27,15 @@ from functools import cached_property
 import numpy as np
 
 from arrt_mav.collision import GridChecker, cached_per_world, path_collision_free
+from arrt_mav.planners.edge_geometry import EdgeSet, build_box_edges, compute_planning_boxes, compute_planning_pieces
+from arrt_mav.planners.offsets import PLANNING_MARGIN_M
 from arrt_mav.world import World
-
-PLANNING_MARGIN_M = 1e-6
-"""ε: how far outside every clearance box each returned leg stays (at least)."""
 
 
 class WorldChecker:
     """Bounds, planning boxes with their broad phase, exact narrow phase and final check."""
 
     def __init__(self, world: World) -> None:
-        from arrt_mav.planners.edge_geometry import compute_planning_boxes, compute_planning_pieces
-
         self.world = world
         self.bounds_lo_m = np.asarray(world.bounds_min_m, dtype=float)
         self.bounds_hi_m = np.asarray(world.bounds_max_m, dtype=float)
@@ -51,8 +48,6 @@ class WorldChecker:
     def per_world_box(self) -> GridChecker:
         """The planning boxes unmerged (and the prisms' pieces): item m's obstacle is `owner[m]` in
         `World.obstacles`, box m is the world's box m (for code that names obstacles)."""
-        from arrt_mav.planners.edge_geometry import compute_planning_boxes, compute_planning_pieces
-
         if self.world.prisms:
             return GridChecker.of_pieces(compute_planning_pieces(self.world, merge=False), self.world)
         return GridChecker(*compute_planning_boxes(self.world, merge=False), self.bounds_lo_m, self.bounds_hi_m)
@@ -63,10 +58,8 @@ class WorldChecker:
         return GridChecker.of_world(self.world)
 
     @cached_property
-    def edges(self):
+    def edges(self) -> EdgeSet:
         """The offset edges of the planning boxes (`edge_geometry.EdgeSet`)."""
-        from arrt_mav.planners.edge_geometry import build_box_edges
-
         return build_box_edges(self.world, self.planning)
 
     def in_bounds(self, path_m: np.ndarray) -> bool:
@@ -95,6 +88,28 @@ class WorldChecker:
 def world_checker(world: World) -> WorldChecker:
     """The checker of a world, built once per world object."""
     return WorldChecker(world)
+
+
+def planning_box_arrays(world: World) -> tuple[np.ndarray, np.ndarray]:
+    """The boxes every planner plans against: (lo, hi), each (n, 3); built once per world
+    (`world_checker`), see `edge_geometry.compute_planning_boxes`."""
+    planning = world_checker(world).planning
+    return planning.lo_m, planning.hi_m
+
+
+def box_edges(world: World) -> EdgeSet:
+    """The offset edges of every planning box of `world`, built once per world."""
+    return world_checker(world).edges
+
+
+def slab_checker(world: World) -> GridChecker:
+    """The exact checker of a world's planning boxes (`collision.GridChecker`), one per world."""
+    return world_checker(world).planning
+
+
+def exact_checker(world: World) -> GridChecker:
+    """The exact checker of a world's clearance boxes (`collision.GridChecker`), one per world."""
+    return world_checker(world).exact
 
 
 class EdgeChecker:

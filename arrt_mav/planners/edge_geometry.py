@@ -55,10 +55,8 @@ from numba import njit
 
 from arrt_mav.collision import GridChecker
 from arrt_mav.planners import _edge_kernels as kernels
+from arrt_mav.planners.offsets import NODE_OFFSET_M, PLANNING_MARGIN_M
 from arrt_mav.world import World
-
-NODE_OFFSET_M = 1e-6
-"""How far outside the clearance box the edges used for bends sit (see the module notes)."""
 
 _DEGENERATE_M = 1e-12
 _NEWTON_COLLISION_TRIES = 3
@@ -140,20 +138,11 @@ class EdgeSet:
         return tuple(tuple(x) for x in incident)
 
 
-def planning_box_arrays(world: World) -> tuple[np.ndarray, np.ndarray]:
-    """The boxes every planner plans against: (lo, hi), each (n, 3); built once per world
-    (`checker.world_checker`), see `compute_planning_boxes`."""
-    from arrt_mav.planners.checker import world_checker
-
-    planning = world_checker(world).planning
-    return planning.lo_m, planning.hi_m
-
-
 def compute_planning_boxes(world: World, merge: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """The planning boxes of a world: (lo, hi), each (n, 3); `merge=False`: one per world box,
     in the world's order.
 
-    Each clearance box grows by `checker.PLANNING_MARGIN_M` (1e-6 m) on every side, so a
+    Each clearance box grows by `offsets.PLANNING_MARGIN_M` (1e-6 m) on every side, so a
     path free for these boxes keeps that margin from the clearance boxes and an independent
     checker can never call it touching (DESIGN.md §2). Boxes whose union is a box (the same
     extent in two axes, overlapping or touching in the third: a building cut into stacked
@@ -162,8 +151,6 @@ def compute_planning_boxes(world: World, merge: bool = True) -> tuple[np.ndarray
     face (but inside the map) is extended to it: a path threading such a sub-offset gap
     would be free only by a hair, so the planners treat the gap as closed. These boxes
     contain the world's, so whatever is free for them is free for `collision.NumpyChecker`."""
-    from arrt_mav.planners.checker import PLANNING_MARGIN_M
-
     lo, hi = world.box_arrays(world.clearance_m + PLANNING_MARGIN_M)
     if merge:
         lo, hi = coalesce_boxes(lo, hi)
@@ -179,7 +166,6 @@ def compute_planning_pieces(world: World, merge: bool = True):
     plus the margin, as convex pieces (`obstacle_pieces.ConvexPieces`); a roof or floor closer
     than NODE_OFFSET_M to the map's top or floor is extended to it, as for boxes."""
     from arrt_mav.obstacle_pieces import convex_pieces_of
-    from arrt_mav.planners.checker import PLANNING_MARGIN_M
 
     lo, hi = compute_planning_boxes(world, merge)
     pieces = convex_pieces_of(world, world.clearance_m + PLANNING_MARGIN_M, lo, hi)
@@ -297,13 +283,6 @@ def _box_corners_and_edges(
     return np.array(corners), np.array(sides), sorted(edges)
 
 
-def box_edges(world: World) -> EdgeSet:
-    """The offset edges of every planning box of `world`, built once per world."""
-    from arrt_mav.planners.checker import world_checker
-
-    return world_checker(world).edges
-
-
 _TEMPLATE_CACHE: list = []
 
 
@@ -415,7 +394,6 @@ def prism_edges(world: World, planning) -> tuple[np.ndarray, ...]:
     vertex of an obstacle, where the free space is locally convex. A vertical edge's normals are
     its two walls'; a roof (floor) edge's its wall's and up (down); a convex roof (floor) corner's
     its two walls' and up (down); any other corner only up (down), so it is never screened."""
-    from arrt_mav.planners.checker import PLANNING_MARGIN_M
     from arrt_mav.prism_geometry import offset_footprint, polygon_rings
 
     inflate = world.clearance_m + PLANNING_MARGIN_M + NODE_OFFSET_M
@@ -490,20 +468,6 @@ def _holding_item(points_xy: np.ndarray, lo_xy: np.ndarray, hi_xy: np.ndarray) -
     (an edge sits NODE_OFFSET_M outside its piece, so none holds it exactly)."""
     gap = np.maximum(np.maximum(lo_xy[None] - points_xy[:, None], points_xy[:, None] - hi_xy[None]), 0.0)
     return np.argmin(np.hypot(gap[..., 0], gap[..., 1]), axis=1)
-
-
-def slab_checker(world: World):
-    """The exact checker of a world's planning boxes (`collision.GridChecker`), one per world."""
-    from arrt_mav.planners.checker import world_checker
-
-    return world_checker(world).planning
-
-
-def exact_checker(world: World):
-    """The exact checker of a world's clearance boxes (`collision.GridChecker`), one per world."""
-    from arrt_mav.planners.checker import world_checker
-
-    return world_checker(world).exact
 
 
 # ------------------------------------------------------------------ 1-D exact minimiser

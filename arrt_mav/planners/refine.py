@@ -44,11 +44,10 @@ from arrt_mav.planners.edge_geometry import (
     drop_removable,
     leg_lengths_m,
     move_to_best_edges,
-    slab_checker,
     optimise_on_edges,
     shortcut_indices,
 )
-from arrt_mav.planners.checker import WorldChecker, world_checker as get_world_checker
+from arrt_mav.planners.checker import WorldChecker, slab_checker, world_checker as get_world_checker
 from arrt_mav.planners.termination import Termination
 from arrt_mav.world import World
 

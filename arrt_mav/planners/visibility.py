@@ -48,18 +48,9 @@ from arrt_mav.planners._gap_kernels import gap_nodes as gap_nodes_kernel
 from arrt_mav.planners._visibility_kernels import astar_path as astar_path_kernel
 from arrt_mav.planners._visibility_kernels import visible_pairs as visible_pairs_kernel
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
-from arrt_mav.planners.checker import WorldChecker
+from arrt_mav.planners.checker import WorldChecker, box_edges, exact_checker, planning_box_arrays, slab_checker
 from arrt_mav.planners.finish import problem_checker
-from arrt_mav.planners.edge_geometry import (
-    NODE_OFFSET_M,
-    EdgeBends,
-    EdgeSet,
-    box_edges,
-    exact_checker,
-    optimise_on_edges,
-    planning_box_arrays,
-    slab_checker,
-)
+from arrt_mav.planners.edge_geometry import NODE_OFFSET_M, EdgeBends, EdgeSet, optimise_on_edges
 from arrt_mav.planners.registry import register
 from arrt_mav.planners.termination import Termination
 from arrt_mav.world import World
