@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from arrt_mav.metaheuristics import exgwo_update, gwo_update, igwo_update
-from arrt_mav.metaheuristics.update_rules import UPDATE_RULES
+from arrt_mav.metaheuristics.variants import UPDATE_RULES
 
 
 @pytest.mark.parametrize("variant", sorted(UPDATE_RULES))
@@ -24,3 +24,22 @@ def test_a_rule_is_its_variant_on_the_ranked_pack_in_the_callers_order(variant: 
         expected = np.empty_like(ranked)
         expected[order] = ranked
     np.testing.assert_array_equal(got, expected)
+
+
+def test_one_table_names_every_variant_and_the_planners_follow_it():
+    from arrt_mav.metaheuristics.variants import OPTIMIZERS, RULE_VARIANTS, VARIANTS
+    from arrt_mav.planners import registry
+
+    assert set(OPTIMIZERS) == set(VARIANTS) and set(UPDATE_RULES) == set(RULE_VARIANTS)
+    names = set(registry.available())
+    assert set(VARIANTS) <= names  # a waypoint planner per optimiser
+    assert {n for n in names if n.startswith("adapted-rrt-")} == {f"adapted-rrt-{v}" for v in RULE_VARIANTS}
+
+
+@pytest.mark.parametrize("variant", sorted(UPDATE_RULES))
+def test_a_rule_variant_has_the_optimisers_default_schedule(variant):
+    from arrt_mav.metaheuristics.variants import VARIANTS
+
+    row = VARIANTS[variant]
+    assert row.optimizer().a_schedule == row.a_schedule
+    assert hasattr(row.optimizer(), "mean_of") == row.reads_mean_of

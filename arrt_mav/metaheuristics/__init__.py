@@ -7,17 +7,20 @@ The modules move numpy vectors and know nothing of paths or obstacles:
   their optimisers.
 - ``pso``, ``woa``, ``iba``: the baselines the paper compares, written from their own papers.
 - ``base``: the :class:`Optimizer` protocol, :class:`MinimizeResult`, the one ``minimize``
-  loop every optimiser here shares (:class:`PopulationOptimizer` driving a :class:`Search`)
-  and the ``OPTIMIZERS`` registry.
+  loop every optimiser here shares (:class:`PopulationOptimizer` driving a :class:`Search`).
+- ``update_rules``: the grey wolves' one-step rules behind one signature.
+- ``variants``: every variant in one table (``VARIANTS``; ``OPTIMIZERS``, ``UPDATE_RULES`` by
+  name): where a new optimiser plugs in.
 """
 
-from .base import OPTIMIZERS, MinimizeResult, Objective, Optimizer
+from .base import MinimizeResult, Objective, Optimizer
 from .exgwo import ExGWOOptimizer, exgwo_update
 from .gwo import GWOOptimizer, encircle, gwo_update, select_leaders
 from .iba import IBAOptimizer
 from .igwo import IGWOOptimizer, igwo_update
 from .pso import PSOOptimizer
 from .schedules import A_SCHEDULES, linear_a, quadratic_a
+from .variants import OPTIMIZERS, UPDATE_RULES, VARIANTS, Variant
 from .woa import WOAOptimizer, woa_update
 
 __all__ = [
@@ -31,6 +34,9 @@ __all__ = [
     "Objective",
     "Optimizer",
     "PSOOptimizer",
+    "UPDATE_RULES",
+    "VARIANTS",
+    "Variant",
     "WOAOptimizer",
     "encircle",
     "exgwo_update",

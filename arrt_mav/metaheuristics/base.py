@@ -1,4 +1,4 @@
-"""The box-bounded minimiser interface shared by every optimiser, and its registry.
+"""The box-bounded minimiser interface shared by every optimiser.
 
 An :class:`Optimizer` minimises a vectorised objective over a box ``lower <= x <= upper``:
 
@@ -17,21 +17,18 @@ Every optimiser here is a :class:`PopulationOptimizer`: its ``minimize`` is the 
 loop (draw, evaluate, then per iteration propose, clip, evaluate, keep the best so far) and
 the algorithm supplies only a :class:`Search`, its per-iteration update and state.
 
-``OPTIMIZERS`` maps a name to a factory of an optimiser with its default parameters
-(Table 6 of Kiani et al. 2021 where the paper gives them).
+The optimisers by name (``OPTIMIZERS``) are rows of one table, :mod:`.variants`.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from importlib import import_module
 from typing import Callable, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 __all__ = [
-    "OPTIMIZERS",
     "MinimizeResult",
     "Objective",
     "Optimizer",
@@ -218,22 +215,3 @@ class PopulationOptimizer(ABC):
             convergence.append(best_f)
         return MinimizeResult(best, best_f, tuple(convergence))
 
-
-def _lazy(module: str, cls: str) -> Callable[[], Optimizer]:
-    """A factory of ``cls`` from ``module``, imported on first call (it imports this module)."""
-
-    def factory() -> Optimizer:
-        optimizer: Optimizer = getattr(import_module(f".{module}", __package__), cls)()
-        return optimizer
-
-    return factory
-
-
-OPTIMIZERS: dict[str, Callable[[], Optimizer]] = {
-    "gwo": _lazy("gwo", "GWOOptimizer"),
-    "igwo": _lazy("igwo", "IGWOOptimizer"),
-    "exgwo": _lazy("exgwo", "ExGWOOptimizer"),
-    "pso": _lazy("pso", "PSOOptimizer"),
-    "woa": _lazy("woa", "WOAOptimizer"),
-    "iba": _lazy("iba", "IBAOptimizer"),
-}

@@ -1,5 +1,5 @@
-"""The grey-wolf update rules behind one signature, by variant name: the seam through which a
-caller that runs its own loop (Adapted-RRT moves step lengths, not waypoints) takes a rule.
+"""The grey-wolf update rules behind one signature: what a caller that runs its own loop
+(Adapted-RRT moves step lengths, not waypoints) takes from a row of :mod:`.variants`.
 
 A rule maps (positions (n, d), fitness (n,), leaders (3, d) best first, a, rng, mean_of) to
 the new positions (n, d), in the input's row order. I-GWO and Ex-GWO rank the pack
@@ -41,5 +41,3 @@ def exgwo_rule(positions, fitness, leaders, a, rng, mean_of="new"):
     """Eqs. 16-18 behind alpha, beta and delta."""
     return _ranked(lambda ranked: exgwo_update(ranked, leaders, a, rng, mean_of), positions, fitness)
 
-
-UPDATE_RULES: dict[str, UpdateRule] = {"gwo": gwo_rule, "igwo": igwo_rule, "exgwo": exgwo_rule}

@@ -48,8 +48,8 @@ import numpy as np
 
 from arrt_mav.metaheuristics.gwo import select_leaders
 from arrt_mav.metaheuristics.igwo import check_mean_of
-from arrt_mav.metaheuristics.update_rules import UPDATE_RULES
 from arrt_mav.metaheuristics.schedules import A_SCHEDULES
+from arrt_mav.metaheuristics.variants import RULE_VARIANTS, UPDATE_RULES, VARIANTS
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, path_length_m
 from arrt_mav.planners.checker import WorldChecker
 from arrt_mav.planners.finish import finish_plan, problem_checker
@@ -63,7 +63,6 @@ STEP_MAX_R = 2.0
 BETA_DEG = 15.0
 REFINE_CANDIDATES = 4
 REFINE_BESIDE_COARSE = 1  # the method's candidates refined beside a coarse global path (refine is the cost on big maps)
-DEFAULT_A_SCHEDULE = {"gwo": "linear", "igwo": "quadratic", "exgwo": "linear"}
 ANGLE_READINGS = ("drawn", "optimised")
 # Measured in --paper mode on the paper's 12 cases (docs/benchmarks.md): optimised angles are better
 # for GWO and Ex-GWO, drawn ones for I-GWO; a tie on the hard maps.
@@ -88,7 +87,7 @@ class AdaptedRrtOptions:
     @classmethod
     def from_settings(cls, variant: str, settings: PlannerSettings) -> "AdaptedRrtOptions":
         raw = dict(settings.options)
-        schedule = raw.pop("a_schedule", DEFAULT_A_SCHEDULE[variant])
+        schedule = raw.pop("a_schedule", VARIANTS[variant].a_schedule)
         if schedule not in A_SCHEDULES:
             raise ValueError(f"a_schedule must be one of {sorted(A_SCHEDULES)}, got {schedule!r}")
         raw.setdefault("angles", DEFAULT_ANGLES[variant])
@@ -164,8 +163,8 @@ class _Archive:
 
 class AdaptedRrt:
     def __init__(self, variant: str) -> None:
-        if variant not in DEFAULT_A_SCHEDULE:
-            raise ValueError(f"variant must be one of {sorted(DEFAULT_A_SCHEDULE)}, got {variant!r}")
+        if variant not in RULE_VARIANTS:
+            raise ValueError(f"variant must be one of {sorted(RULE_VARIANTS)}, got {variant!r}")
         self.variant = variant
         self.name = f"adapted-rrt-{variant}"
 
@@ -288,6 +287,6 @@ class StraightMended:
         )
 
 
-for _variant in DEFAULT_A_SCHEDULE:
+for _variant in RULE_VARIANTS:
     register(f"adapted-rrt-{_variant}", lambda v=_variant: AdaptedRrt(v))
 register("straight-mended", StraightMended)

@@ -22,7 +22,8 @@ import math
 
 import numpy as np
 
-from arrt_mav.metaheuristics.base import OPTIMIZERS, Optimizer
+from arrt_mav.metaheuristics.base import Optimizer
+from arrt_mav.metaheuristics.variants import OPTIMIZERS, VARIANTS
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path
 from arrt_mav.planners.checker import WorldChecker
 from arrt_mav.planners.finish import finish_plan, problem_checker
@@ -134,7 +135,7 @@ class WaypointMetaheuristic:
 
     def optimizer(self, settings: PlannerSettings) -> Optimizer:
         options = dict(settings.options)
-        mean_of = options.pop("mean_of", None) if self.name in ("igwo", "exgwo") else None  # Eqs. 15 / 18 reading
+        mean_of = options.pop("mean_of", None) if VARIANTS[self.name].reads_mean_of else None  # Eqs. 15 / 18 reading
         if options:
             raise ValueError(f"{self.name} takes no options but igwo/exgwo's mean_of, got {sorted(options)}")
         optimizer = OPTIMIZERS[self.name]()
@@ -165,5 +166,5 @@ class WaypointMetaheuristic:
         return finish_plan(problem, settings, candidates, convergence, termination, stats, checker)
 
 
-for _name in ("gwo", "igwo", "exgwo", "pso", "woa", "iba"):
+for _name in VARIANTS:
     register(_name, lambda n=_name: WaypointMetaheuristic(n))
