@@ -1,10 +1,12 @@
 """Broad phase for the obstacles: a uniform grid over the (inflated) convex pieces, in numba arrays.
 
-The grid's items are convex pieces (`obstacle_pieces.py`): a bounding box lo-hi, intersected
-with the item's vertical half-planes `planes[plane_start[i]:plane_start[i + 1]]` (nx x + ny y <= c).
-A box is an item with no half-planes, so on a map of boxes every test is the slab test alone,
-with the same arithmetic as before prisms existed; a prism's piece adds a clip of the slab
-interval by each half-plane (`seg_hits_item`, `point_in_item`), still exact and closed.
+The grid's items are closed convex polyhedra (`obstacle_pieces.py`): a bounding box lo-hi,
+intersected with the item's half-spaces `planes[plane_start[i]:plane_start[i + 1]]`
+(nx x + ny y + nz z <= c). A box is an item with no further half-spaces (its bounding box is its
+six planes), so on a map of boxes every test is the slab test alone, with the same arithmetic as
+before other shapes existed; a prism's convex piece adds a clip of the slab interval by each of
+its walls (`seg_hits_item`, `point_in_item`), still exact and closed. Any other convex shape
+plugs in the same way (half-spaces in any direction), without touching a planner or a kernel.
 
 Every point and segment check of the planners and of `refine` goes through these kernels, so
 a check looks only at the boxes registered in the grid cells it passes, not at every box:
@@ -57,14 +59,14 @@ BoxGrid = namedtuple(
 def build_grid(lo_m: np.ndarray, hi_m: np.ndarray, bounds_lo_m: np.ndarray, bounds_hi_m: np.ndarray,
                plane_start: np.ndarray | None = None, planes: np.ndarray | None = None) -> BoxGrid:
     """The grid of closed items lo/hi (M, 3) over the map bounds (and every item); `plane_start` (M + 1,)
-    and `planes` (P, 3): the items' half-planes (module notes), none by default (boxes)."""
+    and `planes` (P, 4): the items' half-spaces (module notes), none by default (boxes)."""
     lo = np.ascontiguousarray(lo_m, dtype=float).reshape(-1, 3)
     hi = np.ascontiguousarray(hi_m, dtype=float).reshape(-1, 3)
     m = len(lo)
     if plane_start is None:
-        plane_start, planes = np.zeros(m + 1, dtype=np.int64), np.zeros((0, 3))
+        plane_start, planes = np.zeros(m + 1, dtype=np.int64), np.zeros((0, 4))
     plane_start = np.ascontiguousarray(plane_start, dtype=np.int64)
-    planes = np.ascontiguousarray(planes, dtype=float).reshape(-1, 3)
+    planes = np.ascontiguousarray(planes, dtype=float).reshape(-1, 4)
     origin = np.asarray(bounds_lo_m, dtype=float).copy()
     top = np.asarray(bounds_hi_m, dtype=float).copy()
     if m:
@@ -167,7 +169,7 @@ def point_in_box(p, lo, hi) -> bool:
 @njit(cache=True, inline="always")
 def seg_hits_item(a, b, g, item) -> bool:
     """Closed segment a-b vs grid item `item`: the slab test on its bounding box, then (a prism's
-    piece) the slab interval clipped by each half-plane n.(x, y) <= c (Liang-Barsky again)."""
+    piece) the slab interval clipped by each half-space n.p <= c (Liang-Barsky again)."""
     p0, p1 = g.plane_start[item], g.plane_start[item + 1]
     if p0 == p1:
         return seg_hits_box(a, b, g.lo[item], g.hi[item])
@@ -188,9 +190,9 @@ def seg_hits_item(a, b, g, item) -> bool:
             if t_in > t_out:
                 return False
     for k in range(p0, p1):
-        nx, ny, c = g.planes[k, 0], g.planes[k, 1], g.planes[k, 2]
-        f0 = nx * a[0] + ny * a[1] - c  # <= 0 inside
-        df = nx * (b[0] - a[0]) + ny * (b[1] - a[1])
+        nx, ny, nz, c = g.planes[k, 0], g.planes[k, 1], g.planes[k, 2], g.planes[k, 3]
+        f0 = nx * a[0] + ny * a[1] + nz * a[2] - c  # <= 0 inside
+        df = nx * (b[0] - a[0]) + ny * (b[1] - a[1]) + nz * (b[2] - a[2])
         if df == 0.0:
             if f0 > 0.0:
                 return False
@@ -205,11 +207,11 @@ def seg_hits_item(a, b, g, item) -> bool:
 
 @njit(cache=True, inline="always")
 def point_in_item(p, g, item) -> bool:
-    """Closed point-in-item test: the bounding box, then every half-plane."""
+    """Closed point-in-item test: the bounding box, then every half-space."""
     if not point_in_box(p, g.lo[item], g.hi[item]):
         return False
     for k in range(g.plane_start[item], g.plane_start[item + 1]):
-        if g.planes[k, 0] * p[0] + g.planes[k, 1] * p[1] > g.planes[k, 2]:
+        if g.planes[k, 0] * p[0] + g.planes[k, 1] * p[1] + g.planes[k, 2] * p[2] > g.planes[k, 3]:
             return False
     return True
 

@@ -153,6 +153,17 @@ class _PrismFootprints:
             out[near[hit], k] = True
         return out
 
+    def distances_m(self, points: np.ndarray) -> np.ndarray:
+        """(N, K): the Euclidean distance from point n to the inflated prism k (0 inside). A prism is
+        a footprint times a height interval, so the squared distance is the sum of the footprint's
+        (GEOS, 2D) and the interval's."""
+        out = np.empty((len(points), len(self.polygons)))
+        for k, polygon in enumerate(self.polygons):
+            across = shapely.distance(polygon, shapely.points(points[:, :2]))
+            below_above = np.maximum(np.maximum(self.z0[k] - points[:, 2], points[:, 2] - self.z1[k]), 0.0)
+            out[:, k] = np.hypot(across, below_above)
+        return out
+
     def points_inside(self, points: np.ndarray) -> np.ndarray:
         """bool (N, K): point n lies in the closed inflated prism k."""
         out = np.zeros((len(points), len(self.polygons)), dtype=bool)
@@ -197,6 +208,20 @@ class NumpyChecker:
         a = np.asarray(a_m, dtype=float).reshape(-1, 3)
         b = np.asarray(b_m, dtype=float).reshape(-1, 3)
         return np.concatenate([boxes.reshape(len(a), -1), self._prisms.hits(a, b)], axis=1)
+
+    def distances_m(self, points_m: np.ndarray) -> np.ndarray:
+        """(N,): the Euclidean distance from each point to the nearest inflated obstacle (0 inside one,
+        inf on an empty map), exact: per box the norm of the per-axis gaps, per prism `_PrismFootprints`."""
+        p = np.asarray(points_m, dtype=float).reshape(-1, 3)
+        out = np.full(len(p), np.inf)
+        rows = max(1, SLAB_CHUNK_ELEMENTS // max(len(self.lo_m), 1))
+        for start in range(0, len(p) if len(self.lo_m) else 0, rows):
+            chunk = p[start : start + rows, None, :]
+            gap = np.maximum(np.maximum(self.lo_m[None] - chunk, chunk - self.hi_m[None]), 0.0)
+            out[start : start + rows] = np.sqrt((gap * gap).sum(axis=2)).min(axis=1)
+        if self._prisms is not None and len(p):
+            out = np.minimum(out, self._prisms.distances_m(p).min(axis=1))
+        return out
 
     def point_free(self, point_m: np.ndarray) -> bool:
         points = np.atleast_2d(np.asarray(point_m, dtype=float))

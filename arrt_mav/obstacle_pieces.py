@@ -1,9 +1,11 @@
 """Every obstacle of a world as closed convex pieces: the one form the checkers and kernels test.
 
-A piece is an axis-aligned bounding box (lo, hi) intersected with a list of vertical half-planes
-nx x + ny y <= c. A box is one piece with no half-planes (its six slab planes are the bounding
-box itself); a prism is the convex pieces of its inflated footprint (`prism_geometry`), each with
-the prism's inflated z slab and one half-plane per piece edge. Pieces are closed, so touching a
+A piece is an axis-aligned bounding box (lo, hi) intersected with a list of half-spaces
+nx x + ny y + nz z <= c. A box is one piece with no half-spaces beyond its bounding box (its six
+slab planes); a prism is the convex pieces of its inflated footprint (`prism_geometry`), each with
+the prism's inflated z slab and one vertical half-space per piece edge (nz = 0). Another convex
+shape would be its bounding box and its face planes: the broad phase and every kernel take
+pieces, never shapes. Pieces are closed, so touching a
 piece is a collision, as for boxes, and the union of a prism's pieces is exactly its inflated
 footprint between its inflated heights: no bounding-box hull anywhere.
 
@@ -27,8 +29,8 @@ from arrt_mav.world import Prism, World
 class ConvexPieces:
     lo_m: np.ndarray  # (M, 3) bounding box of each piece
     hi_m: np.ndarray  # (M, 3)
-    plane_start: np.ndarray  # (M + 1,) int64: piece i's half-planes are planes[plane_start[i]:plane_start[i + 1]]
-    planes: np.ndarray  # (P, 3): nx, ny, c (outward unit normal, nx x + ny y <= c inside)
+    plane_start: np.ndarray  # (M + 1,) int64: piece i's half-spaces are planes[plane_start[i]:plane_start[i + 1]]
+    planes: np.ndarray  # (P, 4): nx, ny, nz, c (outward unit normal, n.p <= c inside)
     owner: np.ndarray  # (M,) int64: index in World.obstacles
     box_count: int  # pieces [0, box_count) are boxes (no half-planes), the rest prisms' pieces
 
@@ -36,9 +38,6 @@ class ConvexPieces:
     def count(self) -> int:
         return len(self.lo_m)
 
-    @property
-    def has_planes(self) -> bool:
-        return len(self.planes) > 0
 
 
 @functools.lru_cache(maxsize=65536)
@@ -55,9 +54,9 @@ def prism_piece_arrays(prism: Prism, inflate_m: float) -> tuple[np.ndarray, np.n
     lo_xy, hi_xy = np.minimum.reduceat(vertices, first), np.maximum.reduceat(vertices, first)
     lo = np.column_stack([lo_xy, np.full(len(pieces), z0)])
     hi = np.column_stack([hi_xy, np.full(len(pieces), z1)])
-    planes = half_planes(vertices, first, sizes)
-    ends = np.cumsum(planes[1])
-    out = lo, hi, np.split(planes[0], ends[:-1]), pieces
+    rows, counts = half_planes(vertices, first, sizes)
+    spaces = np.column_stack([rows[:, :2], np.zeros(len(rows)), rows[:, 2]])  # vertical: nz = 0
+    out = lo, hi, np.split(spaces, np.cumsum(counts)[:-1]), pieces
     for array in (lo, hi, *out[2], *pieces):
         array.flags.writeable = False
     return out
@@ -77,7 +76,7 @@ def convex_pieces_of(
     owner = [np.arange(len(box_lo), dtype=np.int64) if box_owner is None else np.asarray(box_owner, dtype=np.int64)]
     lo, hi = [box_lo], [box_hi]
     counts = [np.zeros(len(box_lo), dtype=np.int64)]
-    planes: list[np.ndarray] = [np.zeros((0, 3))]
+    planes: list[np.ndarray] = [np.zeros((0, 4))]
     for k, prism in enumerate(world.prisms):
         p_lo, p_hi, p_planes, _ = prism_piece_arrays(prism, inflate_m)
         lo.append(p_lo)
@@ -92,15 +91,3 @@ def convex_pieces_of(
         np.concatenate(owner), len(box_lo),
     )
 
-
-def points_in_pieces(points_m: np.ndarray, pieces: ConvexPieces) -> np.ndarray:
-    """Closed point-in-piece test, numpy: points (N, 3) -> bool (N, M)."""
-    p = np.asarray(points_m, dtype=float).reshape(-1, 3)
-    inside = np.all((p[:, None, :] >= pieces.lo_m[None]) & (p[:, None, :] <= pieces.hi_m[None]), axis=2)
-    if pieces.has_planes:
-        piece_of_plane = np.repeat(np.arange(pieces.count), np.diff(pieces.plane_start))
-        value = p[:, 0, None] * pieces.planes[None, :, 0] + p[:, 1, None] * pieces.planes[None, :, 1] - pieces.planes[None, :, 2]
-        outside = np.zeros_like(inside)
-        np.logical_or.at(outside, (slice(None), piece_of_plane), (value > 0.0))
-        inside &= ~outside
-    return inside

@@ -18,15 +18,21 @@ and to `refine`.
 
 It is cached per world object (`collision.cached_per_world`): building the grid, the edges
 and FCL's tree is per map, not per vehicle.
+
+The interface a planner codes against is `ValidityChecker` (below): `is_valid`, `check_motion`,
+their batch forms and `distances_m`, with `grid` for the compiled kernels. Boxes and prisms
+reach it the same way, as convex pieces (`obstacle_pieces.py`).
 """
 
 from __future__ import annotations
 
 from functools import cached_property
+from typing import Protocol
 
 import numpy as np
 
-from arrt_mav.collision import GridChecker, cached_per_world, path_collision_free
+from arrt_mav.broad_phase import BoxGrid
+from arrt_mav.collision import GridChecker, cached_per_world, numpy_checker, path_collision_free
 from arrt_mav.planners.edge_geometry import EdgeSet, build_box_edges, compute_planning_boxes, compute_planning_pieces
 from arrt_mav.planners.offsets import PLANNING_MARGIN_M
 from arrt_mav.world import World
@@ -82,6 +88,65 @@ class WorldChecker:
         """Both independent checkers (numpy slabs over every box, FCL) and the bounds, on the
         clearance boxes inflated by half the margin."""
         return path_collision_free(self.world, path_m, clearance_m=self.world.clearance_m + PLANNING_MARGIN_M / 2)
+
+    # --------------------------------------------------- the ValidityChecker interface
+
+    @property
+    def grid(self) -> BoxGrid:
+        """The compiled kernels' view of the planning obstacles: convex pieces in the broad phase."""
+        return self.planning.grid
+
+    def is_valid(self, point_m: np.ndarray) -> bool:
+        return self.in_bounds(point_m) and self.planning.point_free(point_m)
+
+    def are_valid(self, points_m: np.ndarray) -> np.ndarray:
+        points = np.asarray(points_m, dtype=float).reshape(-1, 3)
+        inside = np.all((points >= self.bounds_lo_m - 1e-9) & (points <= self.bounds_hi_m + 1e-9), axis=1)
+        return inside & self.planning.points_free(points)
+
+    def check_motion(self, a_m: np.ndarray, b_m: np.ndarray) -> bool:
+        return bool(self.check_motions(np.reshape(a_m, (1, 3)), np.reshape(b_m, (1, 3)))[0])
+
+    def check_motions(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+        """The bounds are a box: a segment between two points inside lies inside."""
+        a = np.asarray(a_m, dtype=float).reshape(-1, 3)
+        b = np.asarray(b_m, dtype=float).reshape(-1, 3)
+        ok = self.are_valid(a) & self.are_valid(b)
+        if ok.any():
+            ok[ok] = self.planning.segments_free(a[ok], b[ok])
+        return ok
+
+    def distances_m(self, points_m: np.ndarray) -> np.ndarray:
+        """Exact distance to the nearest clearance obstacle (`collision.NumpyChecker.distances_m`):
+        what the ε margin and the clearance are measured against."""
+        return numpy_checker(self.world).distances_m(points_m)
+
+
+class ValidityChecker(Protocol):
+    """What a planner may ask of a map: OMPL's state validity checker and motion validator in one,
+    for single points and segments and batches of them, plus the distance to the nearest obstacle.
+    `WorldChecker` is the implementation; the compiled kernels reach the same planning obstacles
+    through `grid` (`broad_phase.BoxGrid`: every obstacle as closed convex pieces, a box being the
+    case of its six slab planes). A new obstacle shape plugs in as convex pieces
+    (`obstacle_pieces.py`) and edges to bend on (`edge_geometry`), not in any planner.
+
+    - `is_valid(p)`: p inside the bounds and outside every planning obstacle (clearance + ε, closed);
+    - `check_motion(a, b)`: both ends valid and the segment a-b touches no planning obstacle;
+    - `are_valid(points)`, `check_motions(a, b)`: the same for (N, 3) rows, bool (N,);
+    - `distances_m(points)`: Euclidean distance to the nearest clearance obstacle (no ε), 0 inside."""
+
+    @property
+    def grid(self) -> BoxGrid: ...
+
+    def is_valid(self, point_m: np.ndarray) -> bool: ...
+
+    def are_valid(self, points_m: np.ndarray) -> np.ndarray: ...
+
+    def check_motion(self, a_m: np.ndarray, b_m: np.ndarray) -> bool: ...
+
+    def check_motions(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray: ...
+
+    def distances_m(self, points_m: np.ndarray) -> np.ndarray: ...
 
 
 @cached_per_world
