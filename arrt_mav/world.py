@@ -107,7 +107,7 @@ class Prism:
 
     def contains(self, point_m: np.ndarray, inflate_m: float = 0.0) -> bool:
         """The closed prism, inflated by `inflate_m` (mitred, `prism_geometry.offset_footprint`), holds the point."""
-        from arrt_mav.prism_geometry import footprint_covers
+        from arrt_mav.prism_geometry import footprint_covers  # shapely loads only for maps with prisms
 
         p = np.asarray(point_m, dtype=float)
         if not self.z_min_m - inflate_m <= p[2] <= self.z_max_m + inflate_m:
@@ -332,7 +332,7 @@ def _parse_box(entry: dict, where: _Where, name_field: str, i: int) -> Box:
 
 def _parse_ring(value: Any, where: _Where, field_name: str) -> Ring:
     """[[x, y], ...] in metres, each within LIMITS.coordinate_m; repeated and closing vertices dropped."""
-    from arrt_mav.prism_geometry import distinct_ring
+    from arrt_mav.prism_geometry import distinct_ring  # shapely loads only for maps with prisms
 
     if not isinstance(value, list):
         raise where.fail(field_name, f"expected a list of [x, y] vertices, got {excerpt(value)}")

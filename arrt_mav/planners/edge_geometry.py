@@ -56,6 +56,8 @@ from numba import njit
 from arrt_mav.collision import GridChecker
 from arrt_mav.planners import _edge_kernels as kernels
 from arrt_mav.planners.offsets import NODE_OFFSET_M, PLANNING_MARGIN_M
+from arrt_mav.obstacle_pieces import convex_pieces_of
+from arrt_mav.prism_geometry import offset_footprint, polygon_rings
 from arrt_mav.world import World
 
 _DEGENERATE_M = 1e-12
@@ -165,7 +167,6 @@ def compute_planning_pieces(world: World, merge: bool = True):
     """The planning boxes (`compute_planning_boxes`) and the world's prisms inflated by the clearance
     plus the margin, as convex pieces (`obstacle_pieces.ConvexPieces`); a roof or floor closer
     than NODE_OFFSET_M to the map's top or floor is extended to it, as for boxes."""
-    from arrt_mav.obstacle_pieces import convex_pieces_of
 
     lo, hi = compute_planning_boxes(world, merge)
     pieces = convex_pieces_of(world, world.clearance_m + PLANNING_MARGIN_M, lo, hi)
@@ -394,7 +395,6 @@ def prism_edges(world: World, planning) -> tuple[np.ndarray, ...]:
     vertex of an obstacle, where the free space is locally convex. A vertical edge's normals are
     its two walls'; a roof (floor) edge's its wall's and up (down); a convex roof (floor) corner's
     its two walls' and up (down); any other corner only up (down), so it is never screened."""
-    from arrt_mav.prism_geometry import offset_footprint, polygon_rings
 
     inflate = world.clearance_m + PLANNING_MARGIN_M + NODE_OFFSET_M
     bounds_lo = np.asarray(world.bounds_min_m, dtype=float)
