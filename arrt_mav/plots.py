@@ -77,10 +77,13 @@ def _new_3d_axes() -> Axes:
     return fig.add_subplot(1, 1, 1, projection="3d")
 
 
-def prism_faces_m(prism) -> list[np.ndarray]:
+def prism_faces_m(prism, z_range_m: tuple[float, float] | None = None) -> list[np.ndarray]:
     """The faces of a prism: one wall quad per edge of every ring (holes too), the floor and the roof
-    (a roof with holes is drawn as its outer ring's polygon with the courtyard walls inside it)."""
+    (a roof with holes is drawn as its outer ring's polygon with the courtyard walls inside it);
+    `z_range_m`: heights to clip to (the map's)."""
     z0, z1 = prism.z_min_m, prism.z_max_m
+    if z_range_m is not None:
+        z0, z1 = max(z0, z_range_m[0]), min(z1, z_range_m[1])
     faces = []
     for ring in (prism.polygon_m, *prism.holes_m):
         xy = np.asarray(ring, dtype=float)
@@ -94,7 +97,8 @@ def prism_faces_m(prism) -> list[np.ndarray]:
 def plot_world_3d(world: World, ax: Axes) -> Axes:
     """Obstacles as translucent cuboids and prisms, and the map bounds as the axis limits."""
     faces = [face for box in world.boxes for face in box_faces_m(box)]
-    faces += [face for prism in world.prisms for face in prism_faces_m(prism)]
+    z_range = (float(world.bounds_min_m[2]), float(world.bounds_max_m[2]))
+    faces += [face for prism in world.prisms if prism.z_min_m <= z_range[1] for face in prism_faces_m(prism, z_range)]
     if faces:
         ax.add_collection3d(
             Poly3DCollection(faces, facecolors=OBSTACLE_FACE_RGBA, edgecolors=OBSTACLE_EDGE_RGBA, linewidths=0.6)

@@ -45,6 +45,7 @@ from arrt_mav.planners.finish import finish_plan, problem_checker
 from arrt_mav.planners.registry import register
 from arrt_mav.planners.termination import Termination
 from arrt_mav.planners.tree_kernels import COST_EPS_M, Forest, GrowingTree, bidirectional_block, rrt_star_block
+from arrt_mav.prism_geometry import signed_area_m2
 from arrt_mav.world import World
 
 DIMENSION = 3
@@ -83,13 +84,17 @@ def uniform_in_bounds(world: World, rng: np.random.Generator, count: int) -> np.
 
 
 def free_volume_m3(world: World) -> float:
-    """Map volume minus the obstacle volumes clipped to the map (overlaps are not handled)."""
+    """Map volume minus the obstacle volumes clipped to the map (overlaps are not handled; a prism
+    counts its whole footprint's area times its height within the map)."""
     lo_b, hi_b = np.asarray(world.bounds_min_m), np.asarray(world.bounds_max_m)
     total = float(np.prod(hi_b - lo_b))
     lo, hi = world.box_arrays()
     if len(lo):
         sizes = np.clip(np.minimum(hi, hi_b) - np.maximum(lo, lo_b), 0.0, None)
         total -= float(np.prod(sizes, axis=1).sum())
+    for prism in world.prisms:
+        height = max(0.0, min(prism.z_max_m, hi_b[2]) - max(prism.z_min_m, lo_b[2]))
+        total -= height * (abs(signed_area_m2(prism.polygon_m)) - sum(abs(signed_area_m2(h)) for h in prism.holes_m))
     return max(total, 1e-3 * float(np.prod(hi_b - lo_b)))
 
 
