@@ -419,3 +419,56 @@ def test_legacy_item_with_unusable_x_is_refused_at_once_not_raised(bad_x):
     assert not proto.upload_in_progress and proto.stored_items() == ()
     assert gcs.send(legacy) == []  # a resend after the refusal is a stray item, not an error
     assert_ack(upload(gcs, 2), mavlink.MAV_MISSION_ACCEPTED)  # and the next upload works
+
+
+# ------------------------------------------------------------------ named states, transition table
+
+
+def test_each_direction_walks_its_table():
+    from arrt_mav.mavlink.mission_protocol import TransferState
+
+    proto = MissionProtocol()
+    gcs = Gcs(proto)
+    assert (proto.upload_state, proto.download_state) == (TransferState.IDLE, TransferState.IDLE)
+    gcs.send(count_msg(2))
+    assert proto.upload_state is TransferState.RECEIVING and proto.upload_in_progress
+    gcs.send(item_msg(0))
+    assert proto.upload_state is TransferState.RECEIVING
+    assert_ack(gcs.send(item_msg(1)), mavlink.MAV_MISSION_ACCEPTED)
+    assert proto.upload_state is TransferState.IDLE
+    gcs.send(mavlink.MAVLink_mission_request_list_message(VEHICLE[0], VEHICLE[1], MISSION))
+    assert proto.download_state is TransferState.SENDING
+    gcs.send(count_msg(3))  # an upload may run beside the download
+    assert (proto.upload_state, proto.download_state) == (TransferState.RECEIVING, TransferState.SENDING)
+    gcs.tick(10.0)  # both time out
+    assert (proto.upload_state, proto.download_state) == (TransferState.IDLE, TransferState.IDLE)
+
+
+def test_every_ending_of_an_upload_returns_to_idle():
+    from arrt_mav.mavlink.mission_protocol import TransferState
+
+    endings = {
+        "complete": lambda gcs: upload(gcs, 1),
+        "refused": lambda gcs: (gcs.send(count_msg(1)), gcs.send(item_msg(0, frame=mavlink.MAV_FRAME_LOCAL_NED))),
+        "cancelled": lambda gcs: (gcs.send(count_msg(2)), gcs.send(
+            mavlink.MAVLink_mission_ack_message(VEHICLE[0], VEHICLE[1], mavlink.MAV_MISSION_OPERATION_CANCELLED, MISSION))),
+        "timed_out": lambda gcs: (gcs.send(count_msg(2)), gcs.tick(10.0)),
+    }
+    for name, run in endings.items():
+        proto = MissionProtocol(MissionProtocolConfig(supported_frames=GLOBAL_FRAMES))
+        run(Gcs(proto))
+        assert proto.upload_state is TransferState.IDLE, name
+
+
+def test_a_move_the_table_does_not_list_is_a_bug_not_a_silent_change():
+    from arrt_mav.mavlink.mission_protocol import (
+        DOWNLOAD_TRANSITIONS, UPLOAD_TRANSITIONS, ProtocolStateError, TransferState, next_state)
+
+    with pytest.raises(ProtocolStateError, match="idle"):
+        next_state(UPLOAD_TRANSITIONS, TransferState.IDLE, "complete")
+    with pytest.raises(ProtocolStateError):
+        next_state(DOWNLOAD_TRANSITIONS, TransferState.IDLE, "acked")
+    uploads = {s for pair in UPLOAD_TRANSITIONS.items() for s in (pair[0][0], pair[1])}
+    downloads = {s for pair in DOWNLOAD_TRANSITIONS.items() for s in (pair[0][0], pair[1])}
+    assert uploads == {TransferState.IDLE, TransferState.RECEIVING}
+    assert downloads == {TransferState.IDLE, TransferState.SENDING}

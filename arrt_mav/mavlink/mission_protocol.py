@@ -25,6 +25,13 @@ Covered, for each of the mission types MISSION, FENCE and RALLY (stored separate
   (``clear_guard`` may refuse it, as ArduPilot does while flying the mission).
 * ``MISSION_SET_CURRENT`` -> ``MISSION_CURRENT``.
 
+States, after h11: each direction is a named :class:`TransferState` (``upload_state``: IDLE or
+RECEIVING; ``download_state``: IDLE or SENDING) that moves only along its table
+(:data:`UPLOAD_TRANSITIONS`, :data:`DOWNLOAD_TRANSITIONS`: (state, event) -> state); the transfer's
+data is held only in the non-IDLE state, and a move the table does not list raises
+:class:`ProtocolStateError` (a bug here, never the peer's doing: a peer's odd message is answered
+or ignored by the handlers, as the list above says).
+
 Fault injection lives in the config: ``forced_result`` answers uploads with any
 ``MAV_MISSION_*`` result (after ``forced_result_after_items`` items; 0 answers the
 ``MISSION_COUNT`` itself), and ``supported_frames`` makes items in other frames fail
@@ -50,6 +57,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import enum
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Protocol
@@ -302,6 +310,47 @@ class MissionStats:
     ignored_messages: int = 0
 
 
+class TransferState(enum.Enum):
+    """Where one direction of the protocol stands (uploads and downloads run independently)."""
+
+    IDLE = "idle"
+    RECEIVING = "receiving"  # an upload: items requested one by one until the last
+    SENDING = "sending"  # a download: items answered until the GCS's MISSION_ACK
+
+
+class ProtocolStateError(RuntimeError):
+    """A transition the tables do not allow: a bug in this module, never the peer's doing."""
+
+
+_IDLE, _RECEIVING, _SENDING = TransferState.IDLE, TransferState.RECEIVING, TransferState.SENDING
+
+#: The upload's transitions: (state, event) -> next state. Every other pair is a ProtocolStateError.
+UPLOAD_TRANSITIONS: dict[tuple[TransferState, str], TransferState] = {
+    (_IDLE, "count"): _RECEIVING,  # MISSION_COUNT > 0 taken: request item 0
+    (_RECEIVING, "item"): _RECEIVING,  # the expected item stored: request the next
+    (_RECEIVING, "complete"): _IDLE,  # the last item stored: ACCEPTED
+    (_RECEIVING, "refused"): _IDLE,  # an item refused (frame, storage, forced result): that ACK
+    (_RECEIVING, "timed_out"): _IDLE,  # no progress for transfer_timeout_s: OPERATION_CANCELLED
+    (_RECEIVING, "cancelled"): _IDLE,  # the GCS's ACK, a MISSION_CLEAR_ALL or a new MISSION_COUNT
+}
+#: The download's transitions, as UPLOAD_TRANSITIONS.
+DOWNLOAD_TRANSITIONS: dict[tuple[TransferState, str], TransferState] = {
+    (_IDLE, "list"): _SENDING,  # MISSION_REQUEST_LIST of a non-empty list: MISSION_COUNT
+    (_SENDING, "list"): _SENDING,  # asked again: start over
+    (_IDLE, "empty_list"): _IDLE,  # MISSION_COUNT 0: nothing to send
+    (_SENDING, "empty_list"): _IDLE,
+    (_SENDING, "acked"): _IDLE,  # the GCS's MISSION_ACK ends it
+    (_SENDING, "timed_out"): _IDLE,  # no request for transfer_timeout_s
+}
+
+
+def next_state(table: dict[tuple[TransferState, str], TransferState], state: TransferState, event: str) -> TransferState:
+    try:
+        return table[(state, event)]
+    except KeyError:
+        raise ProtocolStateError(f"no transition from {state.value} on {event!r}") from None
+
+
 @dataclass
 class _Upload:
     partner: tuple[int, int]
@@ -357,6 +406,9 @@ class MissionProtocol:
         self._received: dict[int, tuple[MissionItemInt, ...]] = {t: () for t in MISSION_TYPES}
         self._stored: dict[int, tuple[MissionItemInt, ...]] = {t: () for t in MISSION_TYPES}
         self._current_seq = 0
+        #: Each direction's state (TransferState); its transfer is held only while not IDLE.
+        self.upload_state = TransferState.IDLE
+        self.download_state = TransferState.IDLE
         self._upload: _Upload | None = None
         self._download: _Download | None = None
         # The last upload that completed, to answer a re-sent final item with its ACK.
@@ -418,7 +470,17 @@ class MissionProtocol:
 
     @property
     def upload_in_progress(self) -> bool:
-        return self._upload is not None
+        return self.upload_state is TransferState.RECEIVING
+
+    def _upload_event(self, event: str, transfer: _Upload | None = None) -> None:
+        """Take an upload transition (UPLOAD_TRANSITIONS); `transfer` is the one RECEIVING holds."""
+        self.upload_state = next_state(UPLOAD_TRANSITIONS, self.upload_state, event)
+        self._upload = (transfer or self._upload) if self.upload_state is TransferState.RECEIVING else None
+
+    def _download_event(self, event: str, transfer: _Download | None = None) -> None:
+        """Take a download transition (DOWNLOAD_TRANSITIONS); `transfer` is the one SENDING holds."""
+        self.download_state = next_state(DOWNLOAD_TRANSITIONS, self.download_state, event)
+        self._download = transfer if self.download_state is TransferState.SENDING else None
 
     def mission_current(self, state: int | None = None, mode: int = 0) -> Any:
         """A ``MISSION_CURRENT`` for the flight plan, e.g. to stream at 1 Hz.
@@ -486,7 +548,7 @@ class MissionProtocol:
         up = self._upload
         if up is not None:
             if now_s - up.last_progress_s >= cfg.transfer_timeout_s:
-                self._upload = None
+                self._upload_event("timed_out")
                 self.stats.uploads_failed += 1
                 self._event(now_s, "upload", up.mission_type,
                             mavlink.MAV_MISSION_OPERATION_CANCELLED, up.count,
@@ -498,7 +560,7 @@ class MissionProtocol:
                 out.append(self._request(up, now_s))
         down = self._download
         if down is not None and now_s - down.last_activity_s >= cfg.transfer_timeout_s:
-            self._download = None
+            self._download_event("timed_out")
             self._event(now_s, "download", down.mission_type,
                         mavlink.MAV_MISSION_OPERATION_CANCELLED, len(down.items),
                         "no final MISSION_ACK from the GCS")
@@ -528,7 +590,7 @@ class MissionProtocol:
             up.partner[0], up.partner[1], up.next_seq, up.mission_type)
 
     def _fail_upload(self, up: _Upload, result: int, now_s: float, detail: str) -> list[Any]:
-        self._upload = None
+        self._upload_event("refused")
         self.stats.uploads_failed += 1
         self._event(now_s, "upload", up.mission_type, result, up.count, detail)
         return [self._ack(up.partner, result, up.mission_type)]
@@ -558,7 +620,7 @@ class MissionProtocol:
                 # The same MISSION_COUNT again (resent or duplicated): ask again.
                 return [self._request(up, now_s)]
             # The GCS started over: drop the unfinished upload.
-            self._upload = None
+            self._upload_event("cancelled")
             self.stats.uploads_failed += 1
             self._event(now_s, "upload", up.mission_type, mavlink.MAV_MISSION_OPERATION_CANCELLED,
                         up.count, "replaced by a new MISSION_COUNT")
@@ -585,8 +647,9 @@ class MissionProtocol:
             self._received[mission_type] = self._received[mission_type][:count]
             self._stored[mission_type] = self._stored[mission_type][:count]
             self.mission_version += 1
-        self._upload = _Upload(partner, mission_type, count, now_s, now_s, now_s)
-        return [self._request(self._upload, now_s)]
+        up = _Upload(partner, mission_type, count, now_s, now_s, now_s)
+        self._upload_event("count", up)
+        return [self._request(up, now_s)]
 
     def _on_item(self, msg: Any, partner: tuple[int, int], now_s: float) -> list[Any]:
         legacy = _msg_type(msg) == "MISSION_ITEM"
@@ -638,8 +701,9 @@ class MissionProtocol:
             assert result is not None
             return self._fail_upload(up, result, now_s, "forced result")
         if up.next_seq < up.count:
+            self._upload_event("item")
             return [self._request(up, now_s)]
-        self._upload = None
+        self._upload_event("complete")
         self._store(up.mission_type, tuple(up.items), tuple(up.kept))
         self.stats.uploads_accepted += 1
         self._last_accepted = (up.partner, up.mission_type, up.count)
@@ -671,9 +735,9 @@ class MissionProtocol:
         items = self._stored[mission_type]
         self.stats.downloads_started += 1
         if items:
-            self._download = _Download(partner, mission_type, items, now_s)
+            self._download_event("list", _Download(partner, mission_type, items, now_s))
         else:
-            self._download = None
+            self._download_event("empty_list")
             self._event(now_s, "download", mission_type, mavlink.MAV_MISSION_ACCEPTED, 0)
         return [mavlink.MAVLink_mission_count_message(partner[0], partner[1], len(items),
                                                       mission_type)]
@@ -702,13 +766,13 @@ class MissionProtocol:
         result = int(msg.type)
         down = self._download
         if down is not None and down.partner == partner and down.mission_type == mission_type:
-            self._download = None
+            self._download_event("acked")
             self._event(now_s, "download", mission_type, result, len(down.items))
             return []
         up = self._upload
         if up is not None and up.partner == partner and up.mission_type == mission_type:
             # The GCS gave up (MAVSDK sends OPERATION_CANCELLED when cancelled).
-            self._upload = None
+            self._upload_event("cancelled")
             self.stats.uploads_failed += 1
             self._event(now_s, "upload", mission_type, mavlink.MAV_MISSION_OPERATION_CANCELLED,
                         up.count, f"GCS sent MISSION_ACK {result_name(result)}")
@@ -730,7 +794,7 @@ class MissionProtocol:
             return [self._ack(partner, refusal, mission_type)]
         up = self._upload
         if up is not None and up.mission_type in types:
-            self._upload = None
+            self._upload_event("cancelled")
             self.stats.uploads_failed += 1
             self._event(now_s, "upload", up.mission_type, mavlink.MAV_MISSION_OPERATION_CANCELLED,
                         up.count, "cleared during the upload")
