@@ -662,3 +662,32 @@ def test_component_191_still_configurable(mission):
     srv = server(mission, component_id=191)
     assert jobs(feed(srv, cmd_int(mission, (46, 10, 10), target=(SYS, 191))))
     assert feed(srv, cmd_int(mission, (46, 10, 10), request_id=8, target=(SYS, 195)), now=0.6) == []  # not ours now
+
+
+def test_the_job_slot_walks_its_table(mission):
+    from arrt_mav.mavlink.requests import ServerState
+
+    srv = server(mission)
+    assert srv.state is ServerState.IDLE
+    (job,) = jobs(feed(srv, cmd_int(mission, (50, 50, 50))))
+    assert srv.state is ServerState.RUNNING and srv.current_job == job
+    assert acks(feed(srv, cmd_int(mission, (30, 30, 40), request_id=2)))[0].result_param2 == Reason.BUSY
+    assert srv.state is ServerState.RUNNING  # a refusal moves nothing
+    srv.on_job_done(job.job_id, JobOutcome(Reason.OK, item_count=3), 2.0)
+    assert srv.state is ServerState.IDLE and srv.current_job is None
+    srv.shutdown(3.0)
+    assert srv.state is ServerState.STOPPED
+    srv.shutdown(3.5)  # a second SIGTERM is no error
+    assert srv.state is ServerState.STOPPED
+
+
+def test_a_move_the_server_table_does_not_list_is_a_bug(mission):
+    from arrt_mav.mavlink.requests import SERVER_TRANSITIONS, ServerState, ServerStateError
+
+    srv = server(mission)
+    with pytest.raises(ServerStateError, match="idle"):
+        srv._move("done")
+    srv.shutdown(1.0)
+    with pytest.raises(ServerStateError, match="stopped"):
+        srv._move("start")
+    assert {s for (s, _), n in SERVER_TRANSITIONS.items()} | set(SERVER_TRANSITIONS.values()) == set(ServerState)

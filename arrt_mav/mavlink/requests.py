@@ -34,6 +34,14 @@ same in words. One request is handled at a time; another one meanwhile is refuse
 ``BUSY``. A request repeated with the same id by the same sender (a retransmission) gets
 IN_PROGRESS while it runs and the same final reply for ``replay_window_s`` after.
 
+States: the server's one job slot is a named :class:`ServerState` (IDLE, RUNNING, STOPPED) that moves
+only along :data:`SERVER_TRANSITIONS` (start, done, shutdown); the running request's data lives only
+in RUNNING. A request's final reply is kept for the replay window, then forgotten. The planner's
+warm-up (``warming_up``, a note the daemon sets) and the vehicle link are conditions checked before a
+start, not states of the slot: a worker restarting warms up again whatever the slot holds. The sparse
+mission upload runs the mission protocol's own transfer states
+(:class:`~arrt_mav.mavlink.mission_protocol.TransferState`).
+
 Only messages addressed to our component or broadcast are looked at. A planning command
 that is broadcast (target system 0, or component 0 of this system) is refused with
 ``WRONG_TARGET``, so the sender learns where to send it; messages addressed to other
@@ -46,6 +54,7 @@ system id, or from one outside ``allowed_system_ids``, is refused with ``SENDER_
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -367,6 +376,28 @@ def format_point(p: Any) -> str:
 # ------------------------------------------------------------------ the state machine
 
 
+class ServerState(enum.Enum):
+    """Where the server's one job slot stands."""
+
+    IDLE = "idle"  # requests are taken (when the planner is warm and the vehicle heard)
+    RUNNING = "running"  # one request is planned / uploaded; others get BUSY, its repeats IN_PROGRESS
+    STOPPED = "stopped"  # shutdown: everything gets SHUTTING_DOWN
+
+
+class ServerStateError(RuntimeError):
+    """A transition SERVER_TRANSITIONS does not allow: a bug in this module, never a sender's doing."""
+
+
+#: (state, event) -> next state; any other pair is a ServerStateError.
+SERVER_TRANSITIONS: dict[tuple[ServerState, str], ServerState] = {
+    (ServerState.IDLE, "start"): ServerState.RUNNING,  # a request passed every check: StartJob
+    (ServerState.RUNNING, "done"): ServerState.IDLE,  # its job's outcome: the final reply
+    (ServerState.IDLE, "shutdown"): ServerState.STOPPED,
+    (ServerState.RUNNING, "shutdown"): ServerState.STOPPED,  # the job is cancelled, its requester told
+    (ServerState.STOPPED, "shutdown"): ServerState.STOPPED,
+}
+
+
 @dataclass
 class _Running:
     job: PlanJob
@@ -412,11 +443,12 @@ class RequestServer:
         self._vehicle: VehicleState | None = None
         self._flight_mode: FlightMode | None = None  # from the autopilot's HEARTBEAT; None = not known
         self._link_up = False
+        #: The job slot's state (SERVER_TRANSITIONS); `_running` is held only while RUNNING.
+        self.state = ServerState.IDLE
         self._running: _Running | None = None
         self._finals: dict[tuple[int, int, int], _Final] = {}  # (sys, comp, request id)
         self._next_job_id = 1
         self._text_id = 0
-        self._shutting_down = False
         self._limiter = ReplyLimiter()
         #: While the planner warms up: what it is doing, in words (the daemon sets it; None = warm).
         self.warming_up: str | None = None
@@ -438,7 +470,15 @@ class RequestServer:
 
     @property
     def busy(self) -> bool:
-        return self._running is not None
+        return self.state is ServerState.RUNNING
+
+    def _move(self, event: str, run: _Running | None = None) -> None:
+        """Take a transition of SERVER_TRANSITIONS; `run` is the job RUNNING holds."""
+        try:
+            self.state = SERVER_TRANSITIONS[(self.state, event)]
+        except KeyError:
+            raise ServerStateError(f"no transition from {self.state.value} on {event!r}") from None
+        self._running = run if self.state is ServerState.RUNNING else None
 
     @property
     def current_job(self) -> PlanJob | None:
@@ -501,7 +541,7 @@ class RequestServer:
         run = self._running
         if run is None or run.job.job_id != job_id:
             return [Log("warning", "stale_job_result", {"job_id": job_id, "reason": outcome.reason.name})]
-        self._running = None
+        self._move("done")
         job = run.job
         if outcome.ok:
             text = outcome.text or f"{outcome.item_count} items uploaded and verified"
@@ -525,11 +565,10 @@ class RequestServer:
 
     def shutdown(self, now_s: float) -> list[Action]:
         """Refuse what comes next; fail the running job (SIGTERM)."""
-        self._shutting_down = True
         run = self._running
+        self._move("shutdown")
         if run is None:
             return []
-        self._running = None
         job = run.job
         return [CancelJob(job.job_id)] + self._final(
             job.requester, job.request_id, Reason.SHUTTING_DOWN, f"req {job.request_id}: daemon stopping", now_s,
@@ -639,9 +678,10 @@ class RequestServer:
         return None
 
     def _check_available(self) -> None:
-        if self._shutting_down:
+        if self.state is ServerState.STOPPED:
             raise RequestRefused(Reason.SHUTTING_DOWN, "daemon stopping")
-        if self._running is not None:
+        if self.state is ServerState.RUNNING:
+            assert self._running is not None
             raise RequestRefused(Reason.BUSY, f"busy with request {self._running.job.request_id}; retry later")
         if self.warming_up is not None:
             raise RequestRefused(Reason.WARMING_UP, f"planner warming up ({self.warming_up}); retry in a few s")
@@ -713,7 +753,7 @@ class RequestServer:
         )
         self._next_job_id += 1
         run = _Running(job, fingerprint)
-        self._running = run
+        self._move("start", run)
         self._finals.pop((src[0], src[1], request_id), None)
         text = f"req {request_id}: planning {len(goals)} leg{'s' if len(goals) > 1 else ''}"
         if kind == "uploaded":
