@@ -27,7 +27,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "arrt_mav"
 
 #: Lowest first. A key is a module ("arrt_mav.world") or a package prefix ("arrt_mav.planners.").
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("foundation", ("arrt_mav.safe_yaml", "arrt_mav.resources", "arrt_mav.output_paths", "arrt_mav")),
+    ("foundation", ("arrt_mav.safe_yaml", "arrt_mav.resources", "arrt_mav.output_paths", "arrt_mav",
+                    "arrt_mav.autopilot_profile", "arrt_mav.flight_defaults")),
     ("optimisers", ("arrt_mav.metaheuristics.",)),
     ("geometry", ("arrt_mav.prism_geometry", "arrt_mav.broad_phase")),
     ("world", ("arrt_mav.world",)),
@@ -184,7 +185,7 @@ def test_only_mavlink_and_sim_do_vehicle_io():
 
 def test_every_layer_key_names_a_module_or_package_that_exists():
     modules = set(package_modules())
-    optional = {"arrt_mav.obstacle_pieces", "arrt_mav.__main__"}  # named ahead of their arrival
+    optional = {"arrt_mav.__main__", "arrt_mav.autopilot_profile", "arrt_mav.flight_defaults"}  # named ahead of their arrival
     for _, keys in LAYERS:
         for key in keys:
             if key in optional:
