@@ -109,12 +109,14 @@ def check_corridor(
     *,
     min_acceptance_radius_m: float = 0.2,
     pad: Box | None = None,
+    landing_pad: Box | None = None,
 ) -> list[CornerCut]:
     """Check the flown corridor of `route_m` (N >= 2 points, first = where the vehicle is).
 
     Returns one CornerCut per interior point (the bends), raises NoRoom. `pad`: a box the
     vehicle stands on at route_m[0] (a roof); the first leg, the climb off it, is not checked
-    against that box below the height where it leaves the pad's corridor.
+    against that box below the height where it leaves the pad's corridor; `landing_pad` the same for
+    the last leg, the descent onto a roof.
     """
     route = np.asarray(route_m, dtype=float).reshape(-1, 3)
     if len(route) < 2:
@@ -128,6 +130,10 @@ def check_corridor(
         if i == 0 and pad is not None:
             a = _leave_pad(world, wide, pad, a, b)
             if a is None:
+                continue
+        if i == len(route) - 2 and landing_pad is not None:
+            b = _leave_pad(world, wide, landing_pad, b, a)  # the descent, seen from the roof up
+            if b is None:
                 continue
         if not path_collision_free(wide, np.array([a, b])):
             raise NoRoom(f"leg {i + 1} {_fmt(a)} -> {_fmt(b)} comes within {corridor:.2f} m of "

@@ -147,12 +147,30 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                    help="a mission drawn in QGroundControl: plan the legs between its positional items from the "
                         "vehicle's start (its goal in the mission file is not used), keep every other item in "
                         "order; write the result with --plan-out")
-    p.add_argument("--firmware", choices=["px4", "ardupilot"],
-                   help="the .plan's firmware (QGC firmwareType 12 or 3; QGC adds ArduPilot's home item "
-                        "itself when it uploads) (default px4; with --plan-in, the drawn plan's)")
-    p.add_argument("--vehicle-type", choices=["multirotor", "fixed-wing", "vtol", "rover"],
-                   help="the .plan's vehicle type (default multirotor; with --plan-in, the drawn plan's); "
-                        "a rover neither takes off nor lands")
+    from arrt_mav.airframe import Airframe
+    from arrt_mav.autopilot_profile import AUTOPILOT_NAMES, VehicleKind
+    from arrt_mav.compiler.request import DEFAULT_ACCEPTANCE_RADIUS_M, DEFAULT_MIN_ACCEPTANCE_RADIUS_M
+
+    p.add_argument("--firmware", choices=AUTOPILOT_NAMES,
+                   help="the autopilot the mission is built for: its corner handling (a tight corner gets a smaller "
+                        "radius on px4, a stop on ardupilot), takeoff rules and the .plan's firmwareType (12 or 3; QGC "
+                        "adds ArduPilot's home item itself when it uploads) (default px4; with --plan-in, the drawn "
+                        "plan's firmwareType in the file)")
+    p.add_argument("--vehicle-type", choices=[k.value for k in VehicleKind],
+                   help="the vehicle (default multirotor; with --plan-in, the drawn plan's vehicleType in the file): a "
+                        "rover drives on the ground (planned in 2D, items at ground level, no takeoff or landing); "
+                        "fixed-wing missions are refused (no climb-out or glide slope is planned yet)")
+    airframe = Airframe()
+    p.add_argument("--vehicle-radius", type=_bounded_float(0.0, 50.0), default=airframe.vehicle_radius_m, metavar="M",
+                   help="half the vehicle's span with propellers, 0..50 m: every flown leg and corner cut keeps it "
+                        f"beyond the clearance (default {airframe.vehicle_radius_m:g}, as the daemon)")
+    p.add_argument("--position-uncertainty", type=_bounded_float(0.0, 50.0), default=airframe.position_uncertainty_m,
+                   metavar="M", help="how far off the commanded line the vehicle may fly (GNSS + tracking), 0..50 m "
+                                     f"(default {airframe.position_uncertainty_m:g}, as the daemon)")
+    p.add_argument("--acceptance-radius", type=_bounded_float(0.0, 100.0), default=DEFAULT_ACCEPTANCE_RADIUS_M,
+                   metavar="M", help="NAV_WAYPOINT acceptance radius: the corner cut checked at every bend (a tight "
+                                     f"corner gets down to {DEFAULT_MIN_ACCEPTANCE_RADIUS_M:g} m) (default "
+                                     f"{DEFAULT_ACCEPTANCE_RADIUS_M:g}, as the daemon; ArduPilot cuts at least 2 m)")
     p.add_argument("--fence", action="store_true",
                    help="add the map bounds as a QGC inclusion geofence to the .plan")
     p.add_argument("--takeoff-alt", type=_bounded_float(0.0, LIMITS.takeoff_alt_m, low_open=True), default=None,
@@ -196,8 +214,7 @@ def _run_plan(args: argparse.Namespace) -> int:
 
     from arrt_mav.planners import registry
     from arrt_mav.planners.base import PlannerSettings
-    from arrt_mav.mission import EndAction
-    from arrt_mav.planning import FlightOptions, with_clearance
+    from arrt_mav.planning import with_clearance
     from arrt_mav.report import plan_json, print_plan_table
 
     if args.clearance is not None:
@@ -218,10 +235,7 @@ def _run_plan(args: argparse.Namespace) -> int:
         stations=args.stations or mission.planner.stations,
         refine=not args.paper,
     )
-    rover = args.vehicle_type == "rover"  # drives: no takeoff and no landing
-    flight = FlightOptions(takeoff=False if args.airborne or rover else None, takeoff_alt_m=args.takeoff_alt,
-                           end_action=EndAction(args.end or ("none" if rover else "land")),
-                           planning_margin_m=args.margin)
+    flight = _flight_options(args)
     written: list[Path] = []
     fleet = None  # the vehicles flown together (arrt_mav.fleet.plan_command)
     if args.plan_in:
@@ -239,7 +253,7 @@ def _run_plan(args: argparse.Namespace) -> int:
 
         # before printing: a .plan whose rounded items leave no room marks its vehicle as failed
         with writing("--plan-out", args.plan_out):
-            plans, written = export_plans(args.plan_out, mission, plans, flight.end_action, _plan_style(args),
+            plans, written = export_plans(args.plan_out, mission, plans, _plan_style(args),
                                           lambda vid, items: fleet_items(fleet, vid, items, mission),
                                           lambda vid: vehicle_speed_mps(fleet, vid))
     if args.json:
@@ -340,6 +354,26 @@ def _plan_drawn(args: argparse.Namespace, mission, algorithm: str, settings, fli
             write_plan(args.plan_out, restyle_drawn(planned.document, mission, _plan_style(args)))
         written.append(args.plan_out)
     return [plan], written
+
+
+def _flight_options(args: argparse.Namespace):
+    """How the vehicle flies, from plan's options (the daemon's defaults where none is given)."""
+    from arrt_mav.airframe import Airframe
+    from arrt_mav.autopilot_profile import VehicleKind, profile_for
+    from arrt_mav.compiler import FlightOptions
+    from arrt_mav.mission import EndAction
+
+    vehicle = VehicleKind(args.vehicle_type or "multirotor")
+    try:
+        return FlightOptions(takeoff=False if args.airborne or vehicle.on_ground else None,
+                             takeoff_alt_m=args.takeoff_alt,
+                             end_action=EndAction(args.end or ("none" if vehicle.on_ground else "land")),
+                             planning_margin_m=args.margin, airframe=Airframe(args.vehicle_radius, args.position_uncertainty),
+                             acceptance_radius_m=args.acceptance_radius,
+                             min_acceptance_radius_m=min(args.acceptance_radius, FlightOptions.min_acceptance_radius_m),
+                             autopilot=profile_for(args.firmware), vehicle=vehicle)
+    except ValueError as exc:
+        raise BadInput(f"plan: {exc}") from None
 
 
 def _plan_style(args: argparse.Namespace):
@@ -503,6 +537,8 @@ def _probability(text: str) -> float:
 
 
 def _add_mock_vehicle(sub: argparse._SubParsersAction) -> None:
+    from arrt_mav.autopilot_profile import AUTOPILOT_NAMES, PX4
+
     p = sub.add_parser("mock-vehicle", help="run the SITL-free mock autopilot on loopback",
                        description="A mock PX4/ArduPilot autopilot for tests and demos: heartbeats, telemetry, the "
                        "mission protocol and a simple flight model, on one UDP link; runs until Ctrl-C or SIGTERM.",
@@ -511,7 +547,7 @@ def _add_mock_vehicle(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--connect", default="udpout://127.0.0.1:14540", metavar="URL",
                    help="udpout://127.0.0.1:PORT (send to a listener, e.g. the daemon's --autopilot udpin) or "
                    "udpin://127.0.0.1:PORT (listen) (default udpout://127.0.0.1:14540)")
-    p.add_argument("--autopilot", choices=["px4", "ardupilot"], default="px4",
+    p.add_argument("--autopilot", choices=AUTOPILOT_NAMES, default=PX4.name,
                    help="which firmware to mimic: heartbeat, modes, mission storage (default px4)")
     p.add_argument("--home", metavar="LAT,LON,ALT", help="home position, degrees and m AMSL (default PX4 SITL's, "
                    "47.3977419,8.5455938,488)")
@@ -591,6 +627,8 @@ def _run_request(args: argparse.Namespace) -> int:
 
 
 def _add_demo(sub: argparse._SubParsersAction) -> None:
+    from arrt_mav.autopilot_profile import AUTOPILOT_NAMES, PX4
+
     p = sub.add_parser("demo", help="mock vehicle + daemon + one request end to end on loopback",
                        description="Start the mock autopilot and the daemon on 127.0.0.1, send one planning request "
                        "as a GCS would, wait for the verified upload and write the downloaded mission as a .plan "
@@ -599,7 +637,7 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
                        "2 bad input (one line on stderr)")
     p.add_argument("--out", type=Path, default=Path("demo-out"),
                    help="output folder, created if missing (its parent must exist; default demo-out)")
-    p.add_argument("--autopilot", choices=["px4", "ardupilot"], default="px4",
+    p.add_argument("--autopilot", choices=AUTOPILOT_NAMES, default=PX4.name,
                    help="the mock vehicle's firmware (default px4)")
     p.set_defaults(run=_run_demo)
 

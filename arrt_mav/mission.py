@@ -41,6 +41,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 from pymavlink.dialects.v20 import common as _common  # the enums alone; mavutil loads far more
 
+from arrt_mav.autopilot_profile import AUTOPILOTS, PX4, VehicleKind
 from arrt_mav.frames import enu_to_geodetic, geodetic_to_enu, ned_to_enu
 from arrt_mav.output_paths import write_atomically
 from arrt_mav.safe_yaml import read_regular_file
@@ -91,13 +92,8 @@ ON_GROUND_TOLERANCE_M = 0.5
 """A start within this of the ground height counts as on the ground (takeoff needed)."""
 INT32_MAX = 2**31 - 1
 
-FIRMWARE_TYPES = {"px4": _MAV.MAV_AUTOPILOT_PX4, "ardupilot": _MAV.MAV_AUTOPILOT_ARDUPILOTMEGA, "generic": _MAV.MAV_AUTOPILOT_GENERIC}
-VEHICLE_TYPES = {
-    "multirotor": _MAV.MAV_TYPE_QUADROTOR,
-    "fixed-wing": _MAV.MAV_TYPE_FIXED_WING,
-    "vtol": _MAV.MAV_TYPE_VTOL_QUADROTOR,
-    "rover": _MAV.MAV_TYPE_GROUND_ROVER,
-}
+FIRMWARE_TYPES = {**{p.name: p.mav_autopilot for p in AUTOPILOTS.values()}, "generic": _MAV.MAV_AUTOPILOT_GENERIC}
+VEHICLE_TYPES = {kind.value: kind.mav_type for kind in VehicleKind}
 QGC_ALTITUDE_MODE_RELATIVE = 1
 QGC_ALTITUDE_MODE_ABSOLUTE = 2
 
@@ -435,7 +431,7 @@ def plan_document(
     origin: Origin,
     *,
     vehicle_type: str = "multirotor",
-    firmware: str = "px4",
+    firmware: str = PX4.name,
     cruise_speed_m_s: float = 15.0,
     hover_speed_m_s: float = 5.0,
     fence_polygon_deg: Sequence[tuple[float, float]] | None = None,
@@ -585,7 +581,7 @@ def parse_plan(document: Any, source: str = "<plan>", *, ardupilot_home: bool | 
         raise fail("mission.items", "missing or not a list")
 
     if ardupilot_home is None:
-        ardupilot_home = mission.get("firmwareType") == FIRMWARE_TYPES["ardupilot"]
+        ardupilot_home = any(p.home_at_seq0 and mission.get("firmwareType") == p.mav_autopilot for p in AUTOPILOTS.values())
     items: list[MissionItem] = [_home_item(planned_home)] if ardupilot_home else []
     for i, raw in enumerate(raw_items):
         where = f"mission.items[{i}]"

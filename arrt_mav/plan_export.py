@@ -1,8 +1,10 @@
 """QGroundControl `.plan` files of planned vehicles (the export behind `arrt-mav plan --plan-out`).
 
-Each vehicle's flown route becomes mission items, which are checked again as written (lat/lon
-rounded to 1e-7 degrees) before the file is written; a vehicle whose items fail that check gets
-no file and is reported failed with the reason.
+Each vehicle's compiled mission (arrt_mav.compiler: the items checked as written, the corridor
+and the corner fits) goes into the file, with the fleet's timing items when there is a schedule,
+which are checked again as written; a vehicle whose items fail that check gets no file and is
+reported failed with the reason. plannedHomePosition is the vehicle's home: its start, on the
+surface under it.
 """
 
 from __future__ import annotations
@@ -13,16 +15,7 @@ from pathlib import Path
 
 from arrt_mav.flown_route import NoRoomError, check_flown_items
 from arrt_mav.geofence import map_geofence, merged_geofence
-from arrt_mav.mission import (
-    FIRMWARE_TYPES,
-    VEHICLE_TYPES,
-    EndAction,
-    ItemOptions,
-    MissionItem,
-    plan_document,
-    plan_json,
-    stations_to_items,
-)
+from arrt_mav.mission import FIRMWARE_TYPES, VEHICLE_TYPES, MissionItem, plan_document, plan_json
 from arrt_mav.output_paths import plan_file_path, write_atomically
 from arrt_mav.planning import VehiclePlan
 from arrt_mav.world import Mission
@@ -30,7 +23,8 @@ from arrt_mav.world import Mission
 
 @dataclass(frozen=True)
 class PlanFileStyle:
-    """What the file says beyond its items. None = the default (px4, multirotor), or a drawn plan's own."""
+    """What a drawn plan's file says beyond its items (None: the drawn plan's own); a planned vehicle's
+    file takes its firmware and vehicle type from the flight options it was compiled with."""
 
     firmware: str | None = None
     vehicle_type: str | None = None
@@ -45,7 +39,7 @@ def _with_geofence(document: dict, mission: Mission, style: PlanFileStyle) -> di
     return document
 
 
-def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_action: EndAction,
+def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan],
                  style: PlanFileStyle = PlanFileStyle(),
                  schedule: Callable[[str, list[MissionItem]], list[MissionItem]] | None = None,
                  speed_mps: Callable[[str], float | None] | None = None,
@@ -59,23 +53,23 @@ def export_plans(target: Path, mission: Mission, plans: list[VehiclePlan], end_a
         if not plan.ok:
             checked.append(plan)
             continue
-        flown = plan.flown
-        options = ItemOptions(takeoff=flown.takeoff is not None,
-                              takeoff_alt_m=flown.takeoff.climb_m if flown.takeoff else None,
-                              ground_z_m=mission.world.bounds_min_m[2], end_action=end_action)
-        items = stations_to_items(flown.stations_m, mission.origin, options)
+        compiled = plan.compiled
+        items = list(compiled.items)
         if schedule is not None:
-            items = schedule(plan.vehicle.id, items)
-        try:
-            check_flown_items(mission.world, flown.start_m, items, mission.origin)
-        except NoRoomError as exc:
-            checked.append(replace(plan, flown=None, reason=f"as written to the .plan: {exc.reason}"))
-            continue
+            scheduled = schedule(plan.vehicle.id, items)
+            if scheduled != items:  # the fleet's timing items: checked again as written
+                try:
+                    check_flown_items(mission.world, compiled.flown.start_m, scheduled, mission.origin)
+                except NoRoomError as exc:
+                    checked.append(replace(plan, flown=None, reason=f"as written to the .plan: {exc.reason}"))
+                    continue
+            items = scheduled
         path = plan_file_path(target, plan.vehicle.id, len(plans))
         speed = speed_mps(plan.vehicle.id) if speed_mps is not None else None
         header = {} if speed is None else {"cruise_speed_m_s": speed, "hover_speed_m_s": speed}
-        text = plan_json(_with_geofence(plan_document(items, mission.origin, firmware=style.firmware or "px4",
-                                                      vehicle_type=style.vehicle_type or "multirotor", **header),
+        flight = compiled.request.flight
+        text = plan_json(_with_geofence(plan_document(items, compiled.home, firmware=flight.autopilot.name,
+                                                      vehicle_type=flight.vehicle.value, **header),
                                         mission, style))
         files.append((path, lambda temporary, text=text: temporary.write_text(text, encoding="utf-8")))
         written.append(path)

@@ -1,7 +1,7 @@
 """Plan every vehicle of a mission with a registered planner (the job behind `arrt-mav plan`).
 
-Each vehicle's flown route (takeoff, planned legs, landing) is built and checked by
-`arrt_mav.flown_route`, the same code the daemon uses.
+Each vehicle's mission (takeoff, planned legs, landing, the items as written) is compiled and
+checked by `arrt_mav.compiler.compile_mission`, the same code the daemon uses.
 """
 
 from __future__ import annotations
@@ -10,8 +10,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from arrt_mav.flown_route import DEFAULT_TAKEOFF_ALT_M, PLANNING_MARGIN_M, FlownRoute, NoRoomError, build_flown_route
-from arrt_mav.mission import EndAction
+from arrt_mav.compiler import CheckedMission, FlightOptions, MissionRequest, PlanningWorlds, compile_mission
+from arrt_mav.compiler import planning_worlds as _planning_worlds
+from arrt_mav.flown_route import FlownRoute, NoRoomError
 from arrt_mav.planners import registry
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path
 from arrt_mav.world import Box, Mission, Vehicle, World, check_free_endpoint
@@ -21,14 +22,8 @@ from arrt_mav.world import Box, Mission, Vehicle, World, check_free_endpoint
 _WARM_UP = Problem(World((0, 0, 0), (10, 10, 10), (Box("warm-up", (4, 4, 0), (6, 6, 10)),)), (1, 5, 5), (9, 5, 5))
 
 
-@dataclass(frozen=True)
-class FlightOptions:
-    """How the vehicle flies the plan: takeoff None = when the start is on the ground."""
-
-    takeoff: bool | None = None
-    takeoff_alt_m: float = DEFAULT_TAKEOFF_ALT_M
-    end_action: EndAction = EndAction.LAND
-    planning_margin_m: float = PLANNING_MARGIN_M
+__all__ = ["FlightOptions", "VehiclePlan", "plan_drawn_mission", "plan_mission", "plan_vehicle", "vehicle_seeds",
+           "with_clearance"]
 
 
 @dataclass(frozen=True)
@@ -37,6 +32,7 @@ class VehiclePlan:
     result: PlanResult  # the planner's result for the route from the takeoff point (or the start)
     flown: FlownRoute | None = None  # None when the route could not be built
     reason: str = ""  # why there is no route, one line
+    compiled: CheckedMission | None = None  # the checked mission (items, corner fits, budget); None with flown
 
     @property
     def ok(self) -> bool:
@@ -59,23 +55,27 @@ def with_clearance(mission: Mission, clearance_m: float) -> Mission:
     return replace(mission, world=world)
 
 
-def plan_vehicle(mission: Mission, vehicle: Vehicle, planner, settings: PlannerSettings,
-                 seed: np.random.SeedSequence, flight: FlightOptions = FlightOptions()) -> VehiclePlan:
-    rng = np.random.default_rng(seed)
-    results: list[PlanResult] = []
-
+def _leg_planner(planner, settings: PlannerSettings, rng: np.random.Generator, results: list[PlanResult]):
     def plan_leg(world: World, a_m: np.ndarray, b_m: np.ndarray, _leg: int) -> PlanResult:
         results.append(planner.solve(Problem(world, a_m, b_m), settings, rng))
         return results[-1]
 
+    return plan_leg
+
+
+def plan_vehicle(mission: Mission, vehicle: Vehicle, planner, settings: PlannerSettings,
+                 seed: np.random.SeedSequence, flight: FlightOptions = FlightOptions(),
+                 worlds: PlanningWorlds | None = None) -> VehiclePlan:
+    """One vehicle compiled from its start to its goal (`worlds`: the mission's inflated worlds, to reuse)."""
+    results: list[PlanResult] = []
+    request = MissionRequest(vehicle.start_m, (vehicle.goal_m,), mission.origin, flight)
     try:
-        flown = build_flown_route(mission.world, np.asarray(vehicle.start_m, dtype=float), [vehicle.goal_m], plan_leg,
-                                  takeoff=flight.takeoff, takeoff_alt_m=flight.takeoff_alt_m,
-                                  end_action=flight.end_action, planning_margin_m=flight.planning_margin_m)
+        compiled = compile_mission(request, worlds or mission.world, _leg_planner(planner, settings,
+                                                                                   np.random.default_rng(seed), results))
     except NoRoomError as exc:
         # keep the planner's time and convergence; `ok` is False all the same
         return VehiclePlan(vehicle, results[-1] if results else no_path(), None, exc.reason)
-    return VehiclePlan(vehicle, flown.legs[0], flown)
+    return VehiclePlan(vehicle, compiled.flown.legs[0], compiled.flown, compiled=compiled)
 
 
 def plan_mission(
@@ -90,7 +90,8 @@ def plan_mission(
     planner = registry.get(algorithm)
     planner.solve(_WARM_UP, PlannerSettings(population=4, iterations=2, stations=2), np.random.default_rng(0))
     seeds = vehicle_seeds(seed, len(mission.vehicles))
-    return [plan_vehicle(mission, vehicle, planner, settings, seq, flight)
+    worlds = _planning_worlds(mission.world, flight)  # built once for every vehicle
+    return [plan_vehicle(mission, vehicle, planner, settings, seq, flight, worlds)
             for vehicle, seq in zip(mission.vehicles, seeds)
             if vehicle_ids is None or vehicle.id in vehicle_ids]
 
@@ -109,16 +110,10 @@ def plan_drawn_mission(mission: Mission, vehicle: Vehicle, drawn, algorithm: str
     index = [v.id for v in mission.vehicles].index(vehicle.id)
     rng = np.random.default_rng(vehicle_seeds(seed, len(mission.vehicles))[index])
     results: list[PlanResult] = []
-
-    def plan_leg(world: World, a_m: np.ndarray, b_m: np.ndarray, _leg: int) -> PlanResult:
-        results.append(planner.solve(Problem(world, a_m, b_m), settings, rng))
-        return results[-1]
-
     try:
-        planned = plan_drawn(mission, vehicle, drawn, plan_leg, takeoff_alt_m=flight.takeoff_alt_m,
-                             planning_margin_m=flight.planning_margin_m)
+        planned = plan_drawn(mission, vehicle, drawn, _leg_planner(planner, settings, rng, results), flight)
     except NoRoomError as exc:
         return VehiclePlan(vehicle, results[-1] if results else no_path(), None, exc.reason), None
     route = planned.flown.planned_m
     total = PlanResult("ok", route, path_length_m(route), (), sum(r.time_s for r in results))
-    return VehiclePlan(vehicle, total, planned.flown), planned
+    return VehiclePlan(vehicle, total, planned.flown, compiled=planned.compiled), planned

@@ -20,21 +20,14 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import all as _all_dialect  # every command's name; no connection code
 
-from arrt_mav.flown_route import (
-    BOUNDS_TOLERANCE_M,
-    DEFAULT_TAKEOFF_ALT_M,
-    PLANNING_MARGIN_M,
-    FlownRoute,
-    LegPlanner,
-    build_flown_route,
-    check_flown_points,
-)
+from arrt_mav.compiler import CheckedMission, FlightOptions, MissionRequest, compile_mission
+from arrt_mav.flown_route import BOUNDS_TOLERANCE_M, FlownRoute, LegPlanner, check_flown_points
 from arrt_mav.frames import enu_to_geodetic, geodetic_to_enu
 from arrt_mav.geofence import FenceZone, parse_geofence
 from arrt_mav.mission import (
@@ -49,7 +42,7 @@ from arrt_mav.mission import (
     FRAME_GLOBAL_TERRAIN_ALT_INT,
     FRAME_MISSION,
     QGC_ALTITUDE_MODE_RELATIVE,
-    ItemOptions,
+    EndAction,
     PlanFileError,
     POSITIONAL_COMMANDS,
     load_plan_json,
@@ -355,6 +348,7 @@ def read_drawn_plan(path: str | os.PathLike) -> DrawnPlan:
 @dataclass(frozen=True)
 class PlannedDrawn:
     flown: FlownRoute
+    compiled: CheckedMission  # the drawn legs compiled and checked (arrt_mav.compiler)
     document: dict  # the drawn plan with the planned waypoints put in
     added_waypoints: int
 
@@ -370,12 +364,13 @@ def _relative_alt(point_m: np.ndarray, home: Origin, origin: Origin) -> float:
     return float(point_m[2]) + origin.alt_amsl_m - home.alt_amsl_m
 
 
-def _waypoint_json(point_m: np.ndarray, home: Origin, origin: Origin, acceptance_radius_m: float) -> dict:
+def _waypoint_json(point_m: np.ndarray, home: Origin, origin: Origin, hold_s: float, acceptance_radius_m: float) -> dict:
     lat, lon, _ = (float(v) for v in enu_to_geodetic(point_m, origin))
     alt = round(_relative_alt(point_m, home, origin), 3)
     return {"AMSLAltAboveTerrain": None, "Altitude": alt, "AltitudeMode": QGC_ALTITUDE_MODE_RELATIVE,
             "autoContinue": True, "command": CMD_NAV_WAYPOINT, "doJumpId": 0, "frame": FRAME_GLOBAL_RELATIVE_ALT,
-            "params": [0, acceptance_radius_m, 0, None, round(lat, 7), round(lon, 7), alt], "type": "SimpleItem"}
+            "params": [round(hold_s, 6), round(acceptance_radius_m, 6), 0, None, round(lat, 7), round(lon, 7), alt],
+            "type": "SimpleItem"}
 
 
 def _takeoff_json(raw: dict | None, point_m: np.ndarray, home: Origin, origin: Origin) -> dict:
@@ -395,17 +390,17 @@ def plan_drawn(
     vehicle: Vehicle,
     drawn: DrawnPlan,
     plan_leg: LegPlanner,
-    *,
-    takeoff_alt_m: float = DEFAULT_TAKEOFF_ALT_M,
-    planning_margin_m: float = PLANNING_MARGIN_M,
+    flight: FlightOptions = FlightOptions(),
 ) -> PlannedDrawn:
     """Plan the legs between the drawn positional items, from the vehicle's start.
 
     A drawn NAV_TAKEOFF first sets the climb (its altitude; lowered to what is free, see
-    flown_route.takeoff_point) and is moved above the start; the drawn positional items after it
+    arrt_mav.compiler) and is moved above the start; the drawn positional items after it
     are the goals, each reached exactly, with planned NAV_WAYPOINTs put in before it; a NAV_LAND
     last is reached at the altitude before it, then the descent is checked; a trailing RTL is the
-    autopilot's own path (not checked). The vehicle's goal in the mission file is not used.
+    autopilot's own path (not checked). The vehicle's goal in the mission file is not used. The legs
+    are compiled as every mission is (`compile_mission`: the airframe's corridor, the corner cuts, a
+    tight corner's smaller radius or stop, written into the planned waypoints).
     Raises MissionError for an item the map cannot place, NoRoomError when there is no route.
     """
     origin, home, world = mission.origin, drawn.home, mission.world
@@ -424,7 +419,7 @@ def plan_drawn(
         if item.command == CMD_NAV_LAND and item is not goal_items[-1]:
             raise MissionError(f"{drawn.source}: item {item.number} (LAND): a landing is only planned last")
     start = np.asarray(vehicle.start_m, dtype=float)
-    climb_m = takeoff_alt_m
+    climb_m = flight.takeoff_alt_m
     if takeoff_item is not None:
         climb_m = float(_to_map(takeoff_item, home, origin)[2] - start[2])
         if not climb_m > 0:
@@ -441,33 +436,49 @@ def plan_drawn(
     if not goals:
         raise MissionError(f"{drawn.source}: the plan has no position to fly to after its takeoff")
     lands = goal_items[-1].command == CMD_NAV_LAND
-    flown = build_flown_route(world, start, goals, plan_leg, takeoff=None if takeoff_item is None else True,
-                              takeoff_alt_m=climb_m, end_action="land" if lands else "none",
-                              planning_margin_m=planning_margin_m)
+    leg_flight = replace(flight, takeoff=None if takeoff_item is None else True, takeoff_alt_m=climb_m,
+                         end_action=EndAction.LAND if lands else EndAction.NONE)
+    request = MissionRequest(tuple(start), tuple(tuple(g) for g in goals), origin, leg_flight,
+                             home_z_m=home.alt_amsl_m - origin.alt_amsl_m)
+    compiled = compile_mission(request, world, plan_leg)
+    flown = compiled.flown
+    # the compiled positional items in flown order (after home): their params carry the corner fits
+    fitted = iter([item for item in compiled.items if item.is_positional][1 if leg_flight.autopilot.home_at_seq0 else 0:])
 
-    acceptance = ItemOptions().acceptance_radius_m
     out: list[dict] = []
-    if flown.takeoff is not None and takeoff_item is None:
-        out.append(_takeoff_json(None, flown.takeoff.point_m, home, origin))
+    if flown.takeoff is not None:
+        next(fitted)
+        if takeoff_item is None:
+            out.append(_takeoff_json(None, flown.takeoff.point_m, home, origin))
     leg_of = {id(item): k for k, item in enumerate(goal_items)}
     for item in drawn.items:
         if item is takeoff_item:
             if flown.takeoff is not None:
                 out.append(_takeoff_json(item.raw, flown.takeoff.point_m, home, origin))
             continue
+        raw = dict(item.raw)
         if id(item) in leg_of:
             path = np.asarray(flown.legs[leg_of[id(item)]].path_m, dtype=float)
             # a landing is reached at the planned point above the touchdown, then NAV_LAND descends
             for station in path[1:] if item.command == CMD_NAV_LAND else path[1:-1]:
-                out.append(_waypoint_json(station, home, origin, acceptance))
-        out.append(dict(item.raw))
+                wp = next(fitted)
+                out.append(_waypoint_json(station, home, origin, wp.param1, wp.param2))
+            fit = next(fitted)
+            params = list(raw.get("params") or [])
+            if item.command == CMD_NAV_WAYPOINT and len(params) == 7:  # a drawn waypoint takes a tight corner's fit
+                if fit.param2 < leg_flight.acceptance_radius_m:
+                    params[1] = round(fit.param2, 6)
+                if fit.param1 > 0:
+                    params[0] = max(float(params[0] or 0), round(fit.param1, 6))
+                raw["params"] = params
+        out.append(raw)
     for jump_id, entry in enumerate(out, start=1):
         entry["doJumpId"] = jump_id
     document = json.loads(json.dumps(drawn.document))  # a deep copy
     document["mission"]["items"] = out
     document["groundStation"] = document.get("groundStation") or "arrt-mav"
     _check_written(world, start, document, drawn.source, home, origin, flown.takeoff is not None, lands)
-    return PlannedDrawn(flown, document, len(out) - len(drawn.items))
+    return PlannedDrawn(flown, compiled, document, len(out) - len(drawn.items))
 
 
 def _check_written(world, start: np.ndarray, document: dict, source: str, home: Origin, origin: Origin,

@@ -36,7 +36,23 @@ def vehicle_json(plan: VehiclePlan) -> dict:
         "time_s": float(plan.result.time_s),
         "convergence": [_finite(c) for c in plan.result.convergence],
         "winner": plan.result.stats.get("winner_source"),  # which candidate won: adapted-rrt | global | None
+        **compiled_json(plan.compiled),
     }
+
+
+def _item_values(item) -> list:
+    return [None if isinstance(v, float) and not math.isfinite(v) else v for v in item.values()]
+
+
+def compiled_json(compiled) -> dict:
+    """What the compiler adds: the clearance budget, the items (MISSION_ITEM_INT fields in order, NaN as
+    null), the corners given a smaller radius or a stop, the home, and what was changed from what was asked."""
+    if compiled is None:
+        return {"clearance_budget_m": None, "items": [], "corners_tightened": [], "home": None, "notes": []}
+    home = compiled.home
+    return {"clearance_budget_m": compiled.budget.as_json(), "items": [_item_values(i) for i in compiled.items],
+            "corners_tightened": compiled.tightened, "home": [home.lat_deg, home.lon_deg, home.alt_amsl_m],
+            "notes": list(compiled.notes)}
 
 
 def plan_json(mission_name: str, algorithm: str, plans: list[VehiclePlan]) -> dict:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from arrt_mav.collision import NumpyChecker
-from arrt_mav.planners.checker import PLANNING_MARGIN_M, ValidityChecker, WorldChecker, world_checker
+from arrt_mav.planners.checker import EPS_MARGIN_M, ValidityChecker, WorldChecker, world_checker
 from arrt_mav.world import Box, Prism, World
 
 DIAMOND = Prism("diamond", ((40.0, 50.0), (50.0, 40.0), (60.0, 50.0), (50.0, 60.0)), (), 0.0, 20.0)
@@ -31,7 +31,7 @@ def test_the_world_checker_has_every_method_of_the_interface():
 def test_points_and_motions_agree_with_the_independent_checker_at_clearance_plus_margin(name):
     world = WORLDS[name]
     checker = world_checker(world)
-    reference = NumpyChecker(world, world.clearance_m + PLANNING_MARGIN_M)
+    reference = NumpyChecker(world, world.clearance_m + EPS_MARGIN_M)
     rng = np.random.default_rng(5)
     a = rng.uniform(-5, 105, (500, 3)) * [1, 1, 0.4]
     b = a + rng.normal(0, 10, (500, 3))

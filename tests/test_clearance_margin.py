@@ -1,5 +1,5 @@
 """The flown-route contract (DESIGN.md §2): every leg a planner returns keeps more than
-PLANNING_MARGIN_M (1e-6 m) outside every clearance box, checked by an independent exact
+EPS_MARGIN_M (1e-6 m) outside every clearance box, checked by an independent exact
 distance computation, on faces shared by neighbouring boxes and on edges the straight line grazes."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import pytest
 
 from arrt_mav.planners import registry
 from arrt_mav.planners.base import PlannerSettings, Problem
-from arrt_mav.planners.checker import PLANNING_MARGIN_M
+from arrt_mav.planners.checker import EPS_MARGIN_M
 from arrt_mav.world import Box, World
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
@@ -77,4 +77,4 @@ def test_every_returned_leg_keeps_the_margin(algorithm: str, refine: bool, case:
     settings = PlannerSettings(population=50 if sampling else 10, iterations=40 if sampling else 10, refine=refine)
     result = registry.get(algorithm).solve(Problem(world, start, goal), settings, np.random.default_rng(case))
     assert result.status == "ok", result.stats
-    assert path_clearance_m(world, result.path_m) > PLANNING_MARGIN_M * (1 - 1e-6)
+    assert path_clearance_m(world, result.path_m) > EPS_MARGIN_M * (1 - 1e-6)

@@ -67,7 +67,7 @@ def run(job: PlanJob, kind="px4", mission=MISSION, **cfg):
 
     async def go():
         pipeline = JobPipeline(config(**cfg), "visibility")
-        ctx = JobContext(mission=mission, autopilot_kind=kind, transport=transport, link_lost=asyncio.Event(),
+        ctx = JobContext(mission=mission, autopilot=kind, transport=transport, link_lost=asyncio.Event(),
                          progress=lambda percent, note="": None)
         try:
             return await pipeline.run(job, ctx)

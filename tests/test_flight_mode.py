@@ -58,5 +58,5 @@ def test_without_custom_mode_flag_the_mode_is_unknown():
 
 
 def test_unknown_autopilot_is_refused():
-    with pytest.raises(ValueError, match="px4 or ardupilot"):
+    with pytest.raises(ValueError, match="px4, ardupilot"):
         decode_heartbeat("inav", 0, 0)

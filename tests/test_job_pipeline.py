@@ -11,6 +11,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from test_uploader import ScriptedTransport
 
+from arrt_mav.autopilot_profile import PX4
+from arrt_mav.compiler import MissionRequest
 from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.job_pipeline import JobContext, JobPipeline, upload_failure
 from arrt_mav.mavlink.requests import PlanJob, Reason
@@ -52,7 +54,7 @@ def run_job(mission, transport, cfg=None, kind="px4", plan_job=None, mission_wri
     async def go():
         cfg_ = cfg or config()
         pipeline = JobPipeline(cfg_, cfg_.planner)
-        ctx = JobContext(mission=mission, autopilot_kind=kind, transport=transport, link_lost=asyncio.Event(),
+        ctx = JobContext(mission=mission, autopilot=kind, transport=transport, link_lost=asyncio.Event(),
                          progress=lambda percent, note="": progress.append(percent), mission_writes=mission_writes)
         try:
             return await pipeline.run(plan_job or job(), ctx)
@@ -243,8 +245,10 @@ def test_warm_up_tells_each_step_and_a_leg_waits_for_it(mission, monkeypatch):
         warm = pipeline.open()
         try:
             await asyncio.sleep(0.2)
-            leg = asyncio.ensure_future(pipeline.plan(mission.world, np.array([1.0, 1.0, 1.0]),
-                                                      np.array([46.0, 10.0, 10.0]), 0, mission))
+            plan_job = job(takeoff=False)
+            request = MissionRequest(plan_job.start_m, plan_job.goals_m, mission.origin,
+                                     pipeline.flight_options(plan_job, mission, PX4))
+            leg = asyncio.ensure_future(pipeline.compile(plan_job, request, mission))
             await asyncio.sleep(0.2)
             assert not leg.done() and notes[-1] == "step 2 of 2, second"
             release.set()
@@ -254,7 +258,7 @@ def test_warm_up_tells_each_step_and_a_leg_waits_for_it(mission, monkeypatch):
         finally:
             pipeline.close()
 
-    seconds, leg = asyncio.run(go())
-    assert leg.ok and seconds > 0
+    seconds, compiled = asyncio.run(go())
+    assert len(compiled.items) >= 2 and seconds > 0
     assert notes == ["starting", "step 1 of 2, first", "step 2 of 2, second", None]
     assert order == ["first", "second", "leg"]

@@ -3,7 +3,7 @@ from hypothesis import given, settings, strategies as st
 
 from arrt_mav.collision import NumpyChecker, segments_hit_boxes
 from arrt_mav.broad_phase import seg_hits_box
-from arrt_mav.planners.checker import PLANNING_MARGIN_M
+from arrt_mav.planners.checker import EPS_MARGIN_M
 from arrt_mav.planners.obstacle_management import DETOUR_MARGIN_M, ObstacleManager
 from arrt_mav.world import Box, World
 
@@ -26,7 +26,7 @@ def test_compiled_slab_test_matches_numpy(a, b):
 
 def test_relocation_moves_station_to_nearest_pushed_out_corner():
     out = MANAGER.relocate_stations(np.array([[11.0, 11.0, 9.0], [1.0, 1.0, 1.0]]))
-    pushed = DETOUR_MARGIN_M + PLANNING_MARGIN_M  # from the planning boxes, which carry the 1e-6 m margin
+    pushed = DETOUR_MARGIN_M + EPS_MARGIN_M  # from the planning boxes, which carry the 1e-6 m margin
     np.testing.assert_allclose(out[0], [10 - pushed, 10 - pushed, 10 + pushed], rtol=0, atol=1e-12)
     np.testing.assert_allclose(out[1], [1, 1, 1])  # a free station stays
     assert NumpyChecker(WORLD).point_free(out[0])

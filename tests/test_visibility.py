@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from arrt_mav.collision import NumpyChecker, path_collision_free, segments_hit_boxes
 from arrt_mav.planners import registry
 from arrt_mav.planners.base import PlannerSettings, Problem, path_length_m
-from arrt_mav.planners.checker import PLANNING_MARGIN_M, box_edges
+from arrt_mav.planners.checker import EPS_MARGIN_M, box_edges
 from arrt_mav.planners.edge_geometry import NODE_OFFSET_M
 from arrt_mav.planners.refine import refine_path
 from arrt_mav.planners.visibility import (
@@ -142,7 +142,7 @@ def test_edge_nodes_sit_just_outside_the_clearance_boxes() -> None:
     mids = edges.start_m + 0.5 * edges.vector_m
     own = edges.box_index
     gap = np.maximum(lo[own] - mids, mids - hi[own]).max(axis=1)
-    assert np.all(gap == pytest.approx(PLANNING_MARGIN_M + NODE_OFFSET_M, abs=1e-9))  # outside the planning boxes
+    assert np.all(gap == pytest.approx(EPS_MARGIN_M + NODE_OFFSET_M, abs=1e-9))  # outside the planning boxes
 
 
 def test_column_slab_test_is_bit_identical_to_the_checker() -> None:

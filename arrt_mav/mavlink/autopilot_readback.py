@@ -4,6 +4,9 @@ A read-back is compared only where the autopilot keeps what was sent; every pres
 must equal (a difference there is still a mismatch). The rules, from the firmware sources
 (see :mod:`arrt_mav.sim.storage` for the details of each):
 
+The firmware facts themselves (frames, altitude resolution, which fields are kept) are the
+profiles' (:mod:`arrt_mav.autopilot_profile`); the per-command param tables are here.
+
 * ``generic``: every field exactly (within float32 carriage), frame included.
 * ``px4``: seq, command, mission_type, autocontinue; the frame's meaning (relative /
   absolute altitude) and, as MAVSDK downloads with MISSION_REQUEST_INT, the ``_INT`` variant
@@ -32,7 +35,10 @@ from typing import Any, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-PROFILES = ("generic", "px4", "ardupilot")
+from arrt_mav.autopilot_profile import ARDUPILOT, AUTOPILOT_NAMES, PX4, AutopilotProfile, profile_for
+
+GENERIC = "generic"  # no firmware's rules: every field compared exactly
+PROFILES = (GENERIC, *AUTOPILOT_NAMES)
 
 _RELATIVE = frozenset({mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
 _ABSOLUTE = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT})
@@ -41,7 +47,7 @@ _TO_INT = {mavlink.MAV_FRAME_GLOBAL: mavlink.MAV_FRAME_GLOBAL_INT,
            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
            mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
 
-ARDUPILOT_ALT_RESOLUTION_M = 0.01
+ARDUPILOT_ALT_RESOLUTION_M = ARDUPILOT.alt_resolution_m
 
 # Commands ArduPilot stores with a location (AP_Mission::stored_in_location); the mock's storage uses them too.
 AP_LOCATION_COMMANDS = frozenset({
@@ -155,9 +161,15 @@ _AP_PARAMS: dict[int, dict[int, Compare]] = {
 }
 
 
-def refused_params(profile: str, item: Any) -> list[str]:
+def _rules(profile: str | AutopilotProfile) -> AutopilotProfile | None:
+    """The firmware's profile, None for "generic"."""
+    return None if profile == GENERIC else profile_for(profile)
+
+
+def refused_params(profile: str | AutopilotProfile, item: Any) -> list[str]:
     """Params `profile` would refuse in `item` (empty: none); e.g. ['param4 = nan']."""
-    if profile != "ardupilot":
+    rules = _rules(profile)
+    if rules is None or rules.nan_params_kept:
         return []
     nan_ok = AP_NAN_ALLOWED.get(int(item.command), frozenset())
     bad = []
@@ -168,22 +180,26 @@ def refused_params(profile: str, item: Any) -> list[str]:
     return bad
 
 
-def compare_preserved(profile: str, e: Any, g: Any, *, xy_units: int, z_m: float,
+#: What each firmware keeps of the params, per command (by profile name).
+PARAM_TABLES: dict[str, dict[int, dict[int, Compare]]] = {PX4.name: _PX4_PARAMS, ARDUPILOT.name: _AP_PARAMS}
+
+
+def compare_preserved(profile: str | AutopilotProfile, e: Any, g: Any, *, xy_units: int, z_m: float,
                       params: Callable[[float, float], bool], ignore_home: bool) -> list[str]:
     """Differences between a sent item `e` and its read-back `g` in what `profile` preserves."""
+    rules = _rules(profile)
     where = f"item {e.seq}"
     diffs = [f"{where}: {n} {getattr(e, n)} != {getattr(g, n)}"
              for n in ("seq", "command", "mission_type") if getattr(e, n) != getattr(g, n)]
-    ardupilot = profile == "ardupilot"
     if ignore_home and e.seq == 0:
         return diffs
-    located = not ardupilot or e.command in AP_LOCATION_COMMANDS
-    if not ardupilot and e.autocontinue != g.autocontinue:
+    located = rules is None or not rules.positions_only_for_location_commands or e.command in AP_LOCATION_COMMANDS
+    if (rules is None or rules.autocontinue_kept) and e.autocontinue != g.autocontinue:
         diffs.append(f"{where}: autocontinue {e.autocontinue} != {g.autocontinue}")
     if located:
-        if profile == "generic":
+        if rules is None:
             expected_frame_ok = e.frame == g.frame
-        elif profile == "px4":
+        elif rules.readback_frames == "int":
             expected_frame_ok = _TO_INT.get(e.frame, e.frame) == g.frame
         else:
             expected_frame_ok = _meaning(e.frame) == _meaning(g.frame)
@@ -192,11 +208,12 @@ def compare_preserved(profile: str, e: Any, g: Any, *, xy_units: int, z_m: float
         for n in ("x", "y"):
             if abs(getattr(e, n) - getattr(g, n)) > xy_units:
                 diffs.append(f"{where}: {n} {getattr(e, n)} != {getattr(g, n)}")
-        tol = max(z_m, ARDUPILOT_ALT_RESOLUTION_M + 1e-6 * abs(e.z)) if ardupilot else z_m
+        coarse = rules is not None and rules.alt_resolution_m > z_m
+        tol = max(z_m, rules.alt_resolution_m + 1e-6 * abs(e.z)) if coarse else z_m
         if not (math.isfinite(g.z) and abs(e.z - g.z) <= tol):
             diffs.append(f"{where}: z {e.z} != {g.z}")
-    table = _PX4_PARAMS if profile == "px4" else _AP_PARAMS if ardupilot else {}
-    if profile == "px4" and e.frame == mavlink.MAV_FRAME_MISSION:
+    table = PARAM_TABLES.get(rules.name, {}) if rules is not None else {}
+    if rules is not None and rules.nan_params_kept and e.frame == mavlink.MAV_FRAME_MISSION:
         kept: dict[int, Compare] = {n: params for n in (1, 2, 3, 4)}
     else:
         kept = table.get(e.command, {n: params for n in (1, 2, 3, 4)})

@@ -57,6 +57,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from arrt_mav.autopilot_profile import AutopilotProfile, profile_for, profile_from_heartbeat
 from arrt_mav.mavlink.daemon_config import (
     DaemonConfig,
     DaemonConfigError,
@@ -147,7 +148,8 @@ class Daemon:
         self._stop = asyncio.Event()
         self._exit_code = 0
         self._last_hb_s: float | None = None  # last frame from the autopilot (after its first heartbeat)
-        self._autopilot_kind: str | None = None if config.autopilot == "auto" else config.autopilot
+        #: The autopilot's profile (arrt_mav.autopilot_profile): configured, else from its first HEARTBEAT.
+        self._autopilot: AutopilotProfile | None = None if config.autopilot == "auto" else profile_for(config.autopilot)
         self._autopilot_comp = mavlink.MAV_COMP_ID_AUTOPILOT1
         self.vehicle_heartbeat: Any = None  # the autopilot's last HEARTBEAT (armed state, flight mode)
         self._landed: bool | None = None
@@ -335,13 +337,13 @@ class Daemon:
                 return  # the autopilot is known; another component claiming an autopilot type does not replace it
             self._autopilot_comp = src[1]
             self.vehicle_heartbeat = msg
-            if self._autopilot_kind is None:
-                self._autopilot_kind = "ardupilot" if msg.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else "px4"
-                event("info", "autopilot_detected", kind=self._autopilot_kind, component=src[1])
-            self.apply(self.state.on_flight_mode(decode_heartbeat(self._autopilot_kind, msg.base_mode, msg.custom_mode,
+            if self._autopilot is None:
+                self._autopilot = profile_from_heartbeat(msg.autopilot)
+                event("info", "autopilot_detected", kind=self._autopilot.name, component=src[1])
+            self.apply(self.state.on_flight_mode(decode_heartbeat(self._autopilot, msg.base_mode, msg.custom_mode,
                                                                   msg.type)))
             if self._last_hb_s is None:
-                event("info", "autopilot_heard", autopilot=self._autopilot_kind, sysid=src[0], component=src[1])
+                event("info", "autopilot_heard", autopilot=self._autopilot.name, sysid=src[0], component=src[1])
             self._autopilot_alive(src, now)
         elif src[1] != self._autopilot_comp:
             return
@@ -373,7 +375,7 @@ class Daemon:
         if first or self._link_lost.is_set():
             self._link_lost.clear()
             if self.state.warming_up is None:  # while warming up, STATUS= names the step (READY=1 says serving)
-                self.notify.notify(f"STATUS=serving; autopilot {self._autopilot_kind} sysid {src[0]}")
+                self.notify.notify(f"STATUS=serving; autopilot {profile_for(self._autopilot).name} sysid {src[0]}")
         self.apply(self.state.on_vehicle_link(True, now))
 
     def _take_mission_acks(self) -> list[int]:
@@ -433,7 +435,7 @@ class Daemon:
         self._job_task = asyncio.create_task(self._run_job(job))
 
     def _job_context(self, job: PlanJob) -> JobContext:
-        return JobContext(mission=self.state.mission, autopilot_kind=self._autopilot_kind, transport=self.mavsdk if self.mavsdk.ready else None,
+        return JobContext(mission=self.state.mission, autopilot=self._autopilot, transport=self.mavsdk if self.mavsdk.ready else None,
                           link_lost=self._link_lost, link_timeout_s=self.config.link_timeout_s,
                           mission_writes=lambda: self.mission_writes,
                           progress=lambda percent, note="": self._progress(job, percent, note))
@@ -471,8 +473,8 @@ class Daemon:
             event("warning", "uploaded_mission_unread", uploader=list(uploader), error=getattr(exc, "result", "timeout"))
             return
         items = tuple(from_raw_item(i) for i in raw)
-        if self._autopilot_kind == "ardupilot":
-            items = tuple(i for i in items if i.seq != 0)  # seq 0 is ArduPilot's home, not a drawn point
+        if profile_for(self._autopilot).home_at_seq0:
+            items = tuple(i for i in items if i.seq != 0)  # seq 0 is home (ArduPilot), not a drawn point
         event("info", "uploaded_mission", uploader=list(uploader), items=len(items))
         if items:
             self.apply(self.state.on_uploaded_mission(items, uploader, self.now()))
@@ -482,7 +484,7 @@ class Daemon:
         if not self.mavsdk.ready:
             return "the autopilot's mission could not be cleared (no MAVSDK system)"
         recovery = await clear_verified(self.mavsdk, UploadPolicy(tolerance=Tolerance.for_autopilot(
-            self._autopilot_kind or "px4")))
+            profile_for(self._autopilot))))
         event("info" if recovery.ok else "error", "uploaded_mission_cleared", why=why, ok=recovery.ok,
               detail=recovery.detail)
         return recovery.text

@@ -15,6 +15,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from arrt_mav.autopilot_profile import AUTOPILOT_NAMES
 from arrt_mav.safe_yaml import YamlInputError, load_yaml_file
 from arrt_mav.world import LIMITS
 
@@ -149,7 +150,7 @@ class DaemonConfig:
                                     f"MAV_COMP_ID_ONBOARD_COMPUTER; 1 is the autopilot), got {self.component_id!r}")
         if not isinstance(self.plan_uploaded_missions, bool):
             raise DaemonConfigError(f"plan_uploaded_missions: expected true or false, got {self.plan_uploaded_missions!r}")
-        choices = {"autopilot": ("auto", "px4", "ardupilot"), "worker": ("process", "thread"),
+        choices = {"autopilot": ("auto", *AUTOPILOT_NAMES), "worker": ("process", "thread"),
                    "end_action": ("land", "loiter", "rtl", "none"), "log_format": ("json", "text"),
                    "on_failure": ("restore", "clear"), "replace_in_flight": ("on_request", "never", "always"),
                    "log_level": ("debug", "info", "warning", "error")}

@@ -20,18 +20,19 @@ import math
 import multiprocessing
 import os
 import time
+import weakref
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from arrt_mav.airframe import Airframe, NoRoom, check_corridor, corridor_world
-from arrt_mav.flown_route import BOUNDS_TOLERANCE_M, NoRoomError, check_flown_points, mission_stations, takeoff_point
-from arrt_mav.home_placement import pad_under
+from arrt_mav.airframe import Airframe
+from arrt_mav.autopilot_profile import AutopilotProfile, profile_for
+from arrt_mav.compiler import CheckedMission, FlightOptions, MissionRequest
 from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.daemon_log import event, finite_or_none, json_default
-from arrt_mav.mavlink.requests import JobOutcome, PlanJob, Reason, format_point
+from arrt_mav.mavlink.requests import JobOutcome, PlanJob, Reason
 from arrt_mav.mavlink.uploader import (
     MissionTransport,
     TransportError,
@@ -48,43 +49,84 @@ from arrt_mav.world import Mission, World
 
 log = logging.getLogger("arrt_mav.daemon")
 
-#: ArduCopter's WPNAV_RADIUS default (200 cm): its S-curve corners are cut at least this far, as
-#: it ignores NAV_WAYPOINT's param2, so corners are checked with max(acceptance_radius_m, this).
-ARDUPILOT_WPNAV_RADIUS_M = 2.0
-#: ArduCopter stops at a waypoint with a hold time (param1 > 0, seconds): no corner cut there.
-ARDUPILOT_STOP_HOLD_S = 1.0
-
-
 # ------------------------------------------------------------------ planning (runs in the worker)
 
 
 @dataclass(frozen=True)
-class LegResult:
-    ok: bool
-    path_m: list[list[float]]
-    cost_m: float
-    time_s: float
-    error: str = ""
-    why: str = ""  # no path: why, in words (planners.base.NO_PATH_WORDS)
+class CompileOutcome:
+    """What the worker sends back: the checked mission, or why there is none (a value: it pickles)."""
+
+    compiled: CheckedMission | None
+    phase: str = ""  # NoRoomError's phase, or "internal" (a planner fault)
+    text: str = ""
+    legs: tuple[dict, ...] = ()  # per leg planned: cost_m, stations, time_s (for the log)
 
 
-def plan_leg(world: World, start_m: tuple, goal_m: tuple, planner_name: str, settings: Any, seed: int) -> LegResult:
-    """One leg with a registered planner. A top-level function: it runs in a worker process."""
+class PlannerFault(Exception):
+    """The planner crashed or returned a path that collides: not the map's fault."""
+
+
+#: The worker's inflated worlds per map and budget, kept between requests so the caches keyed by a
+#: world's identity are built once (a new World per leg rebuilt them: 0.3-0.5 s on a 10,000-box map).
+_WORLDS: dict[tuple, Any] = {}
+
+
+def leg_seed(config_seed: int, mission: Mission, world: World, planner_name: str, settings: Any,
+             a: np.ndarray, b: np.ndarray, leg: int) -> int:
+    """The planner's seed for a leg, from what the leg is (map, ends to the centimetre, planner,
+    settings, the configured seed), never from when it is asked: the same request plans the
+    same route, so a retransmission arriving after the replay window flies what the first did."""
+    doc = {"seed": config_seed, "map": mission.name, "world": repr(world), "planner": planner_name,
+           "settings": repr(settings), "leg": leg,
+           "a": [round(float(v), 2) for v in a], "b": [round(float(v), 2) for v in b]}
+    digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).digest()
+    return int.from_bytes(digest[:8], "little")
+
+
+def compile_job(mission: Mission, map_key: str, request: MissionRequest, planner_name: str, settings: Any,
+                config_seed: int) -> CompileOutcome:
+    """`compile_mission` for one request with a registered planner. A top-level function: it runs in
+    the worker process."""
     from arrt_mav.collision import path_collision_free
+    from arrt_mav.compiler import compile_mission, planning_worlds
+    from arrt_mav.compiler.compile import budget_for
+    from arrt_mav.flown_route import NoRoomError
     from arrt_mav.planners import registry
-    from arrt_mav.planners.base import Problem, no_path_words
+    from arrt_mav.planners.base import Problem
 
-    t0 = time.perf_counter()
+    planner = registry.get(planner_name)
+    legs: list[dict] = []
+    budget = budget_for(mission.world, request.flight)
+    key = (map_key, budget, request.flight.min_acceptance_radius_m, request.flight.vehicle)
+    if key not in _WORLDS:
+        _WORLDS.clear()  # one map at a time (a reload replaces it)
+        _WORLDS[key] = planning_worlds(mission.world, request.flight)
+
+    def plan_leg(world: World, a_m: np.ndarray, b_m: np.ndarray, leg: int):
+        t0 = time.perf_counter()
+        try:
+            result = planner.solve(Problem(world, a_m, b_m), settings,
+                                   np.random.default_rng(leg_seed(config_seed, mission, world, planner_name, settings,
+                                                                  a_m, b_m, leg)))
+        except Exception as exc:  # a planner bug must not kill the worker
+            raise PlannerFault(f"leg {leg + 1}: {type(exc).__name__}: {exc}") from None
+        if result.status == "ok" and not path_collision_free(world, np.asarray(result.path_m, dtype=float)):
+            raise PlannerFault(f"leg {leg + 1}: planner returned a colliding path")
+        legs.append({"leg": leg + 1, "cost_m": round(float(result.cost_m), 3), "stations": len(result.path_m),
+                     "time_s": round(time.perf_counter() - t0, 3), "ok": result.status == "ok"})
+        return result
+
     try:
-        result = registry.get(planner_name).solve(Problem(world, start_m, goal_m), settings, np.random.default_rng(seed))
-    except Exception as exc:  # a planner bug must not kill the worker
-        return LegResult(False, [], math.inf, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
-    path = np.asarray(result.path_m, dtype=float)
-    if result.status != "ok" or len(path) < 2:
-        return LegResult(False, [], math.inf, time.perf_counter() - t0, "no_path", no_path_words(result))
-    if not path_collision_free(world, path):
-        return LegResult(False, [], math.inf, time.perf_counter() - t0, "planner returned a colliding path")
-    return LegResult(True, path.tolist(), float(result.cost_m), time.perf_counter() - t0)
+        return CompileOutcome(compile_mission(request, _WORLDS[key], plan_leg), legs=tuple(legs))
+    except NoRoomError as exc:
+        return CompileOutcome(None, exc.phase, exc.reason, tuple(legs))
+    except PlannerFault as exc:
+        return CompileOutcome(None, "internal", str(exc), tuple(legs))
+
+
+#: NoRoomError's phase -> the request's reason code.
+_PHASE_REASONS = {"start": Reason.START_INVALID, "takeoff": Reason.START_INVALID, "items": Reason.INTERNAL_ERROR,
+                  "internal": Reason.INTERNAL_ERROR}
 
 
 def _log_warm_up(warm: asyncio.Future) -> None:
@@ -124,13 +166,6 @@ def make_pool(worker: str) -> concurrent.futures.Executor:
     return concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
 
 
-def _without(world: World, box: Any) -> World:
-    """`world` without `box` (None: the world itself)."""
-    if box is None:
-        return world
-    return replace(world, boxes=tuple(b for b in world.boxes if b is not box))
-
-
 _MAX_ERROR_TEXT = 160  # the uploader's detail is cut here, so what was done about the mission stays in view
 
 
@@ -167,7 +202,7 @@ class JobContext:
     """What one job needs of the daemon's state, taken when the job starts."""
 
     mission: Mission
-    autopilot_kind: str | None  # px4 | ardupilot; None = not detected yet (built as PX4)
+    autopilot: AutopilotProfile | str | None  # None = not detected yet (built as PX4); a name is looked up
     transport: MissionTransport | None  # None = autopilot not discovered yet
     link_lost: asyncio.Event  # set while the autopilot's heartbeats are missing
     progress: Callable[[float, str], None]  # (percent, note)
@@ -275,14 +310,18 @@ class JobPipeline:
                                stations=c.stations or p.stations, time_limit_s=c.planner_budget_s)
 
     def leg_seed(self, mission: Mission, world: World, a: np.ndarray, b: np.ndarray, leg: int) -> int:
-        """The planner's seed for a leg, from what the leg is (map, ends to the centimetre, planner,
-        settings, the configured seed), never from when it is asked: the same request plans the
-        same route, so a retransmission arriving after the replay window flies what the first did."""
-        doc = {"seed": self.config.seed, "map": mission.name, "world": repr(world), "planner": self.planner_name,
-               "settings": repr(self.settings(mission)), "leg": leg,
-               "a": [round(float(v), 2) for v in a], "b": [round(float(v), 2) for v in b]}
-        digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).digest()
-        return int.from_bytes(digest[:8], "little")
+        """The seed the worker plans leg `leg` a -> b in `world` with (`leg_seed`)."""
+        return leg_seed(self.config.seed, mission, world, self.planner_name, self.settings(mission), a, b, leg)
+
+    def flight_options(self, job: PlanJob, mission: Mission, profile: AutopilotProfile) -> FlightOptions:
+        """The daemon's settings as the compiler's flight options (the same defaults as `arrt-mav plan`)."""
+        c = self.config
+        climb_m = mission.default_takeoff_alt_m() if c.takeoff_alt_m is None else c.takeoff_alt_m
+        return FlightOptions(takeoff=job.takeoff, takeoff_alt_m=climb_m, end_action=c.end_action,
+                             planning_margin_m=c.planning_margin_m, airframe=self.airframe,
+                             acceptance_radius_m=c.acceptance_radius_m,
+                             min_acceptance_radius_m=min(c.min_acceptance_radius_m, c.acceptance_radius_m),
+                             autopilot=profile)
 
     async def execute(self, job: PlanJob, ctx: JobContext) -> JobOutcome:
         """Plan, build, upload and verify `job`; raises JobFailed with the reason. The vehicle's
@@ -341,81 +380,25 @@ class JobPipeline:
         return items
 
     async def _execute(self, job: PlanJob, ctx: JobContext, backup: Backup | None) -> JobOutcome:
-        from arrt_mav.mission import (
-            CMD_NAV_LAND,
-            EndAction,
-            ItemOptions,
-            MissionItemsError,
-            items_to_stations,
-            stations_to_items,
-        )
-
         mission = ctx.mission
-        world, origin = mission.world, mission.origin
-        start = np.asarray(job.start_m, dtype=float)
-        pad = pad_under(world, start) if job.takeoff else None  # a roof the vehicle stands on
-        ardupilot = (ctx.autopilot_kind or "px4") == "ardupilot"
-        takeoff = None
-        if job.takeoff:  # the climb off a roof goes up out of the roof's own clearance
-            try:
-                climb_m = self.config.takeoff_alt_m
-                climb_m = mission.default_takeoff_alt_m() if climb_m is None else climb_m
-                takeoff = takeoff_point(_without(world, pad), start, climb_m)
-            except NoRoomError as exc:
-                raise JobFailed(Reason.START_INVALID, exc.reason) from None
-        first = takeoff.point_m if takeoff is not None else start
-        # plan every leg (0-60 %)
-        points = [first] + [np.asarray(g, dtype=float) for g in job.goals_m]
-        route: list[np.ndarray] = [first]
-        for i, (a, b) in enumerate(zip(points[:-1], points[1:])):
-            ctx.progress(5 + 55 * i / len(job.goals_m), f"planning leg {i + 1}")
-            for planning in self.planning_worlds(world, a, b, first_leg=i == 0, ardupilot=ardupilot):
-                leg = await self.plan(planning, a, b, self.leg_seed(mission, planning, a, b, i), mission)
-                if leg.ok or leg.error != "no_path":
-                    break
-            if not leg.ok:
-                if leg.error == "no_path":
-                    why = f": {leg.why}" if leg.why else ""
-                    raise JobFailed(Reason.NO_PATH, f"no collision-free path for leg {i + 1} to {format_point(b)}{why}")
-                raise JobFailed(Reason.INTERNAL_ERROR, f"leg {i + 1}: {leg.error}")
-            route.extend(np.asarray(p, dtype=float) for p in leg.path_m[1:])
-            event("info", "leg_planned", job_id=job.job_id, leg=i + 1, cost_m=round(leg.cost_m, 3),
-                  stations=len(leg.path_m), time_s=round(leg.time_s, 3), planner=self.planner_name)
+        profile = profile_for(ctx.autopilot)
+        request = MissionRequest(job.start_m, job.goals_m, mission.origin, self.flight_options(job, mission, profile),
+                                 home_z_m=job.home_z_m)
+        # compile in the worker (5-60 %): takeoff, every leg, the end, the items, every check as written
+        ctx.progress(5, f"planning {len(job.goals_m)} leg{'s' if len(job.goals_m) != 1 else ''}")
+        compiled = await self.compile(job, request, mission)
+        items = list(compiled.items)
         ctx.progress(60, "building mission")
-        stations = mission_stations(start, np.array(route), takeoff)
-        # Item altitudes count from the vehicle's home, which is at map z job.home_z_m.
-        up = np.array([0.0, 0.0, job.home_z_m])
-        options = ItemOptions(takeoff=takeoff is not None, takeoff_alt_m=takeoff.climb_m if takeoff else None,
-                              ground_z_m=float(world.bounds_min_m[2]) - job.home_z_m,
-                              end_action=EndAction(self.config.end_action), ardupilot_home=ardupilot,
-                              acceptance_radius_m=self.config.acceptance_radius_m)
-        try:
-            items = stations_to_items(stations - up, origin, options)
-        except (ValueError, MissionItemsError) as exc:
-            raise JobFailed(Reason.INTERNAL_ERROR, f"mission items: {exc}") from None
-        # The flown route as the items say it, back in the map, checked by the function `plan` uses
-        # (arrt_mav.flown_route); a climb off a roof is checked against the other boxes.
-        flown = np.vstack([start[None, :], items_to_stations(items, origin) + up])
-        positional = [item.command for item in items if item.is_positional][1 if ardupilot else 0:]
-        landing = bool(positional) and positional[-1] == CMD_NAV_LAND
-        try:
-            if takeoff is not None and pad is not None:
-                check_flown_points(_without(world, pad), flown[:2], True, False, BOUNDS_TOLERANCE_M)
-                check_flown_points(world, flown[1:], False, landing, BOUNDS_TOLERANCE_M)
-            else:
-                check_flown_points(world, flown, takeoff is not None, landing, BOUNDS_TOLERANCE_M)
-        except NoRoomError as exc:
-            raise JobFailed(Reason.NO_PATH, exc.reason) from None
-        # The map edge is no obstacle: allow the ~1 cm that lat/lon x 1e7 rounding moves a point out.
-        check_world = replace(world, bounds_min_m=tuple(np.subtract(world.bounds_min_m, BOUNDS_TOLERANCE_M)),
-                              bounds_max_m=tuple(np.add(world.bounds_max_m, BOUNDS_TOLERANCE_M)))
-        items = self.fit_corners(job, check_world, flown, items, pad, ardupilot)
-        self.write_state(job, mission, ctx.autopilot_kind, stations, items)
+        event("info", "mission_compiled", job_id=job.job_id, clearance_budget_m=compiled.budget.as_json(),
+              corner_room_m=list(compiled.corner_room_m), notes=list(compiled.notes), items=len(items))
+        if compiled.tightened:
+            event("info", "corners_tightened", job_id=job.job_id,
+                  corners=[dict(c, stop=not profile.waypoint_radius_param) for c in compiled.tightened])
+        self.write_state(job, mission, profile, compiled.flown.stations_m, items)
         if len(items) > self.config.max_items:
             raise JobFailed(Reason.TOO_MANY_ITEMS, f"{len(items)} items exceed the limit of {self.config.max_items}")
         # upload and verify (60-100 %)
-        report = await self.upload(job, ctx, items, Tolerance.for_autopilot("ardupilot" if ardupilot else "px4"),
-                                   backup)
+        report = await self.upload(job, ctx, items, Tolerance.for_autopilot(profile), backup)
         event("info", "mission_verified", job_id=job.job_id, items=report.item_count, attempts=report.attempts,
               upload_s=round(report.upload_s, 3), verify_s=round(report.verify_s, 3),
               recovered_by_readback=report.recovered_by_readback,
@@ -423,46 +406,39 @@ class JobPipeline:
               backup_wait_s=round(backup.wait_s, 3) if backup else None, backup_in_upload_s=round(report.backup_s, 3))
         text = f"{report.item_count} items uploaded and verified"
         if job.replaces_flown_mission:
-            text += await self.fly_new_route(job, ctx, ardupilot)
+            text += await self.fly_new_route(job, ctx, profile)
         return JobOutcome(Reason.OK, text, report.item_count)
 
-    def fit_corners(self, job: PlanJob, check_world: World, flown: np.ndarray, items: list[Any], pad: Any,
-                    ardupilot: bool) -> list[Any]:
-        """Check the flown corridor (arrt_mav.airframe) and give tight corners what they need: a
-        smaller acceptance radius on PX4 (that waypoint's param2), a stop on ArduPilot (a hold,
-        param1), which ignores param2. Raises JobFailed NO_PATH when the map has no room."""
-        from arrt_mav.mission import CMD_NAV_WAYPOINT
-
-        radius = self.corner_radius_m(ardupilot)
+    async def compile(self, job: PlanJob, request: MissionRequest, mission: Mission) -> CheckedMission:
+        """`compile_job` in the worker; JobFailed with the reason when there is no mission. Every leg may
+        take plan_timeout_s in each of its worlds (arrt_mav.compiler.budget: two at most)."""
+        if self._pool is None:
+            self._pool = make_pool(self.config.worker)
+        if self.warm is not None and not self.warm.done():
+            await asyncio.wait({self.warm})  # the legs' time starts when the worker is free to plan them
+        loop = asyncio.get_running_loop()
+        fut = loop.run_in_executor(self._pool, compile_job, mission, _map_key(mission), request, self.planner_name,
+                                   self.settings(mission), self.config.seed)
+        timeout_s = self.config.plan_timeout_s * len(request.goals_m) * 2
         try:
-            cuts = check_corridor(check_world, flown, self.airframe, radius,
-                                  min_acceptance_radius_m=self.config.min_acceptance_radius_m, pad=pad)
-        except NoRoom as exc:
-            raise JobFailed(Reason.NO_PATH, f"no room for the airframe: {exc}") from None
-        positional = [k for k, item in enumerate(items) if item.is_positional][1 if ardupilot else 0:]
-        items = list(items)
-        tightened = []
-        for cut in cuts:
-            if not cut.reduced:
-                continue
-            k = positional[cut.index - 1]  # flown point i >= 1 is positional item i - 1
-            item = items[k]
-            if item.command != CMD_NAV_WAYPOINT:
-                raise JobFailed(Reason.NO_PATH, f"no room for the airframe: the turn at {format_point(flown[cut.index])} "
-                                                f"needs an acceptance radius of {cut.acceptance_radius_m:g} m, which "
-                                                f"item {item.seq} (command {item.command}) cannot carry")
-            items[k] = (replace(item, param1=ARDUPILOT_STOP_HOLD_S) if ardupilot
-                        else replace(item, param2=float(np.float32(cut.acceptance_radius_m))))
-            tightened.append({"seq": item.seq, "acceptance_radius_m": cut.acceptance_radius_m, "stop": ardupilot})
-        if tightened:
-            event("info", "corners_tightened", job_id=job.job_id, corners=tightened)
-        return items
+            outcome = await asyncio.wait_for(fut, timeout_s)
+        except asyncio.TimeoutError:
+            self._reset_pool()
+            raise JobFailed(Reason.INTERNAL_ERROR, f"planner took over {timeout_s:g} s") from None
+        except concurrent.futures.process.BrokenProcessPool:
+            self._reset_pool()
+            raise JobFailed(Reason.INTERNAL_ERROR, "planner worker died") from None
+        for leg in outcome.legs:
+            event("info", "leg_planned", job_id=job.job_id, planner=self.planner_name, **leg)
+        if outcome.compiled is None:
+            raise JobFailed(_PHASE_REASONS.get(outcome.phase, Reason.NO_PATH), outcome.text)
+        return outcome.compiled
 
-    async def fly_new_route(self, job: PlanJob, ctx: JobContext, ardupilot: bool) -> str:
+    async def fly_new_route(self, job: PlanJob, ctx: JobContext, profile: AutopilotProfile) -> str:
         """The mission replaced one being flown: make the vehicle fly the new route from its start
         (MISSION_SET_CURRENT to the first waypoint; ArduPilot would otherwise finish the command it
         had cached from the old mission, then go on at the next index of the new one)."""
-        seq = 1 if ardupilot else 0  # ArduPilot's seq 0 is home
+        seq = profile.mission_seq_first  # ArduPilot's seq 0 is home
         set_current = getattr(ctx.transport, "set_current", None)
         if set_current is None:
             raise JobFailed(Reason.INTERNAL_ERROR, "mission verified, but this transport cannot set the current item")
@@ -515,68 +491,7 @@ class JobPipeline:
         except UploadError as exc:
             raise upload_failure(exc) from None
 
-    async def plan(self, world: World, a: np.ndarray, b: np.ndarray, seed: int, mission: Mission) -> LegResult:
-        if self._pool is None:
-            self._pool = make_pool(self.config.worker)
-        if self.warm is not None and not self.warm.done():
-            await asyncio.wait({self.warm})  # the leg's time starts when the worker is free to plan it
-        loop = asyncio.get_running_loop()
-        fut = loop.run_in_executor(self._pool, plan_leg, world, tuple(map(float, a)), tuple(map(float, b)),
-                                   self.planner_name, self.settings(mission), seed)
-        try:
-            return await asyncio.wait_for(fut, self.config.plan_timeout_s)
-        except asyncio.TimeoutError:
-            self._reset_pool()
-            raise JobFailed(Reason.INTERNAL_ERROR, f"planner took over {self.config.plan_timeout_s:g} s") from None
-        except concurrent.futures.process.BrokenProcessPool:
-            self._reset_pool()
-            raise JobFailed(Reason.INTERNAL_ERROR, "planner worker died") from None
-
-    def corner_radius_m(self, ardupilot: bool) -> float:
-        """How far before a bend the vehicle turns: the acceptance radius (PX4: NAV_WAYPOINT param2),
-        at least WPNAV_RADIUS's default on ArduPilot, which ignores param2."""
-        radius = self.config.acceptance_radius_m
-        return max(radius, ARDUPILOT_WPNAV_RADIUS_M) if ardupilot else radius
-
-    def planning_worlds(self, world: World, a: np.ndarray, b: np.ndarray, first_leg: bool = True,
-                        ardupilot: bool = False) -> list[World]:
-        """The worlds to plan the leg a -> b in, in turn until one gives a path. First with room for
-        the corner cuts too (every chord point is within one acceptance radius of its bend, so a
-        bend that far from the corridor needs no smaller radius), then without it (tight corners
-        then get smaller radii, and room for the smallest, min_acceptance_radius_m, is kept); each
-        with the planning margin, dropped when it swallows an end."""
-        worlds: list[World] = []
-        for extra in (self.corner_radius_m(ardupilot), self.config.min_acceptance_radius_m):
-            w = self.planning_world(world, a, b, first_leg, extra_m=extra)
-            if not any(w.clearance_m == other.clearance_m for other in worlds):
-                worlds.append(w)
-        return worlds
-
-    def planning_world(self, world: World, a: np.ndarray, b: np.ndarray, first_leg: bool = True,
-                       extra_m: float = 0.0) -> World:
-        """The world the leg a -> b is planned in: boxes inflated by the map's clearance plus the
-        airframe's corridor (arrt_mav.airframe) plus `extra_m` plus the planning margin (the extra
-        and the margin dropped when they swallow an end of the leg). JobFailed when an end is
-        within the corridor of a box: no room."""
-        base = corridor_world(world, self.airframe)
-        for end, label, reason in ((a, "start", Reason.START_INVALID), (b, "goal", Reason.NO_PATH)):
-            if label == "start" and not first_leg:
-                continue  # an earlier leg's goal, checked as that
-            hits = base.boxes_containing(end)
-            if hits:
-                where = "inside" if world.boxes_containing(end) else f"within {base.clearance_m:.2f} m of"
-                raise JobFailed(reason, f"{label} {format_point(end)} is {where} obstacle {hits[0].name}: no room "
-                                        f"for the airframe (vehicle_radius_m + position_uncertainty_m = "
-                                        f"{self.airframe.corridor_m:g} m)")
-        for margin in (extra_m + self.config.planning_margin_m, self.config.planning_margin_m):
-            if margin <= 0:
-                continue
-            wider = base.with_clearance(base.clearance_m + margin)
-            if not (wider.boxes_containing(a) or wider.boxes_containing(b)):
-                return wider
-        return base
-
-    def write_state(self, job: PlanJob, mission: Mission, autopilot_kind: str | None, stations: np.ndarray,
+    def write_state(self, job: PlanJob, mission: Mission, profile: AutopilotProfile, stations: np.ndarray,
                     items: list[Any]) -> None:
         """last-mission.json / .plan in state_dir ($STATE_DIRECTORY); a failure is only logged."""
         directory = self.config.state_dir or os.environ.get("STATE_DIRECTORY", "").split(":")[0] or None
@@ -594,6 +509,20 @@ class JobPipeline:
             tmp.replace(d / "last-mission.json")
             # QGC shows relative altitudes above plannedHomePosition: the vehicle's home, not the origin
             home = replace(mission.origin, alt_amsl_m=mission.origin.alt_amsl_m + job.home_z_m)
-            write_plan(d / "last-mission.plan", plan_document(items, home, firmware=autopilot_kind or "px4"))
+            write_plan(d / "last-mission.plan", plan_document(items, home, firmware=profile.name))
         except Exception as exc:  # a full disk must not fail the request
             event("warning", "state_write_failed", error=str(exc))
+
+
+_MAP_KEYS: dict[int, str] = {}
+
+
+def _map_key(mission: Mission) -> str:
+    """Which map the worker's cached worlds belong to: a digest of the map, computed once per mission
+    object here (the worker gets a copy of the mission with every request)."""
+    key = _MAP_KEYS.get(id(mission))
+    if key is None:
+        key = hashlib.sha256(repr((mission.name, mission.world)).encode()).hexdigest()[:16]
+        _MAP_KEYS[id(mission)] = key
+        weakref.finalize(mission, _MAP_KEYS.pop, id(mission), None)
+    return key

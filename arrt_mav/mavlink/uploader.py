@@ -65,7 +65,8 @@ from typing import Any, Awaitable, Callable, Protocol, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from arrt_mav.mavlink.autopilot_readback import PROFILES, compare_preserved, refused_params
+from arrt_mav.autopilot_profile import ARDUPILOT, AutopilotProfile, profile_for
+from arrt_mav.mavlink.autopilot_readback import GENERIC, PROFILES, compare_preserved, refused_params
 from arrt_mav.mavlink.mission_protocol import LOCAL_FRAMES, MissionItemInt
 from arrt_mav.mission import (
     FRAME_GLOBAL,
@@ -203,15 +204,22 @@ class Tolerance:
             raise ValueError(f"Tolerance.autopilot must be one of {PROFILES} or None, got {self.autopilot!r}")
 
     @classmethod
-    def for_autopilot(cls, autopilot: str, **changes: Any) -> "Tolerance":
-        """The read-back check for `autopilot` ("px4", "ardupilot" or "generic")."""
-        return cls(ignore_home=autopilot == "ardupilot", autopilot=autopilot, **changes)
+    def for_autopilot(cls, autopilot: AutopilotProfile | str, **changes: Any) -> "Tolerance":
+        """The read-back check for `autopilot` (a profile, its name, or "generic")."""
+        if autopilot == GENERIC:
+            return cls(autopilot=GENERIC, **changes)
+        profile = profile_for(autopilot)
+        return cls(ignore_home=profile.home_at_seq0, autopilot=profile.name, **changes)
 
     @property
     def profile(self) -> str:
         if self.autopilot is not None:
             return self.autopilot
-        return "ardupilot" if self.ignore_home else "generic"
+        return ARDUPILOT.name if self.ignore_home else GENERIC
+
+    @property
+    def home_at_seq0(self) -> bool:
+        return self.profile != GENERIC and profile_for(self.profile).home_at_seq0
 
 
 ON_FAILURE = ("restore", "clear", "none")
@@ -320,7 +328,7 @@ def _wire(w: Any) -> WireItem:
 # ------------------------------------------------------------------ checks
 
 
-def precheck(items: Sequence[MissionItem], max_items: int, autopilot: str = "generic") -> list[WireItem]:
+def precheck(items: Sequence[MissionItem], max_items: int, autopilot: str = GENERIC) -> list[WireItem]:
     """The wire items, or UploadPrecheckError saying what the vehicle (`autopilot` profile) would refuse."""
     if not items:
         raise UploadPrecheckError("empty mission; nothing to upload")
@@ -373,11 +381,11 @@ def compare_items(expected: Sequence[Any], actual: Sequence[Any], tol: Tolerance
     # An item read back exactly as the wire carried it (params and z as float32) matches under any
     # profile; only the others (the autopilot changed something) are converted and checked field by field.
     pairs = [(e, _wire(g)) for e, g in zip(exp, actual) if _as_carried(e) != _as_carried(g)]
-    if profile != "generic":
+    if profile != GENERIC:
         for e, g in pairs:
             diffs.extend(compare_preserved(profile, e, g, xy_units=tol.xy_units, z_m=tol.z_m,
                                            params=lambda a, b: _param_equal(a, b, tol), ignore_home=tol.ignore_home
-                                           or profile == "ardupilot"))
+                                           or tol.home_at_seq0))
         return diffs
     for e, g in pairs:
         where = f"item {e.seq}"
@@ -663,7 +671,7 @@ async def _recover(transport: MissionTransport, policy: UploadPolicy, backup: li
                 return Recovery("failed", False, "; ".join(filter(None, (backup_error, restore_error, clear_error))))
             await asyncio.sleep(policy.retry_delay_s)
     # ArduPilot reports its home at seq 0 even with no mission.
-    leftover = [i for i in got if not (tol.profile == "ardupilot" and i.seq == 0)]
+    leftover = [i for i in got if not (tol.home_at_seq0 and i.seq == 0)]
     detail = "; ".join(filter(None, (backup_error, restore_error)))
     if leftover:
         return Recovery("failed", False, "; ".join(filter(None, (detail, f"{len(got)} items still after clear"))))

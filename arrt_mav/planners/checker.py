@@ -7,9 +7,9 @@ and to `refine`.
 - `planning`: the exact closed tests (`collision.GridChecker`: broad phase + slab narrow
   phase, plus the half-plane clip of prisms' convex pieces) against the *planning boxes* and
   *planning prisms* (their footprint's mitred offset) — each inflated by the clearance plus
-  `PLANNING_MARGIN_M`, boxes whose union is a box merged, sub-offset gaps to the bounds
+  `EPS_MARGIN_M`, boxes whose union is a box merged, sub-offset gaps to the bounds
   closed (`edge_geometry.compute_planning_boxes`). Every leg a planner returns is free for these boxes, so it keeps
-  more than PLANNING_MARGIN_M (1e-6 m) outside every clearance box, and an independent exact
+  more than EPS_MARGIN_M (1e-6 m) outside every clearance box, and an independent exact
   check (FCL, numpy slabs, a distance computation) never calls it touching (DESIGN.md §2);
 - `exact`: the same tests against the clearance boxes themselves (the contract's reference);
 - `edges`: the offset box edges that `refine` and the visibility planner bend on;
@@ -34,7 +34,7 @@ import numpy as np
 from arrt_mav.broad_phase import BoxGrid
 from arrt_mav.collision import GridChecker, cached_per_world, numpy_checker, path_collision_free
 from arrt_mav.planners.edge_geometry import EdgeSet, build_box_edges, compute_planning_boxes, compute_planning_pieces
-from arrt_mav.planners.offsets import PLANNING_MARGIN_M
+from arrt_mav.planners.offsets import EPS_MARGIN_M
 from arrt_mav.world import World
 
 
@@ -81,13 +81,13 @@ class WorldChecker:
             if not self.exact.point_free(point):
                 return f"{label} inside an obstacle"
             if not self.planning.point_free(point):
-                return f"{label} within {PLANNING_MARGIN_M:g} m of an obstacle"
+                return f"{label} within {EPS_MARGIN_M:g} m of an obstacle"
         return None
 
     def final_check(self, path_m: np.ndarray) -> bool:
         """Both independent checkers (numpy slabs over every box, FCL) and the bounds, on the
         clearance boxes inflated by half the margin."""
-        return path_collision_free(self.world, path_m, clearance_m=self.world.clearance_m + PLANNING_MARGIN_M / 2)
+        return path_collision_free(self.world, path_m, clearance_m=self.world.clearance_m + EPS_MARGIN_M / 2)
 
     # --------------------------------------------------- the ValidityChecker interface
 

@@ -55,7 +55,7 @@ from numba import njit
 
 from arrt_mav.collision import GridChecker
 from arrt_mav.planners import _edge_kernels as kernels
-from arrt_mav.planners.offsets import NODE_OFFSET_M, PLANNING_MARGIN_M
+from arrt_mav.planners.offsets import NODE_OFFSET_M, EPS_MARGIN_M
 from arrt_mav.obstacle_pieces import convex_pieces_of
 from arrt_mav.prism_geometry import offset_footprint, polygon_rings
 from arrt_mav.world import World
@@ -144,7 +144,7 @@ def compute_planning_boxes(world: World, merge: bool = True) -> tuple[np.ndarray
     """The planning boxes of a world: (lo, hi), each (n, 3); `merge=False`: one per world box,
     in the world's order.
 
-    Each clearance box grows by `offsets.PLANNING_MARGIN_M` (1e-6 m) on every side, so a
+    Each clearance box grows by `offsets.EPS_MARGIN_M` (1e-6 m) on every side, so a
     path free for these boxes keeps that margin from the clearance boxes and an independent
     checker can never call it touching (DESIGN.md §2). Boxes whose union is a box (the same
     extent in two axes, overlapping or touching in the third: a building cut into stacked
@@ -153,7 +153,7 @@ def compute_planning_boxes(world: World, merge: bool = True) -> tuple[np.ndarray
     face (but inside the map) is extended to it: a path threading such a sub-offset gap
     would be free only by a hair, so the planners treat the gap as closed. These boxes
     contain the world's, so whatever is free for them is free for `collision.NumpyChecker`."""
-    lo, hi = world.box_arrays(world.clearance_m + PLANNING_MARGIN_M)
+    lo, hi = world.box_arrays(world.clearance_m + EPS_MARGIN_M)
     if merge:
         lo, hi = coalesce_boxes(lo, hi)
     bounds_lo = np.asarray(world.bounds_min_m, dtype=float)
@@ -169,7 +169,7 @@ def compute_planning_pieces(world: World, merge: bool = True):
     than NODE_OFFSET_M to the map's top or floor is extended to it, as for boxes."""
 
     lo, hi = compute_planning_boxes(world, merge)
-    pieces = convex_pieces_of(world, world.clearance_m + PLANNING_MARGIN_M, lo, hi)
+    pieces = convex_pieces_of(world, world.clearance_m + EPS_MARGIN_M, lo, hi)
     z_lo, z_hi = float(world.bounds_min_m[2]), float(world.bounds_max_m[2])
     p_lo, p_hi = pieces.lo_m[len(lo):, 2], pieces.hi_m[len(lo):, 2]
     p_lo[(p_lo > z_lo) & (p_lo - z_lo < NODE_OFFSET_M)] = z_lo
@@ -396,7 +396,7 @@ def prism_edges(world: World, planning) -> tuple[np.ndarray, ...]:
     its two walls'; a roof (floor) edge's its wall's and up (down); a convex roof (floor) corner's
     its two walls' and up (down); any other corner only up (down), so it is never screened."""
 
-    inflate = world.clearance_m + PLANNING_MARGIN_M + NODE_OFFSET_M
+    inflate = world.clearance_m + EPS_MARGIN_M + NODE_OFFSET_M
     bounds_lo = np.asarray(world.bounds_min_m, dtype=float)
     bounds_hi = np.asarray(world.bounds_max_m, dtype=float)
     out: dict[str, list[np.ndarray]] = {k: [] for k in ("corners", "corner_item", "corner_normals", "rows", "item",
