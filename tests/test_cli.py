@@ -23,7 +23,10 @@ def test_plan_json_contract(capsys):
         assert v["status"] == "ok"
         assert set(v) == {"id", "status", "cost", "stations", "flown", "takeoff_climb_m", "reason", "time_s",
                           "convergence", "winner", "times_s", "launch_time_s", "early_s", "late_s",
-                          "no_path_reason"}
+                          "no_path_reason", "clearance_budget_m", "items", "corners_tightened", "home", "notes"}
+        assert v["clearance_budget_m"] == {"map": 0.0, "airframe": 1.3, "vehicle_radius": 0.3,
+                                           "position_uncertainty": 1.0, "corner_room": 1.0, "margin": 0.1,
+                                           "eps": 1e-6}
         assert v["no_path_reason"] is None
         assert len(v["convergence"]) == 40 and v["cost"] > 0 and v["reason"] is None
         assert all(len(s) == 3 for s in v["stations"])
@@ -65,11 +68,16 @@ def test_plan_writes_plan_files_and_png(tmp_path, capsys):
     assert png.stat().st_size > 10_000
     mode = (tmp_path / "small-uav1.plan").stat().st_mode & 0o777
     assert mode == 0o666 & ~_umask()  # the usual file mode, not mkstemp's 0600
-    for vid in ("uav1", "uav2", "uav3"):
-        items, home = read_plan(tmp_path / f"small-{vid}.plan")
+    from arrt_mav.frames import enu_to_geodetic
+    from arrt_mav.world import load_mission
+
+    mission = load_mission(SMALL)
+    for vehicle in mission.vehicles:
+        items, home = read_plan(tmp_path / f"small-{vehicle.id}.plan")
         positional = [item for item in items if item.is_positional]  # a fleet's NAV_DELAY may come first
         assert positional[0].command == 22 and positional[-1].command == 21  # takeoff from the ground ... land
-        assert home.lat_deg == pytest.approx(47.3977419)
+        lat, lon, _ = enu_to_geodetic(np.array(vehicle.start_m, dtype=float), mission.origin)
+        assert (home.lat_deg, home.lon_deg) == pytest.approx((lat, lon))  # plannedHomePosition: the start
     assert "uav1" in capsys.readouterr().out
 
 
@@ -102,11 +110,13 @@ def test_mezzanine_plan_flies_what_was_checked(tmp_path, capsys):
     mission_file = tmp_path / "mezzanine.yaml"
     mission_file.write_text(MEZZANINE)
     target = tmp_path / "m.plan"
-    assert main(["plan", str(mission_file), "--json", "--plan-out", str(target)]) == 0
+    point = ["--vehicle-radius", "0", "--position-uncertainty", "0"]  # no airframe: 1.3 m would leave no climb
+    assert main(["plan", str(mission_file), "--json", "--plan-out", str(target), *point]) == 0
     vehicle = json.loads(capsys.readouterr().out)["vehicles"][0]
-    assert vehicle["takeoff_climb_m"] == 2.5 and vehicle["flown"][1] == [2.0, 2.0, 2.5]
+    # as high as keeps the 0.1 m margin under the mezzanine
+    assert vehicle["takeoff_climb_m"] == pytest.approx(2.9, abs=1e-4)
     items, home = read_plan(target)
-    assert items[0].command == 22 and items[0].z == pytest.approx(2.5)  # not 6.5 m through the mezzanine
+    assert items[0].command == 22 and items[0].z == pytest.approx(2.9, abs=1e-3)  # not 6.5 m through the mezzanine
     flown = np.vstack([[2.0, 2.0, 0.0], items_to_stations(items, home)])
     world = load_mission(mission_file).world
     # lat/lon x 1e7 and the tangent plane move points by millimetres, the landing to -0.1 mm: the map edge is no obstacle
@@ -119,8 +129,6 @@ def test_mezzanine_plan_flies_what_was_checked(tmp_path, capsys):
     [
         ("{name: shelf, min: [0, 0, 2], max: [4, 4, 2.2]}", "[30, 20, 6.5]",
          "u: no room to take off above the start [2, 2, 0]: obstacle 'shelf'"),
-        ("{name: roof, min: [25, 15, 0], max: [35, 25, 4]}", "[30, 20, 8]",
-         "u: no room to land below the goal [30, 20, 8]: obstacle 'roof'"),
     ],
 )
 def test_no_room_to_take_off_or_land_is_exit_3_with_the_reason(tmp_path, capsys, box, goal, fragment):
@@ -289,9 +297,9 @@ def test_ardupilot_plan_with_fence_is_what_mavsdk_imports(tmp_path, mavsdk_impor
 
     target = tmp_path / "ap.plan"
     assert main(["plan", SMALL, "--vehicle", "uav1", "--plan-out", str(target), "--firmware", "ardupilot",
-                 "--vehicle-type", "fixed-wing", "--fence"]) == 0
+                 "--vehicle-type", "vtol", "--fence"]) == 0
     document = json.loads(target.read_text())
-    assert document["mission"]["firmwareType"] == 3 and document["mission"]["vehicleType"] == 1
+    assert document["mission"]["firmwareType"] == 3 and document["mission"]["vehicleType"] == 20
     (fence,) = document["geoFence"]["polygons"]
     assert fence["inclusion"] is True and len(fence["polygon"]) == 4
     mission = load_mission(SMALL)

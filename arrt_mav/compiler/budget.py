@@ -18,7 +18,8 @@ caches keyed by a world's identity (broad phase, edge graph) are built once, not
 An end of a leg that lies inside the margin (but outside the corridor) keeps the margin
 everywhere else: the leg starts with a straight escape of at most the margin to the nearest
 point outside it, checked against the corridor (`escape_margin`), instead of dropping the
-margin for the whole leg.
+margin for the whole leg. An end inside the corner room of even the smallest radius (a takeoff
+point under a ceiling) escapes the room and the margin the same way, at most their sum away.
 """
 
 from __future__ import annotations
@@ -99,35 +100,34 @@ class PlanningWorlds:
 
     def for_leg(self, a_m: np.ndarray, b_m: np.ndarray) -> list[LegWorld]:
         """The worlds to try the leg a -> b in, in turn until one gives a path: with room for the full
-        corner cut, then for the smallest one; an end inside a world's corner room skips it, an end
-        inside the margin only escapes it. The ends themselves must be outside the corridor."""
+        corner cut, then for the smallest one. An end inside a world's corner room skips it; in the
+        last world an end inside the room or the margin escapes them straight (`escape_margin`), so
+        the rest of the leg keeps both. The ends themselves must be outside the corridor."""
         legs: list[LegWorld] = []
         margin = self.budget.margin_m
-        for room in self.corner_rooms:
+        for k, room in enumerate(self.corner_rooms):
             without_margin = self.world(self.budget.checked_m + room)
-            if room > 0 and (without_margin.boxes_containing(a_m) or without_margin.boxes_containing(b_m)):
-                continue  # that much corner room swallows an end of the leg
+            swallowed = bool(without_margin.boxes_containing(a_m) or without_margin.boxes_containing(b_m))
+            if swallowed and k < len(self.corner_rooms) - 1:
+                continue  # that much corner room swallows an end of the leg: try the smallest
             planned = self.world(self.budget.checked_m + room + margin)
-            a = escape_margin(planned, without_margin, a_m)
-            b = escape_margin(planned, without_margin, b_m)
-            if a is None or b is None:  # no straight way out of the margin: the leg keeps no margin
-                legs.append(LegWorld(without_margin, room, np.asarray(a_m, float), np.asarray(b_m, float)))
+            ends = [escape_margin(planned, self.checked if swallowed else without_margin, p, room + margin if swallowed
+                                  else margin) for p in (a_m, b_m)]
+            if ends[0] is None or ends[1] is None:  # no straight way out: the leg keeps no extras
+                legs.append(LegWorld(self.checked, 0.0, np.asarray(a_m, float), np.asarray(b_m, float)))
             else:
-                legs.append(LegWorld(planned, room, a, b))
-        if not legs:
-            legs.append(LegWorld(self.checked, 0.0, np.asarray(a_m, float), np.asarray(b_m, float)))
+                legs.append(LegWorld(planned, room, ends[0], ends[1]))
         return legs
 
 
-def escape_margin(planned: World, without_margin: World, point_m: np.ndarray) -> np.ndarray | None:
+def escape_margin(planned: World, segment_world: World, point_m: np.ndarray, max_m: float) -> np.ndarray | None:
     """`point_m` itself when it is outside the planned world's boxes; else the nearest point straight out
-    of them along one axis (at most the margin away) whose segment from `point_m` keeps `without_margin`
+    of them along one axis, at most `max_m` away, whose segment from `point_m` keeps `segment_world`
     clear; None when there is none."""
     p = np.asarray(point_m, dtype=float)
     inside = planned.boxes_containing(p)
     if not inside:
         return p
-    margin_m = planned.clearance_m - without_margin.clearance_m
     lo, hi = World(planned.bounds_min_m, planned.bounds_max_m, tuple(inside), planned.clearance_m).box_arrays()
     candidates = []
     for axis in range(3):
@@ -136,9 +136,9 @@ def escape_margin(planned: World, without_margin: World, point_m: np.ndarray) ->
             q[axis] = face + sign * 2 * EPS_MARGIN_M
             candidates.append((abs(q[axis] - p[axis]), axis, q))
     for distance_m, _, q in sorted(candidates, key=lambda c: (c[0], c[1])):
-        if distance_m > margin_m + 4 * EPS_MARGIN_M:
-            break  # not the last centimetres: farther than the margin
+        if distance_m > max_m + 4 * EPS_MARGIN_M:
+            break  # not the last centimetres
         if (planned.in_bounds(q) and not planned.boxes_containing(q)
-                and path_collision_free(without_margin, np.array([p, q]))):
+                and path_collision_free(segment_world, np.array([p, q]))):
             return q
     return None

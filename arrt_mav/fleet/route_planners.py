@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 
 from arrt_mav.fleet.resolve import NoRouteError, RoutePlanner
-from arrt_mav.flown_route import DEFAULT_TAKEOFF_ALT_M, NoRoomError, build_flown_route
-from arrt_mav.mission import EndAction
+from arrt_mav.compiler import FlightOptions, MissionRequest, compile_mission
+from arrt_mav.flown_route import NoRoomError
 from arrt_mav.planners import registry
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
-from arrt_mav.world import World
+from arrt_mav.world import PX4_SITL_HOME, World
 
 
 def registry_planner(algorithm: str, settings: PlannerSettings, seed: int = 0) -> RoutePlanner:
@@ -33,11 +33,11 @@ def registry_planner(algorithm: str, settings: PlannerSettings, seed: int = 0) -
     return plan_route
 
 
-def flown_route_planner(
-    algorithm: str, settings: PlannerSettings, seed: int = 0, takeoff_alt_m: float = DEFAULT_TAKEOFF_ALT_M, end_action: EndAction = EndAction.LAND
-) -> RoutePlanner:
-    """plan_route(world, start, goal) -> the flown route (arrt_mav.flown_route): takeoff above a start
-    on the ground, the legs planned with a registered planner, then `end_action` (land: below the goal)."""
+def flown_route_planner(algorithm: str, settings: PlannerSettings, seed: int = 0,
+                        flight: FlightOptions = FlightOptions()) -> RoutePlanner:
+    """plan_route(world, start, goal) -> the flown route's points, compiled as every mission is
+    (arrt_mav.compiler: takeoff above a start on the ground, the legs with a registered planner, the
+    end action, the airframe's corridor and corner cuts)."""
     plan = registry_planner(algorithm, settings, seed)
 
     def plan_route(world: World, start_m: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
@@ -48,8 +48,9 @@ def flown_route_planner(
                 return no_path()
             return PlanResult("ok", path, path_length_m(path))
 
+        request = MissionRequest(tuple(start_m), (tuple(goal_m),), PX4_SITL_HOME, flight)
         try:
-            return build_flown_route(world, start_m, [goal_m], plan_leg, takeoff_alt_m=takeoff_alt_m, end_action=end_action).points_m
+            return compile_mission(request, world, plan_leg).flown.points_m
         except NoRoomError as exc:
             raise NoRouteError(exc.reason) from None
 
