@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arrt_mav.collision import NumpyChecker, path_collision_free
+from arrt_mav.flight_defaults import POSITION_UNCERTAINTY_M, VEHICLE_RADIUS_M
 from arrt_mav.world import Box, World
 
 __all__ = ["Airframe", "CornerCut", "NoRoom", "check_corridor", "corner_chord", "corridor_world"]
@@ -51,8 +52,8 @@ class NoRoom(ValueError):
 class Airframe:
     """Size and position error of the vehicle, metres. Defaults: a small GNSS quadcopter."""
 
-    vehicle_radius_m: float = 0.3
-    position_uncertainty_m: float = 1.0
+    vehicle_radius_m: float = VEHICLE_RADIUS_M
+    position_uncertainty_m: float = POSITION_UNCERTAINTY_M
 
     def __post_init__(self) -> None:
         for name in ("vehicle_radius_m", "position_uncertainty_m"):

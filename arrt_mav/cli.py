@@ -147,9 +147,8 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                    help="a mission drawn in QGroundControl: plan the legs between its positional items from the "
                         "vehicle's start (its goal in the mission file is not used), keep every other item in "
                         "order; write the result with --plan-out")
-    from arrt_mav.airframe import Airframe
+    from arrt_mav import flight_defaults as fd
     from arrt_mav.autopilot_profile import AUTOPILOT_NAMES, VehicleKind
-    from arrt_mav.compiler.request import DEFAULT_ACCEPTANCE_RADIUS_M, DEFAULT_MIN_ACCEPTANCE_RADIUS_M
 
     p.add_argument("--firmware", choices=AUTOPILOT_NAMES,
                    help="the autopilot the mission is built for: its corner handling (a tight corner gets a smaller "
@@ -160,17 +159,16 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                    help="the vehicle (default multirotor; with --plan-in, the drawn plan's vehicleType in the file): a "
                         "rover drives on the ground (planned in 2D, items at ground level, no takeoff or landing); "
                         "fixed-wing missions are refused (no climb-out or glide slope is planned yet)")
-    airframe = Airframe()
-    p.add_argument("--vehicle-radius", type=_bounded_float(0.0, 50.0), default=airframe.vehicle_radius_m, metavar="M",
+    p.add_argument("--vehicle-radius", type=_bounded_float(0.0, 50.0), default=fd.VEHICLE_RADIUS_M, metavar="M",
                    help="half the vehicle's span with propellers, 0..50 m: every flown leg and corner cut keeps it "
-                        f"beyond the clearance (default {airframe.vehicle_radius_m:g}, as the daemon)")
-    p.add_argument("--position-uncertainty", type=_bounded_float(0.0, 50.0), default=airframe.position_uncertainty_m,
+                        f"beyond the clearance (default {fd.VEHICLE_RADIUS_M:g}, as the daemon)")
+    p.add_argument("--position-uncertainty", type=_bounded_float(0.0, 50.0), default=fd.POSITION_UNCERTAINTY_M,
                    metavar="M", help="how far off the commanded line the vehicle may fly (GNSS + tracking), 0..50 m "
-                                     f"(default {airframe.position_uncertainty_m:g}, as the daemon)")
-    p.add_argument("--acceptance-radius", type=_bounded_float(0.0, 100.0), default=DEFAULT_ACCEPTANCE_RADIUS_M,
+                                     f"(default {fd.POSITION_UNCERTAINTY_M:g}, as the daemon)")
+    p.add_argument("--acceptance-radius", type=_bounded_float(0.0, 100.0), default=fd.ACCEPTANCE_RADIUS_M,
                    metavar="M", help="NAV_WAYPOINT acceptance radius: the corner cut checked at every bend (a tight "
-                                     f"corner gets down to {DEFAULT_MIN_ACCEPTANCE_RADIUS_M:g} m) (default "
-                                     f"{DEFAULT_ACCEPTANCE_RADIUS_M:g}, as the daemon; ArduPilot cuts at least 2 m)")
+                                     f"corner gets down to {fd.MIN_ACCEPTANCE_RADIUS_M:g} m) (default "
+                                     f"{fd.ACCEPTANCE_RADIUS_M:g}, as the daemon; ArduPilot cuts at least 2 m)")
     p.add_argument("--fence", action="store_true",
                    help="add the map bounds as a QGC inclusion geofence to the .plan")
     p.add_argument("--takeoff-alt", type=_bounded_float(0.0, LIMITS.takeoff_alt_m, low_open=True), default=None,
@@ -358,6 +356,7 @@ def _plan_drawn(args: argparse.Namespace, mission, algorithm: str, settings, fli
 
 def _flight_options(args: argparse.Namespace):
     """How the vehicle flies, from plan's options (the daemon's defaults where none is given)."""
+    from arrt_mav import flight_defaults as fd
     from arrt_mav.airframe import Airframe
     from arrt_mav.autopilot_profile import VehicleKind, profile_for
     from arrt_mav.compiler import FlightOptions
@@ -370,7 +369,7 @@ def _flight_options(args: argparse.Namespace):
                              end_action=EndAction(args.end or ("none" if vehicle.on_ground else "land")),
                              planning_margin_m=args.margin, airframe=Airframe(args.vehicle_radius, args.position_uncertainty),
                              acceptance_radius_m=args.acceptance_radius,
-                             min_acceptance_radius_m=min(args.acceptance_radius, FlightOptions.min_acceptance_radius_m),
+                             min_acceptance_radius_m=min(args.acceptance_radius, fd.MIN_ACCEPTANCE_RADIUS_M),
                              autopilot=profile_for(args.firmware), vehicle=vehicle)
     except ValueError as exc:
         raise BadInput(f"plan: {exc}") from None

@@ -29,14 +29,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from arrt_mav.collision import path_collision_free
+from arrt_mav.flight_defaults import PLANNING_MARGIN_M
 from arrt_mav.planners.checker import EPS_MARGIN_M
 from arrt_mav.world import World
 
 __all__ = ["PLANNING_MARGIN_M", "EPS_MARGIN_M", "ClearanceBudget", "PlanningWorlds"]
 
-PLANNING_MARGIN_M = 0.1
-"""Extra clearance while planning (not while checking), so the items' 1e-7 degree rounding
-(~1 cm) cannot move a leg that runs along an inflated box's face into it."""
 
 
 @dataclass(frozen=True)

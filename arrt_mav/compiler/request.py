@@ -13,19 +13,15 @@ import numpy as np
 
 from arrt_mav.airframe import Airframe
 from arrt_mav.autopilot_profile import PX4, AutopilotProfile, VehicleKind, profile_for
-from arrt_mav.compiler.budget import PLANNING_MARGIN_M
+from arrt_mav.flight_defaults import ACCEPTANCE_RADIUS_M as DEFAULT_ACCEPTANCE_RADIUS_M
+from arrt_mav.flight_defaults import MIN_ACCEPTANCE_RADIUS_M as DEFAULT_MIN_ACCEPTANCE_RADIUS_M
+from arrt_mav.flight_defaults import PLANNING_MARGIN_M, ROVER_HEIGHT_M
 from arrt_mav.mission import EndAction
 from arrt_mav.world import DEFAULT_TAKEOFF_ALT_M, Origin
 
 __all__ = ["DEFAULT_ACCEPTANCE_RADIUS_M", "DEFAULT_MIN_ACCEPTANCE_RADIUS_M", "FlightOptions", "MissionRequest",
            "ROVER_HEIGHT_M"]
 
-DEFAULT_ACCEPTANCE_RADIUS_M = 1.0
-"""NAV_WAYPOINT param2 and the corner model's R (PX4's NAV_ACC_RAD is 10 m when param2 is 0)."""
-DEFAULT_MIN_ACCEPTANCE_RADIUS_M = 0.2
-"""The smallest radius a tight corner is given before the mission is refused."""
-ROVER_HEIGHT_M = 1.0
-"""A rover drives in the slab this high above the floor: a box reaching into it blocks the way."""
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from arrt_mav import flight_defaults
 from arrt_mav.autopilot_profile import AUTOPILOT_NAMES
 from arrt_mav.safe_yaml import YamlInputError, load_yaml_file
 from arrt_mav.world import LIMITS
@@ -80,13 +81,13 @@ class DaemonConfig:
     # climb above the start when on the ground, <= the map's height (lowered under an obstacle, min 2.5);
     # None: 5 m, or the map's height on a lower map (resolved with the map at start-up)
     takeoff_alt_m: float | None = None
-    acceptance_radius_m: float = 1.0
-    planning_margin_m: float = 0.1  # extra clearance while planning, so 1e-7 deg rounding cannot graze a box
+    acceptance_radius_m: float = flight_defaults.ACCEPTANCE_RADIUS_M
+    planning_margin_m: float = flight_defaults.PLANNING_MARGIN_M  # so 1e-7 deg rounding cannot graze a box
     # the airframe (arrt_mav.airframe): every flown leg and corner cut keeps radius + uncertainty
     # beyond the map's clearance; tight corners get a smaller acceptance radius, down to the minimum
-    vehicle_radius_m: float = 0.3  # half the span with propellers (a small quadcopter)
-    position_uncertainty_m: float = 1.0  # GNSS + tracking error off the commanded line
-    min_acceptance_radius_m: float = 0.2
+    vehicle_radius_m: float = flight_defaults.VEHICLE_RADIUS_M  # half the span with propellers
+    position_uncertainty_m: float = flight_defaults.POSITION_UNCERTAINTY_M  # GNSS + tracking error off the line
+    min_acceptance_radius_m: float = flight_defaults.MIN_ACCEPTANCE_RADIUS_M
     # home (arrt_mav.home_placement): landed, the GPS height may be this far from a map surface under
     # the vehicle; a home further than max_home_offset_m from the origin's altitude is refused
     home_alt_tolerance_m: float = 10.0
