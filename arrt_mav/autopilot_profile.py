@@ -12,6 +12,7 @@ nothing else in the package compares an autopilot's name. From the firmware sour
 | altitude stored | float32 | whole cm |
 | params stored | what was sent (per command, ``autopilot_readback``) | rebuilt per command in 16 bits (``AP_Mission``) |
 | NAV_WAYPOINT param2 | the acceptance radius (0: ``NAV_ACC_RAD``, 10 m) | ignored: ``WPNAV_RADIUS`` (2 m by default) |
+| armed on the ground, not taking off | disarmed after ``COM_DISARM_PRFLT`` (10 s) | disarmed after ``DISARM_DELAY`` (10 s) |
 | a tight corner | a smaller param2 at that waypoint | a stop: a hold time (param1 > 0) is not blended |
 | NaN params | kept | refused except a few (``sanity_check_params``) |
 | takeoff refused | not above home (``FeasibilityChecker::checkTakeoff``: < FLT_EPSILON; up to 1.13: < NAV_ACC_RAD + 1 m) | not above the vehicle: Copter counts it done at once (Auto mode docs) |
@@ -75,6 +76,8 @@ class AutopilotProfile:
     home_at_seq0: bool  # seq 0 is home: a home item is prepended, and read back rewritten
     waypoint_radius_param: bool  # NAV_WAYPOINT param2 is that waypoint's acceptance radius
     min_corner_cut_m: float  # the autopilot cuts every corner at least this far (ArduPilot: WPNAV_RADIUS)
+    default_acceptance_radius_m: float  # a waypoint's radius without param2 (PX4 NAV_ACC_RAD, ArduPilot WPNAV_RADIUS)
+    disarm_on_ground_s: float  # an armed vehicle waiting on the ground is disarmed after this (COM_DISARM_PRFLT, DISARM_DELAY)
     corner_stop_hold_s: float  # a tight corner without a per-waypoint radius: hold this long (a stop)
     nan_params_kept: bool  # NaN ("default") params stored as sent; else refused outside a few
     loiter_yaw_nan_ok: bool  # NAV_LOITER_UNLIM param4 may be NaN
@@ -85,6 +88,8 @@ class AutopilotProfile:
     autocontinue_kept: bool
     positions_only_for_location_commands: bool  # commands without a location read back at 0, 0, 0
     mission_seq_first: int  # the first item flown (MISSION_SET_CURRENT) after an upload
+    checks_mission_on_upload: bool  # PX4's navigator re-runs its feasibility checks on every new mission
+    flies_new_mission_at_once: bool  # PX4 flies a replaced mission at once; ArduPilot keeps its command index
     mode_union: bool  # custom_mode is PX4's union (main mode in byte 2, sub mode in byte 3), else a number
     modes: dict[str, dict[int, str]] = field(repr=False)  # vehicle family -> custom_mode -> name
     mission_mode: dict[str, str] = field(repr=False)  # vehicle family -> the mode that flies the mission
@@ -97,6 +102,12 @@ class AutopilotProfile:
         if mav_type in _ROVER_TYPES:
             return "rover" if "rover" in self.modes else "copter"
         return "copter"
+
+    def item_acceptance_radius_m(self, command: int, param2: float) -> float:
+        """The radius a mission item is reached within (a NAV_WAYPOINT's param2 where the firmware reads it)."""
+        if self.waypoint_radius_param and command == _mav.MAV_CMD_NAV_WAYPOINT and param2 > 0:
+            return float(param2)
+        return self.default_acceptance_radius_m
 
     def mode_name(self, custom_mode: int, family: str = "copter") -> str:
         """The name of a HEARTBEAT custom_mode, e.g. "AUTO.MISSION", "MAIN_42", "MODE_99"."""
@@ -132,21 +143,22 @@ def _px4_modes() -> dict[int, str]:
 
 PX4 = AutopilotProfile(
     name="px4", mav_autopilot=_mav.MAV_AUTOPILOT_PX4, home_at_seq0=False, waypoint_radius_param=True,
-    min_corner_cut_m=0.0, corner_stop_hold_s=0.0, nan_params_kept=True, loiter_yaw_nan_ok=True,
+    min_corner_cut_m=0.0, default_acceptance_radius_m=10.0, disarm_on_ground_s=10.0, corner_stop_hold_s=0.0, nan_params_kept=True, loiter_yaw_nan_ok=True,
     min_takeoff_climb_m=1.2e-7,
     takeoff_rule="refuses a mission whose takeoff is not above home (FeasibilityChecker::checkTakeoff)",
     alt_resolution_m=1e-3, readback_frames="int", autocontinue_kept=True, positions_only_for_location_commands=False,
-    mission_seq_first=0, mode_union=True, modes={"copter": _px4_modes()},
+    mission_seq_first=0, checks_mission_on_upload=True, flies_new_mission_at_once=True, mode_union=True, modes={"copter": _px4_modes()},
     mission_mode={"copter": "AUTO.MISSION"}, hold_mode={"copter": "AUTO.LOITER"},
 )
 
 ARDUPILOT = AutopilotProfile(
     name="ardupilot", mav_autopilot=_mav.MAV_AUTOPILOT_ARDUPILOTMEGA, home_at_seq0=True, waypoint_radius_param=False,
-    min_corner_cut_m=2.0, corner_stop_hold_s=1.0, nan_params_kept=False, loiter_yaw_nan_ok=False,
+    min_corner_cut_m=2.0, default_acceptance_radius_m=2.0, disarm_on_ground_s=10.0, corner_stop_hold_s=1.0, nan_params_kept=False, loiter_yaw_nan_ok=False,
     min_takeoff_climb_m=0.01,
     takeoff_rule="counts a NAV_TAKEOFF not above the vehicle as done at once (Copter Auto mode), so it never climbs",
     alt_resolution_m=0.01, readback_frames="meaning", autocontinue_kept=False,
-    positions_only_for_location_commands=True, mission_seq_first=1, mode_union=False,
+    positions_only_for_location_commands=True, mission_seq_first=1, checks_mission_on_upload=False,
+    flies_new_mission_at_once=False, mode_union=False,
     modes={
         "copter": {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
                    7: "CIRCLE", 9: "LAND", 11: "DRIFT", 13: "SPORT", 14: "FLIP", 15: "AUTOTUNE", 16: "POSHOLD",

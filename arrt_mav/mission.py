@@ -41,7 +41,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 from pymavlink.dialects.v20 import common as _common  # the enums alone; mavutil loads far more
 
-from arrt_mav.autopilot_profile import AUTOPILOTS, PX4, VehicleKind
+from arrt_mav.autopilot_profile import AUTOPILOTS, PX4, AutopilotProfile, VehicleKind
 from arrt_mav.frames import enu_to_geodetic, geodetic_to_enu, ned_to_enu
 from arrt_mav.output_paths import write_atomically
 from arrt_mav.safe_yaml import read_regular_file
@@ -187,7 +187,9 @@ class ItemOptions:
     ground_z_m: map z of the ground (e.g. the world's bounds min z); also where NAV_LAND's
         altitude is put (autopilots land on whatever is below and ignore it).
     end_action: what follows the goal waypoint.
-    ardupilot_home: prepend a home item at seq 0 (ArduPilot treats seq 0 as home).
+    ardupilot_home: prepend a home item at seq 0 (ArduPilot treats seq 0 as home); `autopilot`
+        (an arrt_mav.autopilot_profile profile) decides instead when given, and the NAV_LOITER_UNLIM
+        yaw with it.
     acceptance_radius_m: NAV_WAYPOINT param2; 0 = the autopilot's default.
     """
 
@@ -198,6 +200,15 @@ class ItemOptions:
     end_action: EndAction = EndAction.LAND
     ardupilot_home: bool = False
     acceptance_radius_m: float = 1.0
+    autopilot: AutopilotProfile | None = None
+
+    @property
+    def home_item(self) -> bool:
+        return self.autopilot.home_at_seq0 if self.autopilot is not None else self.ardupilot_home
+
+    @property
+    def loiter_yaw_nan(self) -> bool:
+        return self.autopilot.loiter_yaw_nan_ok if self.autopilot is not None else not self.ardupilot_home
 
     def __post_init__(self) -> None:
         if self.frame not in ("global-relative", "local-ned"):
@@ -277,7 +288,7 @@ def stations_to_items(
     elif options.end_action is EndAction.LOITER:
         # param3 loiter radius (0: the autopilot's default; a multirotor holds position), param4 yaw:
         # NaN (keep heading) for PX4; ArduPilot's sanity_check_params refuses NaN here, and ignores it.
-        legs.append((CMD_NAV_LOITER_UNLIM, goal, (0.0, 0.0, 0.0, 0.0 if options.ardupilot_home else math.nan)))
+        legs.append((CMD_NAV_LOITER_UNLIM, goal, (0.0, 0.0, 0.0, math.nan if options.loiter_yaw_nan else 0.0)))
     elif options.end_action is EndAction.RTL:
         legs.append((CMD_NAV_RETURN_TO_LAUNCH, None, (0.0, 0.0, 0.0, 0.0)))
 
@@ -292,7 +303,7 @@ def stations_to_items(
         coords = [(float(p[1]), float(p[0]), _f32(-p[2])) for p in positions]
         position_frame = FRAME_LOCAL_NED
 
-    items: list[MissionItem] = [_home_item(origin)] if options.ardupilot_home else []
+    items: list[MissionItem] = [_home_item(origin)] if options.home_item else []
     coord_iter = iter(coords)
     for command, position, params in legs:
         p1, p2, p3, p4 = (_f32(v) for v in params)
@@ -301,7 +312,7 @@ def stations_to_items(
         else:
             frame, (x, y, z) = position_frame, next(coord_iter)
         items.append(MissionItem(0, frame, command, 0, 1, p1, p2, p3, p4, x, y, z))
-    items = _renumber(items, options.ardupilot_home)
+    items = _renumber(items, options.home_item)
     validate_items(items)
     return items
 

@@ -332,7 +332,7 @@ def compile_mission(request: MissionRequest, world: World | PlanningWorlds, plan
     profile = flight.autopilot
     options = ItemOptions(takeoff=lift is not None, takeoff_alt_m=lift.climb_m if lift else None,
                           ground_z_m=(landing[2] if landing is not None else float(mapw.bounds_min_m[2])) - home_z,
-                          end_action=end, ardupilot_home=profile.home_at_seq0,
+                          end_action=end, autopilot=profile,
                           acceptance_radius_m=flight.acceptance_radius_m)
     try:
         items = stations_to_items(stations - up, request.origin, options)

@@ -36,6 +36,7 @@ from typing import Sequence
 
 import numpy as np
 
+from arrt_mav.autopilot_profile import ARDUPILOT, AUTOPILOTS, PX4, AutopilotProfile
 from arrt_mav.fleet.timing import TimedRoute
 from arrt_mav.mission import (
     CMD_NAV_LAND,
@@ -54,24 +55,7 @@ CMD_DO_CHANGE_SPEED = 178
 _TINY_M = 1e-6
 
 
-@dataclass(frozen=True)
-class AutopilotProfile:
-    """What of an autopilot's mission navigation changes the timing."""
-
-    name: str
-    default_acceptance_radius_m: float  # PX4: NAV_ACC_RAD (used when param2 is 0); ArduPilot: WPNAV_RADIUS
-    uses_item_radius: bool  # PX4 reads NAV_WAYPOINT param2, ArduPilot Copter does not
-    armed_ground_limit_s: float  # PX4 COM_DISARM_PRFLT, ArduPilot DISARM_DELAY
-
-    def acceptance_radius_m(self, item: MissionItem) -> float:
-        if self.uses_item_radius and item.command == CMD_NAV_WAYPOINT and item.param2 > 0:
-            return float(item.param2)
-        return self.default_acceptance_radius_m
-
-
-PX4 = AutopilotProfile("px4", 10.0, True, 10.0)
-ARDUPILOT = AutopilotProfile("ardupilot", 2.0, False, 10.0)
-PROFILES = {p.name: p for p in (PX4, ARDUPILOT)}
+PROFILES = AUTOPILOTS  # what of each autopilot changes the timing: arrt_mav.autopilot_profile
 
 
 @dataclass(frozen=True)
@@ -162,11 +146,11 @@ def _legs(items: Sequence[MissionItem], origin: Origin, start_m: np.ndarray, gro
             fly(target, 0.0, 0.0)
         else:
             hold = float(item.param1) if item.command == CMD_NAV_WAYPOINT and item.param1 > 0 else None
-            fly(target, hold, profile.acceptance_radius_m(item))
+            fly(target, hold, profile.item_acceptance_radius_m(item.command, item.param2))
     for k, part in enumerate(out):
-        if not isinstance(part, _Leg) and part > profile.armed_ground_limit_s:
+        if not isinstance(part, _Leg) and part > profile.disarm_on_ground_s:
             problems.append(f"waits {part:.1f} s armed on the ground before taking off; {profile.name} disarms after "
-                            f"{profile.armed_ground_limit_s:g} s (give it a launch time instead)")
+                            f"{profile.disarm_on_ground_s:g} s (give it a launch time instead)")
     return out, problems
 
 

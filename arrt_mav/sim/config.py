@@ -8,6 +8,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from arrt_mav.autopilot_profile import AUTOPILOT_NAMES, PX4
 from arrt_mav.mavlink.mission_protocol import MissionProtocolConfig
 from arrt_mav.sim.endpoint import Endpoint, parse_connect_url
 from arrt_mav.sim.faults import FaultSettings
@@ -18,7 +19,7 @@ __all__ = ["AUTOPILOTS", "DEFAULT_HOME", "MockVehicleConfig", "check_home", "par
 
 #: PX4 SITL's home: latitude, longitude (degrees), altitude (m AMSL).
 DEFAULT_HOME: tuple[float, float, float] = (47.3977419, 8.5455938, 488.0)
-AUTOPILOTS = ("px4", "ardupilot")
+AUTOPILOTS = AUTOPILOT_NAMES
 
 
 def parse_home(text: str) -> tuple[float, float, float]:
@@ -52,7 +53,7 @@ class MockVehicleConfig:
     """Settings of a :class:`MockVehicle` (see the module docstring for the URL forms)."""
 
     connect_url: str = "udpout://127.0.0.1:14540"
-    autopilot: str = "px4"
+    autopilot: str = PX4.name
     home: tuple[float, float, float] = DEFAULT_HOME
     sysid: int = 1
     compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1

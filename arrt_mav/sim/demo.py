@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from arrt_mav.autopilot_profile import PX4
 from arrt_mav.resources import shipped_mission
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -62,7 +63,7 @@ def request_when_ready(gcs: Any, goal: tuple[float, float, float], **request_kw:
         time.sleep(2.0 if result.reason == Reason.WARMING_UP else 0.5)  # a first start compiles for minutes
 
 
-def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike = MAP, autopilot: str = "px4") -> int:
+def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike = MAP, autopilot: str = PX4.name) -> int:
     from arrt_mav.collision import path_collision_free
     from arrt_mav.frames import enu_to_geodetic
     from arrt_mav.mavlink.gcs_client import GcsClient, GcsError

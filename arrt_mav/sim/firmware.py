@@ -12,6 +12,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from arrt_mav.autopilot_profile import ARDUPILOT, PX4
 from arrt_mav.sim.flight_model import FlightModel
 
 __all__ = [
@@ -72,12 +73,12 @@ INT8 = mavlink.MAV_PARAM_TYPE_INT8
 
 FLAVOURS = {
     # The flight mode (PX4 Hold, ArduCopter LOITER at start) is the flight model's.
-    "px4": Flavour(mavlink.MAV_AUTOPILOT_PX4, _sw_version(1, 15, 4),
+    PX4.name: Flavour(mavlink.MAV_AUTOPILOT_PX4, _sw_version(1, 15, 4),
                    "bytewise",
                    (("MIS_TAKEOFF_ALT", 2.5, REAL32), ("NAV_ACC_RAD", 10.0, REAL32),
                     ("MPC_XY_CRUISE", 5.0, REAL32), ("MIS_DIST_1WP", 900.0, REAL32),
                     ("SYS_AUTOSTART", 4001, INT32), ("MAV_SYS_ID", -1, INT32))),
-    "ardupilot": Flavour(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, _sw_version(4, 5, 7),
+    ARDUPILOT.name: Flavour(mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, _sw_version(4, 5, 7),
                          "c_cast",
                          (("WPNAV_SPEED", 500.0, REAL32), ("WPNAV_RADIUS", 200.0, REAL32),
                           ("RTL_ALT", 1500, INT16), ("FRAME_CLASS", 1, INT8),

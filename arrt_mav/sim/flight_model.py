@@ -56,6 +56,7 @@ from typing import Any, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from arrt_mav.autopilot_profile import AUTOPILOTS, PX4, profile_for
 from arrt_mav.mavlink.mission_protocol import MissionItemInt
 
 EARTH_RADIUS_M = 6378137.0
@@ -70,23 +71,11 @@ PX4_AUTO_TAKEOFF, PX4_AUTO_LOITER, PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_LAND
 COPTER_STABILIZE, COPTER_ALT_HOLD, COPTER_AUTO, COPTER_GUIDED = 0, 2, 3, 4
 COPTER_LOITER, COPTER_RTL, COPTER_LAND = 5, 6, 9
 
-#: Mode names a test or the CLI may ask for, per autopilot -> custom_mode.
-MODES: dict[str, dict[str, int]] = {
-    "px4": {
-        "POSCTL": PX4_MAIN_POSCTL << 16,
-        "AUTO.TAKEOFF": (PX4_MAIN_AUTO << 16) | (PX4_AUTO_TAKEOFF << 24),
-        "AUTO.LOITER": (PX4_MAIN_AUTO << 16) | (PX4_AUTO_LOITER << 24),
-        "AUTO.MISSION": (PX4_MAIN_AUTO << 16) | (PX4_AUTO_MISSION << 24),
-        "AUTO.RTL": (PX4_MAIN_AUTO << 16) | (PX4_AUTO_RTL << 24),
-        "AUTO.LAND": (PX4_MAIN_AUTO << 16) | (PX4_AUTO_LAND << 24),
-    },
-    "ardupilot": {
-        "STABILIZE": COPTER_STABILIZE, "ALT_HOLD": COPTER_ALT_HOLD, "AUTO": COPTER_AUTO,
-        "GUIDED": COPTER_GUIDED, "LOITER": COPTER_LOITER, "RTL": COPTER_RTL, "LAND": COPTER_LAND,
-    },
-}
-MISSION_MODE = {"px4": "AUTO.MISSION", "ardupilot": "AUTO"}
-HOLD_MODE = {"px4": "AUTO.LOITER", "ardupilot": "LOITER"}
+#: Mode names a test or the CLI may ask for, per autopilot -> custom_mode (the profiles' copter tables).
+MODES: dict[str, dict[str, int]] = {p.name: {name: number for number, name in p.modes["copter"].items()}
+                                    for p in AUTOPILOTS.values()}
+MISSION_MODE = {p.name: p.mission_mode["copter"] for p in AUTOPILOTS.values()}
+HOLD_MODE = {p.name: p.hold_mode["copter"] for p in AUTOPILOTS.values()}
 
 _NON_POSITION = frozenset({mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH})
 _NAV_POSITION = frozenset({
@@ -143,7 +132,7 @@ def mode_name(autopilot: str, custom_mode: int) -> str | None:
 def base_mode(autopilot: str, custom_mode: int, armed: bool) -> int:
     """HEARTBEAT base_mode as the autopilot encodes it (see the module docstring)."""
     flags = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    if autopilot == "px4":
+    if profile_for(autopilot).mode_union:  # PX4
         if (custom_mode >> 16) & 0xFF == PX4_MAIN_AUTO:
             flags |= (mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
                       | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
@@ -160,7 +149,7 @@ def base_mode(autopilot: str, custom_mode: int, armed: bool) -> int:
 
 @dataclass(frozen=True)
 class FlightSettings:
-    autopilot: str = "px4"
+    autopilot: str = PX4.name
     home: tuple[float, float, float] = (47.3977419, 8.5455938, 488.0)  # lat, lon deg, alt m AMSL
     speed_m_s: float = 5.0
     acceptance_radius_m: float = 2.0  # reached within this (ArduPilot WPNAV_RADIUS 2 m; PX4 NAV_ACC_RAD defaults to 10 m)
@@ -281,7 +270,7 @@ class FlightModel:
 
     def set_current(self, seq: int, items: Sequence[MissionItemInt | None]) -> bool:
         """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: fly `seq` next (ArduPilot: 0 means 1)."""
-        if self.autopilot == "ardupilot" and seq == 0:
+        if profile_for(self.autopilot).home_at_seq0 and seq == 0:
             seq = 1  # AP_Mission::set_current_cmd: index 0 restarts the mission at 1
         if not 0 <= seq < len(items):
             return False
@@ -293,7 +282,7 @@ class FlightModel:
         return True
 
     def _first_real(self, items: Sequence[MissionItemInt | None]) -> int | None:
-        first = 1 if self.autopilot == "ardupilot" else 0  # ArduPilot's seq 0 is home
+        first = profile_for(self.autopilot).mission_seq_first  # ArduPilot's seq 0 is home
         return first if len(items) > first else None
 
     def _start_mission(self, items: Sequence[MissionItemInt | None], restart: bool = False) -> None:
@@ -310,12 +299,13 @@ class FlightModel:
     def mission_replaced(self, items: Sequence[MissionItemInt | None], current_seq: int) -> list[Any]:
         """The stored mission changed (an upload, a clear); `current_seq` is the protocol's."""
         out: list[Any] = []
-        if self.autopilot == "px4":
+        profile = profile_for(self.autopilot)
+        if profile.checks_mission_on_upload:
             self.mission_rejected = px4_feasibility(items, self.landed, self.home[2]) if items else None
             if self.mission_rejected:
                 self.texts.append(self.mission_rejected)
                 if self.executing_mission:  # the navigator holds where it is
-                    self.custom_mode = MODES["px4"]["AUTO.LOITER"]
+                    self.custom_mode = MODES[profile.name][HOLD_MODE[profile.name]]
                     self.mission_state = mavlink.MISSION_STATE_PAUSED
                     self.texts.append("No valid mission available, loitering")
                 return out
@@ -324,8 +314,8 @@ class FlightModel:
             if self.mission_state == mavlink.MISSION_STATE_ACTIVE:
                 self.mission_state = mavlink.MISSION_STATE_COMPLETE
             return out
-        if self.autopilot == "px4":
-            # onMissionUpdate: the new mission is flown at once from its current item.
+        if profile.flies_new_mission_at_once:
+            # PX4's onMissionUpdate: the new mission is flown at once from its current item.
             self.current_seq = min(current_seq, len(items) - 1)
             if self.mission_state == mavlink.MISSION_STATE_COMPLETE and self.in_mission_mode and self.armed:
                 self.mission_state = mavlink.MISSION_STATE_ACTIVE

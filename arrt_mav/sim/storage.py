@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from arrt_mav.autopilot_profile import ARDUPILOT, PX4
 from arrt_mav.mavlink.autopilot_readback import AP_LOCATION_COMMANDS, AP_NAN_ALLOWED
 from arrt_mav.mavlink.mission_protocol import EchoStorage, Home, MissionItemInt, MissionStorage
 
@@ -55,7 +56,8 @@ ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
 _INVALID_PARAM = (mavlink.MAV_MISSION_INVALID_PARAM1, mavlink.MAV_MISSION_INVALID_PARAM2,
                   mavlink.MAV_MISSION_INVALID_PARAM3, mavlink.MAV_MISSION_INVALID_PARAM4)
 
-STORAGE_MODELS = ("echo", "px4", "ardupilot")
+ECHO = "echo"  # every field as received, no firmware's rules
+STORAGE_MODELS = (ECHO, PX4.name, ARDUPILOT.name)
 
 
 def _f32(value: float) -> float:
@@ -64,11 +66,11 @@ def _f32(value: float) -> float:
 
 def storage_for(name: str, *, supported_frames: frozenset[int] | None = None) -> MissionStorage:
     """The storage model called `name` (one of STORAGE_MODELS)."""
-    if name == "echo":
+    if name == ECHO:
         return EchoStorage(supported_frames)
-    if name == "px4":
+    if name == PX4.name:
         return Px4Storage()
-    if name == "ardupilot":
+    if name == ARDUPILOT.name:
         return ArduPilotCopterStorage()
     raise ValueError(f"storage model must be one of {STORAGE_MODELS}, got {name!r}")
 
@@ -146,9 +148,9 @@ def _px4_param(kind: str, value: float) -> float:
 class Px4Storage:
     """PX4's mission storage (see the module docstring)."""
 
-    name: str = "px4"
+    name: str = PX4.name
     atomic: bool = True
-    home_at_seq0: bool = False
+    home_at_seq0: bool = PX4.home_at_seq0
     current_field: str = "seq"
 
     def store(self, item: MissionItemInt, *, legacy: bool = False) -> tuple[int, MissionItemInt | None]:
@@ -368,9 +370,9 @@ def _ap_to_item(c: _ApCommand, seq: int) -> MissionItemInt | None:
 class ArduPilotCopterStorage:
     """ArduPilot Copter's mission storage (see the module docstring)."""
 
-    name: str = "ardupilot"
+    name: str = ARDUPILOT.name
     atomic: bool = False
-    home_at_seq0: bool = True
+    home_at_seq0: bool = ARDUPILOT.home_at_seq0
     # MissionItemProtocol_Waypoints::get_item: `cmd.id == get_current_nav_cmd().index`.
     current_field: str = "command"
 

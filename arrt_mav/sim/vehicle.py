@@ -119,6 +119,7 @@ from typing import Any, Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from arrt_mav.autopilot_profile import profile_for
 from arrt_mav.mavlink.mission_protocol import (
     GLOBAL_FRAMES,
     MISSION,
@@ -178,8 +179,8 @@ class MockVehicle:
             storage_for(storage_name))
         self._protocol.home = self._home
         self._flight = FlightModel(FlightSettings(self.config.autopilot, self._home, self.config.speed_m_s))
-        if self.config.autopilot == "ardupilot":
-            # AP_Mission::clear refuses while the mission runs (MissionItemProtocol: ERROR).
+        if not profile_for(self.config.autopilot).flies_new_mission_at_once:
+            # ArduPilot's AP_Mission::clear refuses while the mission runs (MissionItemProtocol: ERROR).
             self._protocol.clear_guard = (
                 lambda: mavlink.MAV_MISSION_ERROR if self._flight.executing_mission else None)
         self._corrupt_left = self.config.faults.corrupt_uploads
@@ -710,7 +711,7 @@ class MockVehicle:
         """DO_SET_MODE: PX4 param2 = main mode, param3 = sub mode; ArduPilot param2 = mode number."""
         if not (math.isfinite(param2) and math.isfinite(param3)):
             return None
-        if self.config.autopilot == "px4":
+        if profile_for(self.config.autopilot).mode_union:  # PX4
             return (int(param2) & 0xFF) << 16 | (int(param3) & 0xFF) << 24
         return int(param2)
 
