@@ -37,6 +37,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("planners", ("arrt_mav.planners.",)),
     ("mission", ("arrt_mav.mission", "arrt_mav.airframe", "arrt_mav.plots")),
     ("routes", ("arrt_mav.flown_route", "arrt_mav.maps.")),
+    ("compiler", ("arrt_mav.compiler.",)),  # request -> checked mission, transport-free
     ("app", ()),  # planning, qgc_plan, plan_export, report, importers, fleet/, bench/ ... (the default)
     ("companion", ("arrt_mav.mavlink.",)),
     ("simulator", ("arrt_mav.sim.",)),

@@ -30,7 +30,7 @@ import numpy as np
 
 from arrt_mav.collision import path_collision_free
 from arrt_mav.flight_defaults import PLANNING_MARGIN_M
-from arrt_mav.planners.checker import EPS_MARGIN_M
+from arrt_mav.planners.offsets import EPS_MARGIN_M
 from arrt_mav.world import World
 
 __all__ = ["PLANNING_MARGIN_M", "EPS_MARGIN_M", "ClearanceBudget", "PlanningWorlds"]
