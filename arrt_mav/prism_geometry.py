@@ -20,7 +20,9 @@ rounded one (the Minkowski sum with a disk of radius r), so it is conservative a
 sphere of radius r. A corner sharper than the mitre limit (`MITRE_LIMIT` = 5: interior angle
 below 23.1°) is cut square at 5 r from the corner, which still contains the disk about it.
 Holes shrink by r (a courtyard narrower than 2 r closes). The offset is computed by GEOS
-(shapely's `buffer` with mitre joins) once per map and clearance, never per query.
+(shapely's `buffer` with mitre joins) once per map and clearance, never per query; GEOS first
+fills concavities shallower than 1 % of r (its buffer input simplification), which only adds
+to the offset, so it stays conservative.
 
 Convex pieces: the (offset) footprint is cut into convex polygons — a constrained Delaunay
 triangulation (holes respected), then triangles merged across their shared diagonals while the
@@ -128,8 +130,8 @@ def offset_footprint(outer: Ring, holes: tuple[Ring, ...], inflate_m: float) -> 
     polygon = footprint(outer, holes)
     if inflate_m > 0.0:
         polygon = shapely.buffer(polygon, inflate_m, join_style="mitre", mitre_limit=MITRE_LIMIT)
-        if polygon.geom_type != "Polygon":  # a positive offset of one valid polygon is one polygon
-            polygon = shapely.convex_hull(polygon) if polygon.is_empty else max(polygon.geoms, key=lambda g: g.area)
+        if polygon.geom_type != "Polygon":  # never: a positive offset of one valid polygon is one polygon
+            raise ValueError(f"the offset of a footprint by {inflate_m} m is a {polygon.geom_type}, not one polygon")
     return shapely.orient_polygons(polygon, exterior_cw=False)
 
 

@@ -235,3 +235,30 @@ def test_the_tangency_screen_on_prism_nodes_changes_no_shortest_path(case, monke
     plain = visibility.shortest_path_m(world, np.array(start, float), np.array(goal, float), optimise=False)
     visibility.visibility_graph.cache_clear()
     assert path_length_m(screened) == pytest.approx(path_length_m(plain), abs=1e-9)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), vertices=st.integers(3, 40), clearance=st.sampled_from([0.0, 0.3, 2.0]),
+       hole=st.booleans())
+def test_random_footprints_the_compiled_check_and_the_independent_ones_agree(seed, vertices, clearance, hole):
+    """Star-shaped footprints (convex or not, some with collinear runs and a courtyard): the broad phase's
+    convex pieces, GEOS on the footprint itself and FCL's convexes give the same answer on every segment."""
+    rng = np.random.default_rng(seed)
+    angles = np.sort(rng.uniform(0, 2 * np.pi, vertices))
+    radii = rng.uniform(6, 20, vertices)
+    radii[rng.random(vertices) < 0.2] = 20.0  # some equal radii: near-collinear and repeated shapes
+    outer = np.column_stack([50 + radii * np.cos(angles), 50 + radii * np.sin(angles)]).round(3)
+    holes = []
+    if hole:
+        ring = np.column_stack([50 + 3 * np.cos(np.linspace(0, 2 * np.pi, 7)[:-1]), 50 + 3 * np.sin(np.linspace(0, 2 * np.pi, 7)[:-1])])
+        holes = [ring.round(3).tolist()]
+    footprint = shapely.Polygon(outer.tolist(), holes)
+    if not footprint.is_valid or footprint.area < 1.0:
+        return
+    world = World((0, 0, 0), (100, 100, 40), (), clearance, (_prism("p", outer.tolist(), 5, 25, holes),))
+    a = rng.uniform([0, 0, 0], [100, 100, 40], (400, 3))
+    b = a + rng.normal(0, 12, (400, 3))
+    grid_free = GridChecker.of_world(world).segments_free(a, b)
+    np.testing.assert_array_equal(grid_free, NumpyChecker(world).segments_free(a, b))
+    fcl = FclChecker(world)
+    np.testing.assert_array_equal(grid_free[:80], [fcl.segment_free(x, y) for x, y in zip(a[:80], b[:80])])
