@@ -262,3 +262,14 @@ def test_random_footprints_the_compiled_check_and_the_independent_ones_agree(see
     np.testing.assert_array_equal(grid_free, NumpyChecker(world).segments_free(a, b))
     fcl = FclChecker(world)
     np.testing.assert_array_equal(grid_free[:80], [fcl.segment_free(x, y) for x, y in zip(a[:80], b[:80])])
+
+
+def test_the_flown_route_checks_and_names_prisms():
+    from arrt_mav.flown_route import NoRoomError, takeoff_point
+
+    overhang = _prism("overhang", [[0, 0], [10, 0], [5, 8]], 0.5, 10)
+    world = World((-20, -20, 0), (60, 60, 30), (), 0.0, (overhang,))
+    with pytest.raises(NoRoomError, match="obstacle 'overhang' is less than"):
+        takeoff_point(world, np.array([5.0, 3.0, 0.0]))
+    clear = takeoff_point(world, np.array([5.0, 9.0, 0.0]))  # beside the triangle's apex: free to climb
+    assert clear.climb_m > 0
