@@ -166,13 +166,11 @@ def point_in_box(p, lo, hi) -> bool:
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def seg_hits_item(a, b, g, item) -> bool:
-    """Closed segment a-b vs grid item `item`: the slab test on its bounding box, then (a prism's
-    piece) the slab interval clipped by each half-space n.p <= c (Liang-Barsky again)."""
-    p0, p1 = g.plane_start[item], g.plane_start[item + 1]
-    if p0 == p1:
-        return seg_hits_box(a, b, g.lo[item], g.hi[item])
+    """Closed segment a-b vs grid item `item`: the slab test on its bounding box (the arithmetic of
+    `seg_hits_box`), then (a prism's piece) the slab interval clipped by each half-space n.p <= c
+    (Liang-Barsky again). Scalar indexing only: an inlined helper taking array views ran 40x slower."""
     t_in = 0.0
     t_out = 1.0
     for axis in range(3):
@@ -185,11 +183,13 @@ def seg_hits_item(a, b, g, item) -> bool:
             t2 = (g.hi[item, axis] - a[axis]) / d
             if t1 > t2:
                 t1, t2 = t2, t1
-            t_in = max(t_in, t1)
-            t_out = min(t_out, t2)
+            if t1 > t_in:
+                t_in = t1
+            if t2 < t_out:
+                t_out = t2
             if t_in > t_out:
                 return False
-    for k in range(p0, p1):
+    for k in range(g.plane_start[item], g.plane_start[item + 1]):
         nx, ny, nz, c = g.planes[k, 0], g.planes[k, 1], g.planes[k, 2], g.planes[k, 3]
         f0 = nx * a[0] + ny * a[1] + nz * a[2] - c  # <= 0 inside
         df = nx * (b[0] - a[0]) + ny * (b[1] - a[1]) + nz * (b[2] - a[2])
@@ -205,11 +205,12 @@ def seg_hits_item(a, b, g, item) -> bool:
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def point_in_item(p, g, item) -> bool:
     """Closed point-in-item test: the bounding box, then every half-space."""
-    if not point_in_box(p, g.lo[item], g.hi[item]):
-        return False
+    for axis in range(3):
+        if p[axis] < g.lo[item, axis] or p[axis] > g.hi[item, axis]:
+            return False
     for k in range(g.plane_start[item], g.plane_start[item + 1]):
         if g.planes[k, 0] * p[0] + g.planes[k, 1] * p[1] + g.planes[k, 2] * p[2] > g.planes[k, 3]:
             return False
