@@ -140,6 +140,23 @@ def footprint_covers(outer: Ring, holes: tuple[Ring, ...], inflate_m: float, x_m
     return bool(shapely.intersects_xy(offset_footprint(outer, holes, float(inflate_m)), x_m, y_m))
 
 
+def ray_exit_m(outer: Ring, holes: tuple[Ring, ...], inflate_m: float, xy_m: tuple[float, float], axis: int,
+               sign: float) -> float:
+    """The coordinate (x for axis 0, y for 1) where the ray from `xy_m` along +-axis first meets the
+    boundary of the footprint grown by `inflate_m`: where a point inside leaves it; the start's own
+    coordinate when the ray meets none (the point is outside)."""
+    polygon = offset_footprint(outer, holes, float(inflate_m))
+    minx, miny, maxx, maxy = polygon.bounds
+    reach = 2.0 * max(maxx - minx, maxy - miny) + 1.0
+    end = list(xy_m)
+    end[axis] += sign * reach
+    crossing = shapely.intersection(polygon.boundary, shapely.LineString([xy_m, end]))
+    points = shapely.get_coordinates(crossing)
+    if len(points) == 0:
+        return float(xy_m[axis])
+    return float(points[np.argmin(np.abs(points[:, axis] - xy_m[axis])), axis])
+
+
 def polygon_rings(polygon: Polygon) -> list[np.ndarray]:
     """Every ring of a polygon as (k, 2) without the closing vertex: outer first (counter-clockwise),
     then holes (clockwise), so the interior is to the left of every directed edge."""

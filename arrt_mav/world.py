@@ -114,6 +114,15 @@ class Prism:
             return False
         return footprint_covers(self.polygon_m, self.holes_m, inflate_m, float(p[0]), float(p[1]))
 
+    def exit_m(self, point_m: np.ndarray, axis: int, sign: float, inflate_m: float = 0.0) -> float:
+        """The coordinate on `axis` where the ray from a point inside along `sign` (+1 / -1) leaves the
+        prism inflated by `inflate_m`: its floor or roof for z, its footprint's boundary for x and y."""
+        from arrt_mav.prism_geometry import ray_exit_m  # shapely loads only for maps with prisms
+
+        if axis == 2:
+            return self.z_max_m + inflate_m if sign > 0 else self.z_min_m - inflate_m
+        return ray_exit_m(self.polygon_m, self.holes_m, inflate_m, (float(point_m[0]), float(point_m[1])), axis, sign)
+
 
 Obstacle = Box | Prism
 

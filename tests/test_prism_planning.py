@@ -264,12 +264,44 @@ def test_random_footprints_the_compiled_check_and_the_independent_ones_agree(see
     np.testing.assert_array_equal(grid_free[:80], [fcl.segment_free(x, y) for x, y in zip(a[:80], b[:80])])
 
 
-def test_the_flown_route_checks_and_names_prisms():
-    from arrt_mav.flown_route import NoRoomError, takeoff_point
+def _write(tmp_path, obstacles, vehicles, clearance_m=0.0, bounds=((0, 0, 0), (60, 60, 30))):
+    import yaml
 
-    overhang = _prism("overhang", [[0, 0], [10, 0], [5, 8]], 0.5, 10)
-    world = World((-20, -20, 0), (60, 60, 30), (), 0.0, (overhang,))
-    with pytest.raises(NoRoomError, match="obstacle 'overhang' is less than"):
-        takeoff_point(world, np.array([5.0, 3.0, 0.0]))
-    clear = takeoff_point(world, np.array([5.0, 9.0, 0.0]))  # beside the triangle's apex: free to climb
-    assert clear.climb_m > 0
+    doc = {"name": "t", "bounds": {"min": list(bounds[0]), "max": list(bounds[1])}, "obstacles": obstacles,
+           "vehicles": vehicles, "planner": {"algorithm": "visibility", "clearance_m": clearance_m}}
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return str(path)
+
+
+POINT = ["--vehicle-radius", "0", "--position-uncertainty", "0"]  # a point vehicle: the map's clearance alone
+
+
+def test_a_prism_shelf_over_the_start_lowers_the_takeoff_and_names_it(tmp_path, capsys):
+    import json
+
+    from arrt_mav.cli import main
+
+    shelf = {"name": "shelf", "polygon": [[0, 0], [6, 0], [2, 5]], "z_min_m": 3.8, "z_max_m": 4.0}
+    path = _write(tmp_path, [shelf], [{"id": "u", "start": [2, 2, 0], "goal": [40, 40, 10]}], clearance_m=0.5)
+    assert main(["plan", path, "--json", *POINT]) == 0
+    out = json.loads(capsys.readouterr().out)["vehicles"][0]
+    assert out["takeoff_climb_m"] == pytest.approx(3.2, abs=1e-4)  # 3.8 - 0.5 clearance - 0.1 margin
+    assert any("takeoff lowered to 3.20 m" in note and "shelf" in note for note in out["notes"])
+    assert main(["plan", path, "--json"]) == 3  # the daemon's airframe: no room, said so
+    assert "no room to take off above the start [2, 2, 0]: obstacle 'shelf'" in capsys.readouterr().err
+
+
+def test_the_margin_escape_leaves_a_prism_through_its_nearest_wall(tmp_path, capsys):
+    import json
+
+    from arrt_mav.cli import main
+
+    # a start 0.05 m from a turned wall (inside the 0.1 m margin): the escape is the last centimetres
+    near = {"name": "near", "polygon": [[0, 0], [4.95, 0], [4.95, 10], [0, 10]], "z_min_m": 0, "z_max_m": 20}
+    path = _write(tmp_path, [near], [{"id": "u", "start": [5, 5, 10], "goal": [25, 35, 10]}])
+    assert main(["plan", path, "--airborne", "--end", "loiter", "--json", *POINT]) == 0
+    route = np.array(json.loads(capsys.readouterr().out)["vehicles"][0]["flown"])
+    assert np.linalg.norm(route[1] - route[0]) <= 0.3 + 1e-5
+    world = World((0, 0, 0), (60, 60, 30), (), 0.1 - 1e-5, (_prism("near", near["polygon"], 0, 20),))
+    assert path_collision_free(world, route[1:])

@@ -31,7 +31,7 @@ import numpy as np
 from arrt_mav.collision import path_collision_free
 from arrt_mav.flight_defaults import PLANNING_MARGIN_M
 from arrt_mav.planners.offsets import EPS_MARGIN_M
-from arrt_mav.world import World
+from arrt_mav.world import Box, Prism, World
 
 __all__ = ["PLANNING_MARGIN_M", "EPS_MARGIN_M", "ClearanceBudget", "PlanningWorlds"]
 
@@ -126,12 +126,15 @@ def escape_margin(planned: World, segment_world: World, point_m: np.ndarray, max
     inside = planned.boxes_containing(p)
     if not inside:
         return p
-    lo, hi = World(planned.bounds_min_m, planned.bounds_max_m, tuple(inside), planned.clearance_m).box_arrays()
+    boxes = tuple(o for o in inside if isinstance(o, Box))
+    lo, hi = World(planned.bounds_min_m, planned.bounds_max_m, boxes, planned.clearance_m).box_arrays()
     candidates = []
     for axis in range(3):
-        for sign, face in ((-1.0, lo[:, axis].min()), (1.0, hi[:, axis].max())):
+        for sign in (-1.0, 1.0):
+            faces = [*(lo[:, axis] if sign < 0 else hi[:, axis])]
+            faces += [prism.exit_m(p, axis, sign, planned.clearance_m) for prism in inside if isinstance(prism, Prism)]
             q = p.copy()
-            q[axis] = face + sign * 2 * EPS_MARGIN_M
+            q[axis] = (min(faces) if sign < 0 else max(faces)) + sign * 2 * EPS_MARGIN_M
             candidates.append((abs(q[axis] - p[axis]), axis, q))
     for distance_m, _, q in sorted(candidates, key=lambda c: (c[0], c[1])):
         if distance_m > max_m + 4 * EPS_MARGIN_M:

@@ -113,9 +113,10 @@ def ground_world(world: World, height_m: float = ROVER_HEIGHT_M) -> World:
     floor = float(world.bounds_min_m[2])
     top = min(floor + height_m, float(world.bounds_max_m[2]))
     boxes = tuple(b for b in world.boxes if min(b.min_m[2], b.max_m[2]) - world.clearance_m <= top)
+    prisms = tuple(p for p in world.prisms if p.z_min_m - world.clearance_m <= top)
     lo, hi = list(world.bounds_min_m), list(world.bounds_max_m)
     hi[2] = top
-    return World(tuple(lo), tuple(hi), boxes, world.clearance_m)
+    return World(tuple(lo), tuple(hi), boxes, world.clearance_m, prisms)
 
 
 def _ground_z(world: World, height_m: float = ROVER_HEIGHT_M) -> float:
@@ -156,16 +157,18 @@ def _end_problem(worlds: PlanningWorlds, point_m: np.ndarray, label: str, pad: B
 
 
 def _ceiling_m(world: World, point_m: np.ndarray) -> tuple[float, str | None]:
-    """How far straight up from `point_m` is free in `world` (inflated boxes), and the box that ends it."""
+    """How far straight up from `point_m` is free in `world` (inflated boxes and prisms), and the obstacle
+    that ends it."""
     lo, hi = world.box_arrays()
     p = np.asarray(point_m, dtype=float)
-    if len(lo) == 0:
+    bottoms = [(float(lo[k, 2]), world.boxes[k].name) for k in range(len(lo))
+               if lo[k, 0] <= p[0] <= hi[k, 0] and lo[k, 1] <= p[1] <= hi[k, 1] and lo[k, 2] > p[2]]
+    bottoms += [(prism.z_min_m - world.clearance_m, prism.name) for prism in world.prisms  # prisms: mitred footprints
+                if prism.z_min_m - world.clearance_m > p[2] and prism.contains([p[0], p[1], prism.z_min_m], world.clearance_m)]
+    if not bottoms:
         return float("inf"), None
-    column = (lo[:, 0] <= p[0]) & (p[0] <= hi[:, 0]) & (lo[:, 1] <= p[1]) & (p[1] <= hi[:, 1]) & (lo[:, 2] > p[2])
-    if not column.any():
-        return float("inf"), None
-    k = int(np.argmin(np.where(column, lo[:, 2], np.inf)))
-    return float(lo[k, 2] - p[2]) - 4e-6, world.boxes[k].name
+    bottom, name = min(bottoms, key=lambda b: b[0])
+    return bottom - float(p[2]) - 4e-6, name
 
 
 def _takeoff(worlds: PlanningWorlds, start: np.ndarray, flight: FlightOptions, pad: Box | None) -> tuple[Takeoff, str]:

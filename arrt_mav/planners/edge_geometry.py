@@ -394,8 +394,11 @@ def prism_edges(world: World, planning) -> tuple[np.ndarray, ...]:
     Only convex vertices carry a vertical edge: a shortest path never bends on a reflex (or flat)
     vertex of an obstacle, where the free space is locally convex. A vertical edge's normals are
     its two walls'; a roof (floor) edge's its wall's and up (down); a convex roof (floor) corner's
-    its two walls' and up (down); any other corner only up (down), so it is never screened."""
+    its two walls' and up (down); any other corner only up (down), so it is never screened.
 
+    The map's sides clip the outlines: an outline edge keeps its part inside the map's x/y bounds,
+    and where a wall crosses a side a "virtual" vertical edge stands on that side (no normals), as
+    a box clipped by the bounds has, so a path hugging the map's side can bend around the prism."""
     inflate = world.clearance_m + EPS_MARGIN_M + NODE_OFFSET_M
     bounds_lo = np.asarray(world.bounds_min_m, dtype=float)
     bounds_hi = np.asarray(world.bounds_max_m, dtype=float)
@@ -423,36 +426,46 @@ def prism_edges(world: World, planning) -> tuple[np.ndarray, ...]:
             turn = wall[prv, 0] * wall[:, 1] - wall[prv, 1] * wall[:, 0]
             convex = turn > 0.0  # interior on the left of every directed edge (outer ring ccw, holes cw)
             inside = np.all((ring >= bounds_lo[:2]) & (ring <= bounds_hi[:2]), axis=1)
-            vertex_item = items[_holding_item(ring, lo_items, hi_items)]
-            along = np.flatnonzero(inside & inside[nxt])
-            along_item = items[_holding_item((ring[along] + ring[nxt[along]]) / 2.0, lo_items, hi_items)]
-            index = {}
+            t0, t1 = _clip_to_rectangle(ring, wall, bounds_lo[:2], bounds_hi[:2])
+            along = np.flatnonzero(t0 < t1)  # outline edges with a part inside the map
+            enters = along[t0[along] > 0.0]  # ... whose part starts (ends) on a side of the map
+            leaves = along[t1[along] < 1.0]
+            # the points of one level: the ring's vertices, then where walls enter and leave the map
+            xy = np.concatenate([ring, ring[enters] + t0[enters, None] * wall[enters],
+                                 ring[leaves] + t1[leaves, None] * wall[leaves]])
+            first = np.where(t0[along] > 0.0, n + np.searchsorted(enters, along), along)
+            last = np.where(t1[along] < 1.0, n + len(enters) + np.searchsorted(leaves, along), nxt[along])
+            point_item = items[_holding_item(xy, lo_items, hi_items)]
+            along_item = items[_holding_item(ring[along] + (t0[along] + t1[along])[:, None] / 2 * wall[along],
+                                             lo_items, hi_items)]
+            m = len(xy)
+            ids = {}
             for z, up, wanted in levels:
-                ids = np.arange(n) + count
-                index[up] = ids
-                corner_normals = np.zeros((n, 9))
+                ids[up] = np.arange(m) + count
+                corner_normals = np.zeros((m, 9))
                 corner_normals[:, 2] = up
                 walls = np.column_stack([wall_normal[prv], np.zeros(n), wall_normal, np.zeros(n), np.zeros(n), np.zeros(n),
                                          np.full(n, up)])
-                corner_normals[convex] = walls[convex]
-                out["corners"].append(np.column_stack([ring, np.full(n, z)]))
-                out["corner_item"].append(vertex_item)
+                corner_normals[:n][convex] = walls[convex]
+                out["corners"].append(np.column_stack([xy, np.full(m, z)]))
+                out["corner_item"].append(point_item)
                 out["corner_normals"].append(corner_normals)
-                count += n
+                count += m
                 if wanted:  # the roof (floor) outline
-                    out["rows"].append(np.column_stack([ids[along], ids[nxt[along]]]))
+                    out["rows"].append(np.column_stack([ids[up][first], ids[up][last]]))
                     out["item"].append(along_item)
                     normals = np.zeros((len(along), 9))
                     normals[:, :2] = wall_normal[along]
                     normals[:, 5] = up
                     out["normals"].append(normals)
             if z1 > z0:
-                vertical = np.flatnonzero(convex & inside)
-                out["rows"].append(np.column_stack([index[-1.0][vertical], index[1.0][vertical]]))
-                out["item"].append(vertex_item[vertical])
+                vertical = np.concatenate([np.flatnonzero(convex & inside), np.arange(n, m)])  # + the virtual ones
+                out["rows"].append(np.column_stack([ids[-1.0][vertical], ids[1.0][vertical]]))
+                out["item"].append(point_item[vertical])
                 normals = np.zeros((len(vertical), 9))
-                normals[:, :2] = wall_normal[prv[vertical]]
-                normals[:, 3:5] = wall_normal[vertical]
+                real = vertical < n
+                normals[real, :2] = wall_normal[prv[vertical[real]]]
+                normals[real, 3:5] = wall_normal[vertical[real]]
                 out["normals"].append(normals)
     if not out["rows"]:
         return (np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros((0, 2), dtype=int), np.zeros(0, dtype=int),
@@ -461,6 +474,21 @@ def prism_edges(world: World, planning) -> tuple[np.ndarray, ...]:
     order = np.argsort(item, kind="stable")
     return (np.concatenate(out["corners"]), np.concatenate(out["corner_item"]), rows[order].astype(int), item[order],
             np.concatenate(out["corner_normals"]), normals[order])
+
+
+def _clip_to_rectangle(start: np.ndarray, vector: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Liang-Barsky in 2D: the parameter interval [t0, t1] of each segment start + t vector, t in [0, 1],
+    inside the closed rectangle lo..hi (t0 > t1: none of it)."""
+    t0 = np.zeros(len(start))
+    t1 = np.ones(len(start))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis in range(2):
+            a, d = start[:, axis], vector[:, axis]
+            ta, tb = (lo[axis] - a) / d, (hi[axis] - a) / d
+            moving = d != 0.0
+            t0 = np.maximum(t0, np.where(moving, np.minimum(ta, tb), np.where((a >= lo[axis]) & (a <= hi[axis]), 0.0, np.inf)))
+            t1 = np.minimum(t1, np.where(moving, np.maximum(ta, tb), 1.0))
+    return t0, t1
 
 
 def _holding_item(points_xy: np.ndarray, lo_xy: np.ndarray, hi_xy: np.ndarray) -> np.ndarray:
