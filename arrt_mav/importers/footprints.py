@@ -55,6 +55,31 @@ class SourceResult:
     def skip(self, source_id: str, reason: str) -> None:
         self.skipped.append(Skipped(source_id, reason))
 
+    def add_building(self, source_id: str, rings: list, heights) -> None:
+        """A building from its rings ((lon, lat) lists, the outer first) and its `heights.Heights`, or skipped
+        saying which ring cannot be used."""
+        problem = next((p for j, ring in enumerate(rings)
+                        if (p := check_ring(ring, source_id, "outer ring" if j == 0 else f"hole {j}"))), None)
+        if problem:
+            self.skip(source_id, problem)
+            return
+        self.footprints.append(Footprint(source_id, tuple(rings[0]), tuple(tuple(r) for r in rings[1:]),
+                                         heights.z_min_m, heights.z_max_m, "building", heights.note, heights.defaulted))
+
+
+def parse_json(path, data: bytes, kind: str):
+    """The JSON document of a file's bytes, or SourceError in one line (malformed, too deep, not UTF-8)."""
+    import json
+
+    try:
+        return json.loads(data.decode("utf-8-sig"))
+    except UnicodeDecodeError as exc:
+        raise SourceError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    except json.JSONDecodeError as exc:
+        raise SourceError(f"{path}: malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+    except RecursionError:
+        raise SourceError(f"{path}: JSON nested too deep to be a {kind}") from None
+
 
 def check_ring(ring: list, source_id: str, what: str) -> str | None:
     """Why a ring of (lon, lat) cannot be used (too few or too many points, off the globe), or None."""

@@ -10,12 +10,11 @@ is no GeoJSON, a coordinate that is no number and a `crs` other than WGS-84 refu
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
-from arrt_mav.importers.footprints import Footprint, SourceError, SourceResult, check_ring
+from arrt_mav.importers.footprints import SourceError, SourceResult, parse_json
 from arrt_mav.importers.heights import HeightRule, property_heights
 from arrt_mav.safe_yaml import excerpt
 
@@ -28,20 +27,8 @@ def is_geojson(path: Path) -> bool:
     return path.suffix.lower() in SUFFIXES
 
 
-def _load(path: Path, check_size) -> Any:
-    data = check_size(path, MAX_BYTES, "GeoJSON file")
-    try:
-        return json.loads(data.decode("utf-8-sig"))
-    except UnicodeDecodeError as exc:
-        raise SourceError(f"{path}: not UTF-8 text (byte {exc.start})") from None
-    except json.JSONDecodeError as exc:
-        raise SourceError(f"{path}: malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
-    except RecursionError:
-        raise SourceError(f"{path}: JSON nested too deep to be GeoJSON") from None
-
-
 def read_geojson(path: Path, rule: HeightRule, check_size) -> SourceResult:
-    document = _load(path, check_size)
+    document = parse_json(path, check_size(path, MAX_BYTES, "GeoJSON file"), "GeoJSON file")
     fail = lambda field, what: SourceError(f"{path}: {field}: {what}")  # noqa: E731
     if not isinstance(document, dict):
         raise fail("(top level)", f"expected a GeoJSON object, got {type(document).__name__}")
@@ -92,14 +79,7 @@ def read_geojson(path: Path, rule: HeightRule, check_size) -> SourceResult:
             if not parsed:
                 result.skip(piece, "a polygon without rings")
                 continue
-            problem = next((p for j, ring in enumerate(parsed)
-                            if (p := check_ring(ring, piece, "outer ring" if j == 0 else f"hole {j}"))), None)
-            if problem:
-                result.skip(piece, problem)
-                continue
-            result.footprints.append(Footprint(piece, tuple(parsed[0]), tuple(tuple(h) for h in parsed[1:]),
-                                               heights.z_min_m, heights.z_max_m, "building", heights.note,
-                                               heights.defaulted))
+            result.add_building(piece, parsed, heights)
     return result
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from arrt_mav.importers.footprints import Footprint, SourceError, SourceResult, check_ring
+from arrt_mav.importers.footprints import SourceError, SourceResult
 from arrt_mav.importers.heights import HeightRule, Heights, property_heights
 
 MAX_BYTES = 32 * 1024 * 1024
@@ -71,14 +71,7 @@ def read_kml(path: Path, rule: HeightRule, check_size) -> SourceResult:
             piece = name if len(polygons) == 1 else f"{name}#{k + 1}"
             rings = [[(float(c[0]), float(c[1])) for c in polygon.exterior.coords]]
             rings += [[(float(c[0]), float(c[1])) for c in hole.coords] for hole in polygon.interiors]
-            problem = next((p for j, ring in enumerate(rings)
-                            if (p := check_ring(ring, piece, "outer ring" if j == 0 else f"hole {j}"))), None)
-            if problem:
-                result.skip(piece, problem)
-                continue
-            result.footprints.append(Footprint(piece, tuple(rings[0]), tuple(tuple(r) for r in rings[1:]),
-                                               heights.z_min_m, heights.z_max_m, "building", heights.note,
-                                               heights.defaulted))
+            result.add_building(piece, rings, heights)
     return result
 
 

@@ -161,6 +161,34 @@ def _entries(name: str, polygon, z_min: float, z_max: float, comment: str | None
                       z_min, z_max, comment)
 
 
+def _bounds(options: MapOptions, inside, obstacles: list, sources: list[SourceResult]) -> tuple[Vec3, Vec3, str]:
+    """(min, max, how they were chosen): --bounds, else the inclusion fence's or the data's extent plus the margin,
+    from the ground to the tallest obstacle plus the margin (INCLUSION_CEILING_M without any height)."""
+    import shapely
+
+    if options.bounds is not None:
+        lo, hi = options.bounds
+        said = "given with --bounds"
+    else:
+        shapes = [inside] if inside is not None else [p for _, pieces, _ in obstacles for p in pieces]
+        if not shapes:
+            raise SourceError(f"{', '.join(s.path for s in sources)}: no obstacle to import")
+        corners = shapely.bounds(shapes)
+        x0, y0 = corners[:, 0].min(), corners[:, 1].min()
+        x1, y1 = corners[:, 2].max(), corners[:, 3].max()
+        m = options.margin_m
+        tops = [f.z_max_m for f, _, _ in obstacles if f.z_max_m is not None]
+        top = max(tops) + m if tops else INCLUSION_CEILING_M
+        lo, hi = (_r(x0 - m), _r(y0 - m), 0.0), (_r(x1 + m), _r(y1 + m), _r(top))
+        what = "the inclusion fence's extent" if inside is not None else "the data's extent"
+        ceiling = f"the tallest obstacle plus {m:g} m" if tops else f"{INCLUSION_CEILING_M:g} m (no obstacle height given)"
+        said = f"{what} plus {m:g} m, from the ground to {ceiling}; set them with --bounds"
+    if max(abs(v) for v in (*lo, *hi)) > LIMITS.coordinate_m:
+        raise SourceError(f"the bounds {list(lo)}..{list(hi)} reach beyond {LIMITS.coordinate_m:g} m from the "
+                          "origin (the map's limit); import a smaller area")
+    return lo, hi, said
+
+
 def build_map(sources: list[SourceResult], options: MapOptions) -> ImportedMap:
     import shapely
     from shapely.geometry import box
@@ -190,27 +218,7 @@ def build_map(sources: list[SourceResult], options: MapOptions) -> ImportedMap:
     if inside is not None and inside.area < MIN_AREA_M2:
         raise SourceError(f"{', '.join(s.path for s in sources)}: the inclusion zones have no area in common")
     obstacles = [(f, pieces, repaired) for f, pieces, repaired in cleaned if f.role != "inclusion"]
-    tops = [f.z_max_m for f, _, _ in obstacles if f.z_max_m is not None]
-    if options.bounds is not None:
-        lo, hi = options.bounds
-        bounds_said = "given with --bounds"
-    else:
-        shapes = [inside] if inside is not None else [p for _, pieces, _ in obstacles for p in pieces]
-        if not shapes:
-            raise SourceError(f"{', '.join(s.path for s in sources)}: no obstacle to import")
-        corners = shapely.bounds(shapes)
-        x0, y0 = corners[:, 0].min(), corners[:, 1].min()
-        x1, y1 = corners[:, 2].max(), corners[:, 3].max()
-        m = options.margin_m
-        top = max(tops) + m if tops else INCLUSION_CEILING_M
-        lo, hi = (_r(x0 - m), _r(y0 - m), 0.0), (_r(x1 + m), _r(y1 + m), _r(top))
-        what = "the inclusion fence's extent" if inside is not None else "the data's extent"
-        ceiling = f"the tallest obstacle plus {m:g} m" if tops else f"{INCLUSION_CEILING_M:g} m (no obstacle height given)"
-        bounds_said = f"{what} plus {m:g} m, from the ground to {ceiling}; set them with --bounds"
-    for axis in range(3):
-        if abs(lo[axis]) > LIMITS.coordinate_m or abs(hi[axis]) > LIMITS.coordinate_m:
-            raise SourceError(f"the bounds {list(lo)}..{list(hi)} reach beyond {LIMITS.coordinate_m:g} m from the "
-                              "origin (the map's limit); import a smaller area")
+    lo, hi, bounds_said = _bounds(options, inside, obstacles, sources)
     area = box(lo[0], lo[1], hi[0], hi[1])
     result = ImportedMap(options.name, origin, origin_said, (lo, hi), bounds_said, [], (0, 0, 0), (0, 0, 0), sources,
                          read=len(footprints), refused=refused)

@@ -16,7 +16,7 @@ import numpy as np
 
 from arrt_mav.frames import enu_to_geodetic
 from arrt_mav.geofence import FenceZone, parse_geofence
-from arrt_mav.importers.footprints import Footprint, SourceError, SourceResult
+from arrt_mav.importers.footprints import Footprint, SourceError, SourceResult, parse_json
 from arrt_mav.world import Origin
 
 CIRCLE_SIDES = 64
@@ -29,19 +29,9 @@ def is_plan(path: Path) -> bool:
 
 
 def read_plan_fence(path: Path, check_size) -> SourceResult:
-    import json
-
     from arrt_mav.mission import PLAN_FILE_MAX_BYTES
 
-    data = check_size(path, PLAN_FILE_MAX_BYTES, ".plan file")
-    try:
-        document = json.loads(data.decode("utf-8-sig"))
-    except UnicodeDecodeError as exc:
-        raise SourceError(f"{path}: not UTF-8 text (byte {exc.start})") from None
-    except json.JSONDecodeError as exc:
-        raise SourceError(f"{path}: malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
-    except RecursionError:
-        raise SourceError(f"{path}: JSON nested too deep to be a .plan file") from None
+    document = parse_json(path, check_size(path, PLAN_FILE_MAX_BYTES, ".plan file"), ".plan file")
     if not isinstance(document, dict) or document.get("fileType") != "Plan":
         raise SourceError(f'{path}: fileType: not a QGroundControl plan (expected "fileType": "Plan")')
     if "geoFence" not in document:
