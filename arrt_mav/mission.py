@@ -445,12 +445,11 @@ def plan_document(
     firmware: str = PX4.name,
     cruise_speed_m_s: float = 15.0,
     hover_speed_m_s: float = 5.0,
-    fence_polygon_deg: Sequence[tuple[float, float]] | None = None,
 ) -> dict:
     """The QGroundControl `.plan` JSON object (a dict) for `items`.
 
     firmware: "px4" (QGC firmwareType 12), "ardupilot" (3) or "generic"; vehicle_type one of
-    VEHICLE_TYPES. fence_polygon_deg: (lat, lon) corners of an inclusion geofence, in order.
+    VEHICLE_TYPES.
 
     Positions go out as frame GLOBAL_RELATIVE_ALT (3) with degrees in params[4], params[5] and
     the altitude above home in params[6] (local-NED items are converted through `origin`; AMSL
@@ -507,26 +506,9 @@ def plan_document(
             "plannedHomePosition": [origin.lat_deg, origin.lon_deg, origin.alt_amsl_m],
             "items": plan_items,
         },
-        "geoFence": {"version": 2, "polygons": _fence_polygons(fence_polygon_deg), "circles": []},
+        "geoFence": {"version": 2, "polygons": [], "circles": []},  # plan_export adds the map's (arrt_mav.geofence)
         "rallyPoints": {"version": 2, "points": []},
     }
-
-
-def _fence_polygons(corners_deg: Sequence[tuple[float, float]] | None) -> list[dict]:
-    if corners_deg is None:
-        return []
-    corners = [[float(lat), float(lon)] for lat, lon in corners_deg]
-    if len(corners) < 3 or not all(abs(lat) <= 90 and abs(lon) <= 180 for lat, lon in corners):
-        raise ValueError(f"fence_polygon_deg: expected >= 3 (lat, lon) corners in range, got {corners_deg!r}")
-    return [{"inclusion": True, "polygon": corners, "version": 1}]
-
-
-def bounds_fence_deg(bounds_min_m: Sequence[float], bounds_max_m: Sequence[float], origin: Origin) -> list[tuple[float, float]]:
-    """The map bounds' horizontal rectangle as (lat, lon) corners, counter-clockwise from the south-west."""
-    (x0, y0), (x1, y1) = bounds_min_m[:2], bounds_max_m[:2]
-    corners = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
-    lat, lon, _ = enu_to_geodetic(corners, origin)
-    return [(float(a), float(b)) for a, b in zip(np.atleast_1d(lat), np.atleast_1d(lon))]
 
 
 def plan_json(document: dict) -> str:
