@@ -133,15 +133,25 @@ def _without(world: World, *boxes: Box | None) -> World:
 
 def _surface_under(world: World, point_m: np.ndarray) -> tuple[float, Box | None]:
     """The highest surface at or below `point_m`: a box top whose footprint holds it, else the floor."""
-    p = np.asarray(point_m, dtype=float)
-    best, pad = float(world.bounds_min_m[2]), None
-    for box in world.boxes:
-        top = float(max(box.min_m[2], box.max_m[2]))
-        lo = np.minimum(box.min_m, box.max_m)
-        hi = np.maximum(box.min_m, box.max_m)
-        if lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and best < top <= p[2] + 1e-9:
-            best, pad = top, box
-    return best, pad
+    heights, pads = _surfaces_under(world, np.asarray(point_m, dtype=float).reshape(1, 3))
+    return float(heights[0]), pads[0]
+
+
+def _surfaces_under(world: World, points_m: np.ndarray) -> tuple[np.ndarray, list[Box | None]]:
+    """`_surface_under` of each point (n, 3), all boxes at once (a city has thousands of them)."""
+    floor = float(world.bounds_min_m[2])
+    if not world.boxes:
+        return np.full(len(points_m), floor), [None] * len(points_m)
+    corner_a, corner_b = world.box_arrays(0.0)
+    lo, hi = np.minimum(corner_a, corner_b), np.maximum(corner_a, corner_b)
+    p = points_m[:, None, :]
+    under = ((lo[:, 0] <= p[..., 0]) & (p[..., 0] <= hi[:, 0]) & (lo[:, 1] <= p[..., 1]) & (p[..., 1] <= hi[:, 1])
+             & (hi[:, 2] <= p[..., 2] + 1e-9) & (hi[:, 2] > floor))
+    tops = np.where(under, hi[:, 2], -np.inf)
+    best = np.argmax(tops, axis=1)  # the first of equal tops, as a scan in box order keeps
+    found = np.isfinite(tops[np.arange(len(points_m)), best])
+    heights = np.where(found, tops[np.arange(len(points_m)), best], floor)
+    return heights, [world.boxes[k] if hit else None for k, hit in zip(best, found)]
 
 
 def _end_problem(worlds: PlanningWorlds, point_m: np.ndarray, label: str, pad: Box | None) -> str | None:
@@ -264,10 +274,10 @@ def _check_heights(world: World, flown: np.ndarray, items: list[MissionItem], fl
     if flight.vehicle.on_ground:
         return
     positional = [item for item in items if item.is_positional][1 if flight.autopilot.home_at_seq0 else 0:]
-    for item, point in zip(positional, flown[1:]):
+    surfaces, _ = _surfaces_under(world, np.asarray(flown[1:len(positional) + 1], dtype=float).reshape(-1, 3))
+    for item, point, surface in zip(positional, flown[1:], surfaces):
         if item.command == CMD_NAV_LAND:
             continue
-        surface, _ = _surface_under(world, point)
         if point[2] - surface < MIN_WAYPOINT_HEIGHT_M - 1e-6:
             raise NoRoomError(f"item {item.seq} at {format_point(point)} is {point[2] - surface:.2f} m above the ground "
                               f"under it: only a landing goes below {MIN_WAYPOINT_HEIGHT_M:g} m (end with a landing, "
