@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from arrt_mav.fleet.resolve import NoRouteError, RoutePlanner
-from arrt_mav.compiler import FlightOptions, MissionRequest, compile_mission
+from arrt_mav.compiler import FlightOptions, MissionRequest, PlanningWorlds, compile_mission, planning_worlds
 from arrt_mav.flown_route import NoRoomError
 from arrt_mav.planners import registry
 from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, no_path, path_length_m
@@ -39,6 +39,12 @@ def flown_route_planner(algorithm: str, settings: PlannerSettings, seed: int = 0
     (arrt_mav.compiler: takeoff above a start on the ground, the legs with a registered planner, the
     end action, the airframe's corridor and corner cuts)."""
     plan = registry_planner(algorithm, settings, seed)
+    last: list[tuple[World, PlanningWorlds]] = []  # the map's inflated worlds, built once for every vehicle
+
+    def worlds_of(world: World) -> PlanningWorlds:
+        if not last or last[0][0] is not world:  # a re-plan's world (others' space added) gets its own
+            last[:] = [(world, planning_worlds(world, flight))]
+        return last[0][1]
 
     def plan_route(world: World, start_m: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
         def plan_leg(leg_world: World, a_m: np.ndarray, b_m: np.ndarray, _leg: int) -> PlanResult:
@@ -50,7 +56,7 @@ def flown_route_planner(algorithm: str, settings: PlannerSettings, seed: int = 0
 
         request = MissionRequest(tuple(start_m), (tuple(goal_m),), PX4_SITL_HOME, flight)
         try:
-            return compile_mission(request, world, plan_leg).flown.points_m
+            return compile_mission(request, worlds_of(world), plan_leg).flown.points_m
         except NoRoomError as exc:
             raise NoRouteError(exc.reason) from None
 
