@@ -117,7 +117,8 @@ def run_demo(out_dir: str | os.PathLike = "out", *, map_path: str | os.PathLike 
             print(f"  {item.seq:3d} {name:<18} {where}")
         stations = items_to_stations(downloaded, mission.origin)
         w = mission.world
-        edge = World(tuple(np.subtract(w.bounds_min_m, 0.05)), tuple(np.add(w.bounds_max_m, 0.05)), w.boxes, w.clearance_m)
+        edge = World(tuple(np.subtract(w.bounds_min_m, 0.05)), tuple(np.add(w.bounds_max_m, 0.05)), w.boxes, w.clearance_m,
+                     w.prisms)
         free = path_collision_free(edge, np.vstack([[0.0, 0.0, 0.0], stations]))
         print(f"flown legs back in the map frame are collision-free: {free}")
         plan_path = out / "demo-mission.plan"
