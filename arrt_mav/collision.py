@@ -128,10 +128,9 @@ class _PrismFootprints:
         out = np.zeros((len(a), len(self.polygons)), dtype=bool)
         seg_lo, seg_hi = np.minimum(a, b), np.maximum(a, b)
         d = b - a
-        for k, polygon in enumerate(self.polygons):
+        for k in self._near(seg_lo, seg_hi):
+            polygon = self.polygons[k]
             near = np.flatnonzero(np.all((seg_lo <= self.hi[k]) & (seg_hi >= self.lo[k]), axis=1))
-            if len(near) == 0:
-                continue
             az, dz = a[near, 2], d[near, 2]
             with np.errstate(divide="ignore", invalid="ignore"):
                 t1, t2 = (self.z0[k] - az) / dz, (self.z1[k] - az) / dz
@@ -167,11 +166,20 @@ class _PrismFootprints:
     def points_inside(self, points: np.ndarray) -> np.ndarray:
         """bool (N, K): point n lies in the closed inflated prism k."""
         out = np.zeros((len(points), len(self.polygons)), dtype=bool)
-        for k, polygon in enumerate(self.polygons):
+        for k in self._near(points, points):
             near = np.flatnonzero(np.all((points >= self.lo[k]) & (points <= self.hi[k]), axis=1))
-            if len(near):
-                out[near, k] = shapely.intersects_xy(polygon, points[near, 0], points[near, 1])
+            out[near, k] = shapely.intersects_xy(self.polygons[k], points[near, 0], points[near, 1])
         return out
+
+    def _near(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """The prisms whose bounding box meets at least one of the boxes lo/hi (N, 3), in chunks of
+        rows so memory stays bounded on maps of thousands of prisms."""
+        found = np.zeros(len(self.polygons), dtype=bool)
+        rows = max(1, SLAB_CHUNK_ELEMENTS // max(len(self.polygons), 1))
+        for start in range(0, len(lo), rows):
+            l, h = lo[start : start + rows, None, :], hi[start : start + rows, None, :]
+            found |= np.all((l <= self.hi[None]) & (h >= self.lo[None]), axis=2).any(axis=0)
+        return np.flatnonzero(found)
 
 
 class NumpyChecker:
