@@ -305,3 +305,28 @@ def test_the_margin_escape_leaves_a_prism_through_its_nearest_wall(tmp_path, cap
     assert np.linalg.norm(route[1] - route[0]) <= 0.3 + 1e-5
     world = World((0, 0, 0), (60, 60, 30), (), 0.1 - 1e-5, (_prism("near", near["polygon"], 0, 20),))
     assert path_collision_free(world, route[1:])
+
+
+def test_a_narrow_window_in_a_turned_wall_of_prisms_is_found():
+    """A 1 m window in a wall at 30° made of four prisms (left, right, below, above; the wall pierces the
+    map's sides and top): both planners fly through it, no longer than through its centre."""
+    c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
+
+    def slab(u0, u1):  # wall coordinates: u along the wall, v across it (1 m thick)
+        return [[50 + u * c - v * s, 50 + u * s + v * c] for u, v in ((u0, 0), (u1, 0), (u1, 1), (u0, 1))]
+
+    wall = (_prism("left", slab(-200, 0), 0, 100), _prism("right", slab(1, 200), 0, 100),
+            _prism("below", slab(0, 1), 0, 10), _prism("above", slab(0, 1), 11, 100))
+    world = World((0, 0, 0), (100, 100, 40), (), 0.0, wall)
+    start = np.array([50 + 8 * c + 20 * s, 50 + 8 * s - 20 * c, 3.0])
+    goal = np.array([50 - 6 * c - 20 * s, 50 - 6 * s + 20 * c, 25.0])
+    centre = np.array([50 + 0.5 * c - 0.5 * s, 50 + 0.5 * s + 0.5 * c, 10.5])
+    through_centre = np.linalg.norm(centre - start) + np.linalg.norm(goal - centre)
+    costs = []
+    for planner in ("visibility", "adapted-rrt-exgwo"):
+        problem, result = _solve(planner, world, start, goal)
+        assert result.status == "ok"
+        assert path_collision_free(world, result.path_m)
+        assert np.linalg.norm(goal - start) < result.cost_m <= through_centre
+        costs.append(result.cost_m)
+    assert costs[1] == pytest.approx(costs[0], abs=1e-3)
