@@ -190,6 +190,19 @@ def _bounds(options: MapOptions, inside, obstacles: list, sources: list[SourceRe
 
 
 def build_map(sources: list[SourceResult], options: MapOptions) -> ImportedMap:
+    """The map of these sources (`build_prisms`) with an example vehicle; SourceError when nothing is left."""
+    from shapely.geometry import box
+
+    result = build_prisms(sources, options)
+    lo, hi = result.bounds
+    if not result.prisms:
+        raise SourceError(f"{', '.join(s.path for s in sources)}: nothing left inside the bounds {list(lo)}..{list(hi)}")
+    result.start_m, result.goal_m = _example_vehicle(result, box(lo[0], lo[1], hi[0], hi[1]))
+    return result
+
+
+def build_prisms(sources: list[SourceResult], options: MapOptions) -> ImportedMap:
+    """Steps 1-4 of the module docstring: every footprint as prisms in the bounds (the start and goal left at 0)."""
     import shapely
     from shapely.geometry import box
 
@@ -241,9 +254,6 @@ def build_map(sources: list[SourceResult], options: MapOptions) -> ImportedMap:
             if piece.area >= MIN_AREA_M2:
                 result.prisms.append(_entries(f"outside-fence#{k + 1}", piece, lo[2], hi[2],
                                               "everything outside the inclusion fence, at every height"))
-    if not result.prisms:
-        raise SourceError(f"{', '.join(s.path for s in sources)}: nothing left inside the bounds {list(lo)}..{list(hi)}")
-    result.start_m, result.goal_m = _example_vehicle(result, area)
     return result
 
 

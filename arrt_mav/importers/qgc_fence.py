@@ -45,7 +45,13 @@ def read_plan_fence(path: Path, check_size) -> SourceResult:
         version = document["geoFence"].get("version") if isinstance(document["geoFence"], dict) else None
         why = " (version 1, which QGroundControl ignores too)" if version in (None, 1) else ""
         raise SourceError(f"{path}: geoFence: no polygon or circle{why}; nothing to import")
-    result = SourceResult(str(path))
+    return fence_source(str(path), zones)
+
+
+def fence_source(path: str, zones: list[FenceZone]) -> SourceResult:
+    """Fence zones as footprints for `build_map`: exclusions at full height, inclusions as the boundary
+    (also the daemon's way in for the vehicle's own fence, arrt_mav.vehicle_fence)."""
+    result = SourceResult(path)
     for zone in zones:
         ring = _ring_lon_lat(zone)
         role = "inclusion" if zone.inclusion else "exclusion"

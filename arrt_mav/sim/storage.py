@@ -34,6 +34,10 @@ Three models (:func:`storage_for` by name):
   equals the current command's index (``MissionItemProtocol_Waypoints::get_item`` compares
   those two), so it rarely marks the item being flown.
 
+Fence items (MAV_MISSION_TYPE_FENCE): PX4 keeps them as positional items (param1 = a polygon's vertex
+count or a circle's radius, the frame as sent); ArduPilot as ``AC_PolyFenceItem`` (see
+``_ap_fence_item``), written whole at the upload's end, never with home at seq 0.
+
 ``MissionStorage.store`` returns ``(MAV_MISSION_ACCEPTED, stored)`` or ``(code, None)``;
 ``MissionStorage.report`` turns a stored item back into the MISSION_ITEM_INT a download
 sends. Both are pure functions of their inputs.
@@ -366,6 +370,35 @@ def _ap_to_item(c: _ApCommand, seq: int) -> MissionItemInt | None:
     return MissionItemInt(seq, frame, cmd, 0, 1, p[0], p[1], p[2], p[3], x, y, z)
 
 
+_AP_FENCE_FRAMES = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                              mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                              mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
+_AP_POLYGON_ITEMS = (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+_AP_CIRCLE_ITEMS = (mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION)
+
+
+def _ap_fence_item(item: MissionItemInt) -> tuple[int, MissionItemInt | None]:
+    """ArduPilot libraries/GCS_MAVLink/MissionItemProtocol_Fence.cpp: convert_MISSION_ITEM_INT_to_AC_PolyFenceItem
+    (a global frame, else UNSUPPORTED_FRAME; a polygon's count above 255 INVALID_PARAM1, kept as uint8_t; a
+    circle's radius a float) and get_item_as_mission_item (the reply packet zero-initialised: frame 0, z 0,
+    only param1, x and y set). The upload is written whole at its end (write_fence): atomic."""
+    cmd = item.command
+    if item.frame not in _AP_FENCE_FRAMES:
+        return mavlink.MAV_MISSION_UNSUPPORTED_FRAME, None
+    if cmd in _AP_POLYGON_ITEMS:
+        if item.param1 > 255:
+            return mavlink.MAV_MISSION_INVALID_PARAM1, None
+        param1 = float(_u8(item.param1))
+    elif cmd in _AP_CIRCLE_ITEMS:
+        param1 = _f32(item.param1)
+    elif cmd == mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT:
+        param1 = 0.0
+    else:
+        return mavlink.MAV_MISSION_UNSUPPORTED, None
+    return ACCEPTED, MissionItemInt(item.seq, mavlink.MAV_FRAME_GLOBAL, cmd, 0, 0, param1, 0.0, 0.0, 0.0,
+                                    int(item.x), int(item.y), 0.0, mavlink.MAV_MISSION_TYPE_FENCE)
+
+
 @dataclass(frozen=True)
 class ArduPilotCopterStorage:
     """ArduPilot Copter's mission storage (see the module docstring)."""
@@ -377,6 +410,8 @@ class ArduPilotCopterStorage:
     current_field: str = "command"
 
     def store(self, item: MissionItemInt, *, legacy: bool = False) -> tuple[int, MissionItemInt | None]:
+        if item.mission_type == mavlink.MAV_MISSION_TYPE_FENCE:
+            return _ap_fence_item(item)
         result, command = _ap_to_command(item)
         if command is None:
             return result, None
@@ -387,7 +422,7 @@ class ArduPilotCopterStorage:
 
     def report(self, stored: MissionItemInt, *, int_request: bool = True,
                home: Home | None = None) -> MissionItemInt | None:
-        if stored.seq == 0 and home is not None:
+        if stored.seq == 0 and home is not None and stored.mission_type == mavlink.MAV_MISSION_TYPE_MISSION:
             # read_cmd_from_storage(0): always home, from the AHRS (altitude AMSL, cm).
             lat, lon, alt = home
             home_cmd = _ApCommand(mavlink.MAV_CMD_NAV_WAYPOINT, lat=int(round(lat * 1e7)), lng=int(round(lon * 1e7)),
