@@ -55,6 +55,7 @@ import sys
 import time
 from typing import Any
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from arrt_mav.autopilot_profile import AutopilotProfile, profile_for, profile_from_heartbeat
@@ -79,16 +80,21 @@ from arrt_mav.mavlink.links import (
     UdpInLink,
     make_link,
 )
+from arrt_mav.mavlink.fence_watch import FenceStatus, FenceWatch
 from arrt_mav.mavlink.requests import (
     CancelJob,
     ClearMission,
+    JobOutcome,
     Log,
     PlanJob,
+    Reason,
+    RequestRefused,
     RequestConfig,
     RequestServer,
     Send,
     StartJob,
     VehicleState,
+    check_goal,
     statustext,
 )
 from arrt_mav.mavlink.signing import Signer, load_key
@@ -132,7 +138,8 @@ def _target(msg: Any) -> tuple[int, int] | None:
 class Daemon:
     def __init__(self, config: DaemonConfig, mission: Mission) -> None:
         self.config = config
-        self.mission = mission
+        self.mission = mission  # the map as read; the requests are checked and planned in it with the fence
+        self.fence = FenceWatch(config.upload_deadline_s)
         self.state = RequestServer(mission, RequestConfig(
             system_id=config.system_id, component_id=config.component_id, progress_interval_s=config.progress_interval_s,
             max_sparse_items=config.max_sparse_items, replay_window_s=config.replay_window_s,
@@ -361,6 +368,9 @@ class Daemon:
                             }.get(int(msg.landed_state))
         elif name == "MISSION_ACK" and _target(msg) == self._ours:
             self._mission_acks.append(int(msg.type))
+        elif name == "MISSION_ACK" and getattr(msg, "mission_type", 0) == mavlink.MAV_MISSION_TYPE_FENCE:
+            if int(msg.type) == mavlink.MAV_MISSION_ACCEPTED and self._job_task is None:  # a job downloads it first
+                self._background(self._refresh_fence("a fence upload was acknowledged"))
         elif name == "MISSION_ACK" and getattr(msg, "mission_type", 0) == mavlink.MAV_MISSION_TYPE_MISSION:
             self.mission_writes += 1  # another system wrote (or cleared) the mission: a backup may be stale
             if (self.config.plan_uploaded_missions and int(msg.type) == mavlink.MAV_MISSION_ACCEPTED
@@ -442,7 +452,7 @@ class Daemon:
 
     async def _run_job(self, job: PlanJob) -> None:
         try:
-            outcome = await self.pipeline.run(job, self._job_context(job))
+            outcome = await self._fence_refusal(job) or await self.pipeline.run(job, self._job_context(job))
             if job.clear_on_failure and not outcome.ok:  # the drawn mission failed before any upload, too
                 outcome = dataclasses.replace(outcome, text=f"{outcome.text}; {await self._clear_uploaded(outcome.reason.name)}")
         finally:
@@ -450,6 +460,37 @@ class Daemon:
             self._job_id = None
         self.requests_served += 1
         self.apply(self.state.on_job_done(job.job_id, outcome, self.now()))
+
+    # ------------------------------------------------------------ the vehicle's fence
+
+    async def _refresh_fence(self, why: str) -> FenceStatus | None:
+        """Download the vehicle's fence (arrt_mav.mavlink.fence_watch) and plan in it; None without a MAVSDK system."""
+        if not self.mavsdk.ready:
+            return None
+        status = await self.fence.refresh(self.mavsdk, self.mission, why)
+        if status.changed:
+            self.state.set_mission(self.fence.apply(self.mission))  # its "map_reloaded" line is not logged: same map
+        return status
+
+    async def _first_fence(self) -> None:
+        await self.mavsdk.wait_ready()
+        if self._job_task is None:  # a request that came first downloads it itself
+            await self._refresh_fence("autopilot found")
+
+    async def _fence_refusal(self, job: PlanJob) -> JobOutcome | None:
+        """The fence as it is now (downloaded again: nothing says when it changes); the outcome refusing the
+        job when it cannot be had or a goal is outside it, else None."""
+        status = await self._refresh_fence("request")
+        if status is None:
+            return None  # no MAVSDK system yet: the pipeline says so
+        if status.problem is not None:
+            return JobOutcome(Reason.FENCE_UNKNOWN, status.problem)
+        try:
+            for goal in job.goals_m:
+                check_goal(self.state.mission.world, np.asarray(goal, dtype=float))
+        except RequestRefused as exc:
+            return JobOutcome(exc.reason, exc.text)
+        return None
 
     # ------------------------------------------------------------ plan_uploaded_missions
 
@@ -515,7 +556,9 @@ class Daemon:
         except MissionError as exc:
             event("error", "map_reload_failed", error=str(exc))
             return
-        self.apply(self.state.set_mission(mission))
+        self.mission = mission
+        self.fence.remake(mission)
+        self.apply(self.state.set_mission(self.fence.apply(mission)))
         self.notify.notify(f"STATUS=serving; map {mission.name} reloaded")
 
     async def _open_links(self) -> str | None:
@@ -552,6 +595,7 @@ class Daemon:
                 self._tick_loop(), self._watchdog_loop(), self._heartbeat_loop())]
             for task in self._tasks:
                 task.add_done_callback(self._on_task_done)
+            self._background(self._first_fence())
             if not await self._wait_warm_up(warm):
                 return self._exit_code
             event("info", "started", autopilot_url=self.config.autopilot_url, gcs_url=self.config.gcs_url,

@@ -368,6 +368,20 @@ class GcsClient:
         self.send(count)
         return self._serve_items(items, count, deadline=time.monotonic() + timeout_s, component=component)
 
+    def upload_fence(self, items: Sequence[tuple[int, float, float, float]], timeout_s: float = 20.0) -> int | None:
+        """Upload a fence (MAV_MISSION_TYPE_FENCE) to the autopilot, routed through the daemon, as QGroundControl's
+        geofence upload: (command 5000-5004, param1 = vertex count or radius m, lat_deg, lon_deg) per item; the final
+        MISSION_ACK type, or None when none came."""
+        fence, autopilot = mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_COMP_ID_AUTOPILOT1
+        messages = [mavlink.MAVLink_mission_item_int_message(
+            self.target_system, autopilot, seq, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, int(command), 0, 1,
+            float(param1), 0.0, 0.0, 0.0, int(round(lat * 1e7)), int(round(lon * 1e7)), 0.0, fence)
+            for seq, (command, param1, lat, lon) in enumerate(items)]
+        self.drain()
+        count = mavlink.MAVLink_mission_count_message(self.target_system, autopilot, len(messages), fence)
+        self.send(count)
+        return self._serve_items(messages, count, deadline=time.monotonic() + timeout_s, component=autopilot)
+
     def _serve_items(self, items: list[Any], count_msg: Any, deadline: float, component: int | None = None) -> int | None:
         tc = self.target_component if component is None else component
         while time.monotonic() < deadline:

@@ -133,6 +133,13 @@ class MavsdkSession:
     async def download(self) -> list[Any]:
         return await self._call("download")
 
+    async def download_fence(self) -> list[Any]:
+        return await self._call("download_fence")
+
+    async def wait_ready(self) -> None:
+        """Until MAVSDK has found the autopilot."""
+        await self._found.wait()
+
     async def clear(self) -> None:
         await self._call("clear")
 

@@ -68,6 +68,7 @@ from arrt_mav.home_placement import HomeImplausible, HomePlacement, pad_under, p
 from arrt_mav.mavlink.flight_mode import FlightMode
 from arrt_mav.mavlink.reply_limits import ReplyLimiter
 from arrt_mav.mavlink.mission_protocol import MISSION, MissionItemInt, MissionProtocol, MissionProtocolConfig
+from arrt_mav.vehicle_fence import PRISM_PREFIX, is_fence_prism
 from arrt_mav.world import Mission, Origin, World
 
 MAV_CMD_USER_1 = mavlink.MAV_CMD_USER_1  # 31010, the first release's request (param1 = request id)
@@ -109,6 +110,8 @@ class Reason(IntEnum):
     MISSION_RUNNING = 19  # the vehicle is flying a mission; replacing it needs param2 = 1 (see replace_in_flight)
     SENDER_NOT_ALLOWED = 20  # the sender's system id is the vehicle's own, or not in allowed_gcs_system_ids
     WARMING_UP = 21  # the planner is still being loaded and compiled (before READY=1); retry in a few seconds
+    GOAL_OUTSIDE_FENCE = 22  # goal outside the vehicle's own fence: in an exclusion zone or outside the inclusion zones
+    FENCE_UNKNOWN = 23  # the vehicle's fence could not be downloaded, or cannot be read (each bad zone named)
 
 
 #: MAV_RESULT of the final COMMAND_ACK for each reason.
@@ -135,6 +138,8 @@ REASON_RESULT: dict[Reason, int] = {
     Reason.MISSION_RUNNING: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
     Reason.SENDER_NOT_ALLOWED: mavlink.MAV_RESULT_DENIED,
     Reason.WARMING_UP: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+    Reason.GOAL_OUTSIDE_FENCE: mavlink.MAV_RESULT_DENIED,
+    Reason.FENCE_UNKNOWN: mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
 }
 
 #: MAV_MISSION_RESULT put in the final MISSION_ACK of a sparse upload that is refused.
@@ -153,6 +158,8 @@ REASON_MISSION_RESULT: dict[Reason, int] = {
     Reason.MISSION_RUNNING: mavlink.MAV_MISSION_DENIED,
     Reason.SENDER_NOT_ALLOWED: mavlink.MAV_MISSION_DENIED,
     Reason.WARMING_UP: mavlink.MAV_MISSION_DENIED,
+    Reason.GOAL_OUTSIDE_FENCE: mavlink.MAV_MISSION_DENIED,
+    Reason.FENCE_UNKNOWN: mavlink.MAV_MISSION_DENIED,
 }
 
 RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_RESULT"].items()}
@@ -163,7 +170,7 @@ RESULT_NAMES = {v: e.name for v, e in mavlink.enums["MAV_RESULT"].items()}
 TRANSIENT_REASONS = frozenset({
     Reason.BUSY, Reason.NO_VEHICLE, Reason.NO_POSITION, Reason.MISSION_RUNNING, Reason.SHUTTING_DOWN,
     Reason.START_INVALID, Reason.UPLOAD_FAILED, Reason.UPLOAD_TIMEOUT, Reason.VERIFY_MISMATCH,
-    Reason.INTERNAL_ERROR, Reason.WARMING_UP,
+    Reason.INTERNAL_ERROR, Reason.WARMING_UP, Reason.FENCE_UNKNOWN, Reason.GOAL_OUTSIDE_FENCE,
 })
 
 _GLOBAL_REL_FRAMES = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT)
@@ -363,6 +370,10 @@ def check_goal(world: World, goal_m: np.ndarray, label: str = "goal", snap_m: fl
             f"{label} {format_point(goal_m)} outside map {format_point(world.bounds_min_m)}..{format_point(world.bounds_max_m)}",
         )
     hits = world.boxes_containing(goal_m)
+    fenced = [h for h in hits if is_fence_prism(h)]
+    if fenced:  # a prism of the vehicle's own fence (arrt_mav.vehicle_fence), with the clearance
+        raise RequestRefused(Reason.GOAL_OUTSIDE_FENCE, f"{label} {format_point(goal_m)} is outside the vehicle's "
+                             f"fence ({fenced[0].name[len(PRISM_PREFIX):]}, with the {world.clearance_m:g} m clearance)")
     if hits:
         raise RequestRefused(Reason.GOAL_IN_OBSTACLE, f"{label} {format_point(goal_m)} is inside obstacle {hits[0].name}")
     return goal_m

@@ -483,6 +483,13 @@ class MavsdkMissionTransport:
             raise TransportError(result.name, self._nack_code())
 
     async def download(self) -> list[Any]:
+        return await self._download(self._plugin.download_mission_async)
+
+    async def download_fence(self) -> list[Any]:
+        """The vehicle's fence items (MAV_MISSION_TYPE_FENCE); raise TransportError on failure."""
+        return await self._download(self._plugin.download_geofence_async)
+
+    async def _download(self, start: Callable[[Callable], None]) -> list[Any]:
         from mavsdk.plugins.mission_raw import MissionRawResult
 
         loop = asyncio.get_running_loop()
@@ -491,7 +498,7 @@ class MavsdkMissionTransport:
         def on_result(result: Any, data: Any, _user: Any = None) -> None:
             loop.call_soon_threadsafe(_resolve, done, (result, list(data)))
 
-        self._plugin.download_mission_async(on_result)
+        start(on_result)
         result, items = await done
         if result != MissionRawResult.SUCCESS:
             raise TransportError(result.name)
