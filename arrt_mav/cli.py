@@ -268,6 +268,8 @@ def _run_plan(args: argparse.Namespace) -> int:
     for plan in plans:
         if not plan.ok:
             print(f"arrt-mav plan: {plan.vehicle.id}: {plan.reason}", file=sys.stderr)
+        for note in plan.compiled.notes if plan.compiled is not None else ():
+            print(f"arrt-mav plan: {plan.vehicle.id}: {note}", file=sys.stderr)
     if fleet:
         from arrt_mav.fleet.plan_command import standing_lines
 
