@@ -56,10 +56,19 @@ class VehicleKind(str, Enum):
         return self is VehicleKind.ROVER
 
     @property
+    def takes_off_along_a_climb_out(self) -> bool:
+        """Takes off along a runway or climb-out and lands along a glide slope (FIXED_WING_*_DEG)."""
+        return self is VehicleKind.FIXED_WING
+
+    @property
     def climbs_vertically(self) -> bool:
         """Takes off and lands straight up and down (multirotor, VTOL in hover)."""
         return self in (VehicleKind.MULTIROTOR, VehicleKind.VTOL)
 
+
+#: A fixed-wing's climb-out and glide slope, at most (PX4 FW_TKO_PITCH_MIN 10 deg, FW_LND_ANG 5 deg).
+FIXED_WING_CLIMB_DEG = 10.0
+FIXED_WING_GLIDE_DEG = 5.0
 
 #: MAV_TYPEs a HEARTBEAT may carry, per kind (for ArduPilot's per-vehicle mode numbers).
 _PLANE_TYPES = frozenset({_mav.MAV_TYPE_FIXED_WING, _mav.MAV_TYPE_VTOL_DUOROTOR, _mav.MAV_TYPE_VTOL_QUADROTOR,

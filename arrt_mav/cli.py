@@ -157,8 +157,9 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                         "plan's firmwareType in the file)")
     p.add_argument("--vehicle-type", choices=[k.value for k in VehicleKind],
                    help="the vehicle (default multirotor; with --plan-in, the drawn plan's vehicleType in the file): a "
-                        "rover drives on the ground (planned in 2D, items at ground level, no takeoff or landing); "
-                        "fixed-wing missions are refused (no climb-out or glide slope is planned yet)")
+                        "rover drives on the ground (planned in 2D, items at ground level, no takeoff or landing); a "
+                        "fixed-wing takes off along a 10 deg climb-out and lands along a 5 deg glide slope, or is "
+                        "refused with the reason")
     p.add_argument("--vehicle-radius", type=_bounded_float(0.0, 50.0), default=fd.VEHICLE_RADIUS_M, metavar="M",
                    help="half the vehicle's span with propellers, 0..50 m: every flown leg and corner cut keeps it "
                         f"beyond the clearance (default {fd.VEHICLE_RADIUS_M:g}, as the daemon)")

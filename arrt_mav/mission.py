@@ -201,6 +201,9 @@ class ItemOptions:
     ardupilot_home: bool = False
     acceptance_radius_m: float = 1.0
     autopilot: AutopilotProfile | None = None
+    takeoff_at_m: tuple[float, float, float] | None = None  # the NAV_TAKEOFF's position; None: above the start
+    takeoff_pitch_deg: float = 0.0  # NAV_TAKEOFF param1, a fixed-wing's minimum pitch
+    landing_at_m: tuple[float, float, float] | None = None  # the NAV_LAND's position; None: below the goal
 
     @property
     def home_item(self) -> bool:
@@ -277,14 +280,19 @@ def stations_to_items(
         climb_m = options.takeoff_alt_m
         if climb_m is None:
             climb_m = max(float(stations[1][2] - start[2]), MIN_TAKEOFF_ALT_M)
-        # param1 = minimum pitch (fixed-wing only), param4 = yaw (NaN: keep heading)
-        legs.append((CMD_NAV_TAKEOFF, np.array([start[0], start[1], start[2] + climb_m]), (0.0, 0.0, 0.0, math.nan)))
+        # param1 = minimum pitch (fixed-wing only), param4 = yaw (NaN: keep heading); a fixed-wing's takeoff
+        # point is where its climb-out ends, ahead of the start
+        at = options.takeoff_at_m
+        where = np.array([start[0], start[1], start[2] + climb_m]) if at is None else np.asarray(at, dtype=float)
+        legs.append((CMD_NAV_TAKEOFF, where, (options.takeoff_pitch_deg, 0.0, 0.0, math.nan)))
     for station in stations[1:]:
         # param1 hold s, param2 acceptance radius m, param3 pass radius (PX4 drops it), param4 yaw
         legs.append((CMD_NAV_WAYPOINT, station, (0.0, options.acceptance_radius_m, 0.0, math.nan)))
     if options.end_action is EndAction.LAND:
         # param1 abort altitude (unused by PX4), param2 precision-land mode 0 = off, param4 yaw
-        legs.append((CMD_NAV_LAND, np.array([goal[0], goal[1], options.ground_z_m]), (0.0, 0.0, 0.0, math.nan)))
+        land = (np.array([goal[0], goal[1], options.ground_z_m]) if options.landing_at_m is None
+                else np.asarray(options.landing_at_m, dtype=float))
+        legs.append((CMD_NAV_LAND, land, (0.0, 0.0, 0.0, math.nan)))
     elif options.end_action is EndAction.LOITER:
         # param3 loiter radius (0: the autopilot's default; a multirotor holds position), param4 yaw:
         # NaN (keep heading) for PX4; ArduPilot's sanity_check_params refuses NaN here, and ignores it.

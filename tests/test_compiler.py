@@ -115,10 +115,30 @@ def test_a_rover_drives_on_the_ground_around_the_racks(tmp_path, capsys):
     assert max(track[:, 1]) > 50  # around the racks' ends, not through them
 
 
-def test_a_fixed_wing_file_is_refused_with_the_reason(tmp_path, capsys):
+def test_a_fixed_wing_takes_off_along_a_climb_out_and_lands_along_a_glide_slope(tmp_path, capsys):
+    path = write_mission(tmp_path, [{"name": "barn", "min": [280, 280, 0], "max": [320, 320, 15]}],
+                         [{"id": "fw", "start": [20, 20, 0], "goal": [560, 560, 30]}],
+                         bounds=((0, 0, 0), (600, 600, 60)))
+    target = tmp_path / "fw.plan"
+    assert main(["plan", path, "--vehicle-type", "fixed-wing", "--takeoff-alt", "20", "--plan-out", str(target)]) == 0
+    items, _ = read_plan(target)
+    points = np.vstack([[20.0, 20.0, 0.0], items_to_stations(items, load_mission(path).origin)])
+    assert items[0].command == CMD_NAV_TAKEOFF and items[-1].command == CMD_NAV_LAND
+    climb, glide = points[1] - points[0], points[-1] - points[-2]
+    assert math.degrees(math.atan2(climb[2], np.hypot(*climb[:2]))) <= 10.0 + 1e-3  # no vertical takeoff
+    assert math.degrees(math.atan2(-glide[2], np.hypot(*glide[:2]))) <= 5.0 + 1e-3  # nor a vertical landing
+    assert points[-1][:2] == pytest.approx([560, 560], abs=0.05)
+    assert json.loads(target.read_text())["mission"]["vehicleType"] == 1
+
+
+def test_a_fixed_wing_without_room_to_land_is_refused_with_the_reason(tmp_path, capsys):
     target = tmp_path / "fw.plan"
     assert main(["plan", SMALL, "--vehicle", "uav1", "--vehicle-type", "fixed-wing", "--plan-out", str(target)]) == 3
-    assert "fixed-wing" in capsys.readouterr().err and not target.exists()
+    err = capsys.readouterr().err  # a 5 m climb at 10 degrees needs 28 m, through box b1
+    assert "no room for a fixed-wing's takeoff from [0, 0, 0]" in err and "b1" in err and not target.exists()
+    assert main(["plan", SMALL, "--vehicle", "uav2", "--vehicle-type", "fixed-wing", "--plan-out", str(target)]) == 3
+    err = capsys.readouterr().err  # a 50 m descent at 5 degrees needs 572 m: the 50 m map has no room
+    assert "no room for a fixed-wing's" in err and not target.exists()
 
 
 def test_a_shelf_3_8_m_above_the_start_allows_a_3_2_m_takeoff(tmp_path, capsys):

@@ -262,3 +262,26 @@ def test_warm_up_tells_each_step_and_a_leg_waits_for_it(mission, monkeypatch):
     assert len(compiled.items) >= 2 and seconds > 0
     assert notes == ["starting", "step 1 of 2, first", "step 2 of 2, second", None]
     assert order == ["first", "second", "leg"]
+
+
+def test_the_worker_builds_the_inflated_worlds_once_per_map(mission):
+    """compile_job keeps the map's inflated worlds between requests (the caches keyed by a world's
+    identity are then built once), and a new map replaces them."""
+    from arrt_mav.mavlink import job_pipeline
+
+    pipeline = JobPipeline(config(), "visibility")
+    plan_job = job(goals=((46.0, 10.0, 10.0), (10.0, 40.0, 20.0)))
+    request = MissionRequest(plan_job.start_m, plan_job.goals_m, mission.origin,
+                             pipeline.flight_options(plan_job, mission, PX4))
+    key = job_pipeline._map_key(mission)
+    first = job_pipeline.compile_job(mission, key, request, "visibility", pipeline.settings(mission), 0)
+    assert first.compiled is not None and len(first.legs) >= 2
+    (worlds,) = job_pipeline._WORLDS.values()
+    built = dict(worlds._worlds)
+    again = job_pipeline.compile_job(mission, key, request, "visibility", pipeline.settings(mission), 0)
+    assert again.compiled.items == first.compiled.items
+    assert list(job_pipeline._WORLDS.values()) == [worlds]
+    assert all(worlds._worlds[k] is w for k, w in built.items())  # the same World objects, not rebuilt
+    other = dataclasses.replace(mission, name="other")
+    job_pipeline.compile_job(other, job_pipeline._map_key(other), request, "visibility", pipeline.settings(other), 0)
+    assert list(job_pipeline._WORLDS.values()) != [worlds]

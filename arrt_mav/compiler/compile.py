@@ -21,7 +21,11 @@ daemon all come here):
 
 A rover is compiled on the ground: the map becomes the slab ROVER_HEIGHT_M above the floor
 (every box reaching into it blocks), no takeoff or landing, items at ground level. A fixed-wing
-is refused with the reason: a climb-out and a glide slope are not planned yet.
+takes off along a straight climb-out toward its first goal, no steeper than FIXED_WING_CLIMB_DEG
+(the NAV_TAKEOFF is where it ends), and lands along a glide slope no steeper than
+FIXED_WING_GLIDE_DEG from an approach point, on the side of the landing it comes from; both are
+checked with the corridor like every leg, and a map with no room for them refuses the mission
+with the reason (a 20 m climb needs 113 m of climb-out, a 20 m descent 229 m of approach).
 
 Any refusal raises NoRoomError (arrt_mav.flown_route) with one line and the phase: "start",
 "takeoff", "leg", "landing", "corridor" or "items".
@@ -29,11 +33,13 @@ Any refusal raises NoRoomError (arrt_mav.flown_route) with one line and the phas
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 import numpy as np
 
 from arrt_mav.airframe import CornerCut, NoRoom, check_corridor
-from arrt_mav.autopilot_profile import VehicleKind
+from arrt_mav.autopilot_profile import FIXED_WING_CLIMB_DEG, FIXED_WING_GLIDE_DEG, VehicleKind
+from arrt_mav.collision import path_collision_free, segments_hit_boxes
 from arrt_mav.compiler.budget import ClearanceBudget, PlanningWorlds
 from arrt_mav.compiler.request import ROVER_HEIGHT_M, FlightOptions, MissionRequest
 from arrt_mav.flown_route import (
@@ -206,6 +212,61 @@ def _takeoff(worlds: PlanningWorlds, start: np.ndarray, flight: FlightOptions, p
     return Takeoff(start + np.array([0.0, 0.0, climb_m]), climb_m), note
 
 
+def _horizontal_unit(from_m: np.ndarray, to_m: np.ndarray) -> np.ndarray | None:
+    d = np.array([to_m[0] - from_m[0], to_m[1] - from_m[1], 0.0])
+    n = float(np.linalg.norm(d))
+    return d / n if n > 1e-9 else None
+
+
+def _sloped_leg_problem(worlds: PlanningWorlds, a: np.ndarray, b: np.ndarray, pad: Box | None) -> str | None:
+    """Why a fixed-wing's climb-out or glide a-b cannot be flown (None: it can): it leaves the map or
+    comes within the corridor of a box."""
+    if not (worlds.map.in_bounds(a) and worlds.map.in_bounds(b)):
+        return "it leaves the map"
+    checked = _without(worlds.checked, pad)
+    if path_collision_free(checked, np.array([a, b])):
+        return None
+    lo, hi = checked.box_arrays()
+    hit = np.flatnonzero(segments_hit_boxes(a[None, :], b[None, :], lo, hi)[0])
+    return f"it comes within {worlds.budget.checked_m:g} m of {checked.boxes[int(hit[0])].name}" if len(hit) else \
+        "it is not collision-free"
+
+
+def _fixed_wing_takeoff(worlds: PlanningWorlds, start: np.ndarray, toward: np.ndarray, flight: FlightOptions,
+                        pad: Box | None) -> Takeoff:
+    """The climb-out: straight toward `toward`, at most FIXED_WING_CLIMB_DEG, to the takeoff altitude."""
+    climb_m = min(float(flight.takeoff_alt_m), float(worlds.map.bounds_max_m[2]) - float(start[2]))
+    heading = _horizontal_unit(start, toward)
+    if heading is None:
+        raise NoRoomError(f"a fixed-wing cannot take off toward a goal straight above its start {format_point(start)}",
+                          "takeoff")
+    run_m = climb_m / math.tan(math.radians(FIXED_WING_CLIMB_DEG))
+    top = start + heading * run_m + np.array([0.0, 0.0, climb_m])
+    problem = _sloped_leg_problem(worlds, start, top, pad)
+    if problem:
+        raise NoRoomError(f"no room for a fixed-wing's takeoff from {format_point(start)}: climbing {climb_m:g} m at "
+                          f"{FIXED_WING_CLIMB_DEG:g} deg takes {run_m:.0f} m toward the goal, and {problem}", "takeoff")
+    return Takeoff(top, climb_m)
+
+
+def _fixed_wing_approach(worlds: PlanningWorlds, goal: np.ndarray, coming_from: np.ndarray, height_m: float
+                         ) -> tuple[np.ndarray, np.ndarray, Box | None]:
+    """The landing point below `goal`, the approach point a glide slope away on the side the route
+    comes from, and the roof landed on (None: the floor)."""
+    surface, pad = _surface_under(worlds.map, goal)
+    landing = np.array([goal[0], goal[1], surface])
+    back = _horizontal_unit(landing, coming_from)
+    if back is None:
+        back = np.array([1.0, 0.0, 0.0])
+    run_m = height_m / math.tan(math.radians(FIXED_WING_GLIDE_DEG))
+    approach = landing + back * run_m + np.array([0.0, 0.0, height_m])
+    problem = _sloped_leg_problem(worlds, approach, landing, pad)
+    if problem:
+        raise NoRoomError(f"no room for a fixed-wing's landing at {format_point(landing)}: a {height_m:g} m descent at "
+                          f"{FIXED_WING_GLIDE_DEG:g} deg starts {run_m:.0f} m before it, and {problem}", "landing")
+    return landing, approach, pad
+
+
 def _plan_legs(worlds: PlanningWorlds, ends: list[np.ndarray], plan_leg: LegPlanner
                ) -> tuple[np.ndarray, tuple[PlanResult, ...], tuple[float, ...]]:
     route, legs, rooms = [ends[0][None, :]], [], []
@@ -290,9 +351,6 @@ def compile_mission(request: MissionRequest, world: World | PlanningWorlds, plan
     worlds = world if isinstance(world, PlanningWorlds) else planning_worlds(world, flight)
     mapw = worlds.map
     kind = flight.vehicle
-    if kind is VehicleKind.FIXED_WING:
-        raise NoRoomError("a fixed-wing takes off along a climb-out and lands along a glide slope, which are not "
-                          "planned yet: no file is written for it (plan it as a vtol or multirotor)", "start")
     start = np.asarray(request.start_m, dtype=float)
     goals = [np.asarray(g, dtype=float) for g in request.goals_m]
     end = EndAction(flight.end_action)
@@ -309,11 +367,19 @@ def compile_mission(request: MissionRequest, world: World | PlanningWorlds, plan
     if problem:
         raise NoRoomError(problem, "start")
     lift = None
-    if takeoff:
+    if takeoff and kind.takes_off_along_a_climb_out:
+        lift = _fixed_wing_takeoff(worlds, start, goals[0], flight, pad)
+    elif takeoff:
         lift, note = _takeoff(worlds, start, flight, pad)
         notes += [note] if note else []
     landing, landing_pad = None, None
-    if end is EndAction.LAND:
+    if end is EndAction.LAND and kind.takes_off_along_a_climb_out:
+        height_m = max(float(goals[-1][2]) - _surface_under(mapw, goals[-1])[0],
+                       lift.climb_m if lift else float(flight.takeoff_alt_m))
+        landing, goals[-1], landing_pad = _fixed_wing_approach(worlds, goals[-1], start, height_m)
+        notes.append(f"a fixed-wing's approach: from {format_point(goals[-1])}, {FIXED_WING_GLIDE_DEG:g} deg down to "
+                     f"{format_point(landing)}")
+    elif end is EndAction.LAND:
         surface, landing_pad = _surface_under(mapw, goals[-1])
         landing = np.array([goals[-1][0], goals[-1][1], surface])
         if goals[-1][2] - surface < MIN_WAYPOINT_HEIGHT_M:  # a goal on the ground: reached from above
@@ -346,7 +412,11 @@ def compile_mission(request: MissionRequest, world: World | PlanningWorlds, plan
     options = ItemOptions(takeoff=lift is not None, takeoff_alt_m=lift.climb_m if lift else None,
                           ground_z_m=(landing[2] if landing is not None else float(mapw.bounds_min_m[2])) - home_z,
                           end_action=end, autopilot=profile,
-                          acceptance_radius_m=flight.acceptance_radius_m)
+                          acceptance_radius_m=flight.acceptance_radius_m,
+                          takeoff_at_m=tuple(lift.point_m - up) if lift and kind.takes_off_along_a_climb_out else None,
+                          takeoff_pitch_deg=FIXED_WING_CLIMB_DEG if kind.takes_off_along_a_climb_out else 0.0,
+                          landing_at_m=tuple(landing - up) if landing is not None and kind.takes_off_along_a_climb_out
+                          else None)
     try:
         items = stations_to_items(stations - up, request.origin, options)
     except (ValueError, MissionItemsError) as exc:
