@@ -36,7 +36,7 @@ import numpy as np
 
 from arrt_mav.collision import NumpyChecker, path_collision_free
 from arrt_mav.flight_defaults import POSITION_UNCERTAINTY_M, VEHICLE_RADIUS_M
-from arrt_mav.world import Box, World
+from arrt_mav.world import Box, Prism, World
 
 __all__ = ["Airframe", "CornerCut", "NoRoom", "check_corridor", "corner_chord", "corridor_world"]
 
@@ -109,8 +109,8 @@ def check_corridor(
     acceptance_radius_m: float,
     *,
     min_acceptance_radius_m: float = 0.2,
-    pad: Box | None = None,
-    landing_pad: Box | None = None,
+    pad: Box | Prism | None = None,
+    landing_pad: Box | Prism | None = None,
 ) -> list[CornerCut]:
     """Check the flown corridor of `route_m` (N >= 2 points, first = where the vehicle is).
 
@@ -156,12 +156,13 @@ def check_corridor(
     return cuts
 
 
-def _leave_pad(world: World, wide: World, pad: Box, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+def _leave_pad(world: World, wide: World, pad: Box | Prism, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
     """Where the climb from `a` off `pad` leaves the pad's corridor; the part below is checked
     against the other boxes only. None when the whole leg is within it (and free of the others)."""
     others = World(world.bounds_min_m, world.bounds_max_m, tuple(x for x in world.boxes if x is not pad),
-                   wide.clearance_m, world.prisms)
-    exit_z = float(pad.max_m[2]) + wide.clearance_m + 1e-6
+                   wide.clearance_m, tuple(x for x in world.prisms if x is not pad))
+    top_m = float(max(pad.min_m[2], pad.max_m[2])) if isinstance(pad, Box) else float(pad.z_max_m)
+    exit_z = top_m + wide.clearance_m + 1e-6
     vertical = float(np.linalg.norm(np.subtract(a[:2], b[:2]))) <= VERTICAL_TOLERANCE_M
     if b[2] <= exit_z or not vertical:
         if not path_collision_free(others, np.array([a, b])):

@@ -216,3 +216,11 @@ def test_plan_json_and_the_daemon_give_the_same_items(capsys):
                     for w in transport.stored]
     assert daemon_items == cli_items
     assert asyncio  # the pipeline ran its own event loop
+
+
+def test_a_goal_above_a_building_prism_lands_on_its_roof(tmp_path, capsys):
+    building = {"name": "tower", "polygon": [[30, 30], [45, 30], [45, 45], [30, 45]], "z_min_m": 0, "z_max_m": 12}
+    path = write_mission(tmp_path, [building], [{"id": "u", "start": [5, 5, 0], "goal": [37, 37, 16]}],
+                         clearance_m=0.5)
+    assert main(["plan", path, "--end", "land", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["vehicles"][0]["flown"][-1] == pytest.approx([37, 37, 12])

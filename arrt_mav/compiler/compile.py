@@ -68,7 +68,7 @@ from arrt_mav.mission import (
     stations_to_items,
 )
 from arrt_mav.planners.base import PlanResult, no_path_words, path_length_m
-from arrt_mav.world import Box, Origin, World
+from arrt_mav.world import Box, Origin, Prism, World
 
 __all__ = ["CheckedMission", "MIN_WAYPOINT_HEIGHT_M", "compile_mission", "planning_worlds"]
 
@@ -130,24 +130,26 @@ def _ground_z(world: World, height_m: float = ROVER_HEIGHT_M) -> float:
     return float(world.bounds_min_m[2]) + min(height_m, float(world.bounds_max_m[2] - world.bounds_min_m[2])) / 2
 
 
-def _without(world: World, *boxes: Box | None) -> World:
-    drop = [b for b in boxes if b is not None]
+def _without(world: World, *obstacles: Box | Prism | None) -> World:
+    drop = [o for o in obstacles if o is not None]
     if not drop:
         return world
-    return replace(world, boxes=tuple(b for b in world.boxes if all(b is not d for d in drop)))
+    keep = lambda group: tuple(o for o in group if all(o is not d for d in drop))  # noqa: E731
+    return replace(world, boxes=keep(world.boxes), prisms=keep(world.prisms))
 
 
-def _surface_under(world: World, point_m: np.ndarray) -> tuple[float, Box | None]:
-    """The highest surface at or below `point_m`: a box top whose footprint holds it, else the floor."""
+def _surface_under(world: World, point_m: np.ndarray) -> tuple[float, Box | Prism | None]:
+    """The highest surface at or below `point_m`: an obstacle's top whose footprint holds it, else the floor."""
     heights, pads = _surfaces_under(world, np.asarray(point_m, dtype=float).reshape(1, 3))
     return float(heights[0]), pads[0]
 
 
-def _surfaces_under(world: World, points_m: np.ndarray) -> tuple[np.ndarray, list[Box | None]]:
-    """`_surface_under` of each point (n, 3), all boxes at once (a city has thousands of them)."""
+def _surfaces_under(world: World, points_m: np.ndarray) -> tuple[np.ndarray, list[Box | Prism | None]]:
+    """`_surface_under` of each point (n, 3), all boxes at once (a city has thousands of them), then the
+    prisms (a building's roof)."""
     floor = float(world.bounds_min_m[2])
     if not world.boxes:
-        return np.full(len(points_m), floor), [None] * len(points_m)
+        return _prism_roofs(world, points_m, np.full(len(points_m), floor), [None] * len(points_m))
     corner_a, corner_b = world.box_arrays(0.0)
     lo, hi = np.minimum(corner_a, corner_b), np.maximum(corner_a, corner_b)
     p = points_m[:, None, :]
@@ -157,7 +159,19 @@ def _surfaces_under(world: World, points_m: np.ndarray) -> tuple[np.ndarray, lis
     best = np.argmax(tops, axis=1)  # the first of equal tops, as a scan in box order keeps
     found = np.isfinite(tops[np.arange(len(points_m)), best])
     heights = np.where(found, tops[np.arange(len(points_m)), best], floor)
-    return heights, [world.boxes[k] if hit else None for k, hit in zip(best, found)]
+    return _prism_roofs(world, points_m, heights, [world.boxes[k] if hit else None for k, hit in zip(best, found)])
+
+
+def _prism_roofs(world: World, points_m: np.ndarray, heights: np.ndarray, pads: list
+                 ) -> tuple[np.ndarray, list[Box | Prism | None]]:
+    """`heights` and `pads` raised to the prisms' roofs under the points, where higher."""
+    heights = np.array(heights, dtype=float)
+    for prism in world.prisms:
+        top = float(prism.z_max_m)
+        for i, p in enumerate(points_m):
+            if heights[i] < top <= p[2] + 1e-9 and prism.contains(np.array([p[0], p[1], top])):
+                heights[i], pads[i] = top, prism
+    return heights, pads
 
 
 def _end_problem(worlds: PlanningWorlds, point_m: np.ndarray, label: str, pad: Box | None) -> str | None:
@@ -427,7 +441,8 @@ def compile_mission(request: MissionRequest, world: World | PlanningWorlds, plan
     _check_points(mapw, as_written, lift is not None, landing is not None, pad, landing_pad, BOUNDS_TOLERANCE_M)
     try:
         cuts = check_corridor(widened(mapw, BOUNDS_TOLERANCE_M), as_written, flight.airframe, flight.corner_radius_m,
-                              min_acceptance_radius_m=flight.min_acceptance_radius_m, pad=pad, landing_pad=landing_pad)
+                              min_acceptance_radius_m=flight.min_acceptance_radius_m, pad=pad,
+                              landing_pad=landing_pad)
     except NoRoom as exc:
         raise NoRoomError(f"no room for the airframe: {exc}", "corridor") from None
     items = _fit_corners(items, cuts, as_written, flight)
