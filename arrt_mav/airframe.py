@@ -111,20 +111,22 @@ def check_corridor(
     min_acceptance_radius_m: float = 0.2,
     pad: Box | Prism | None = None,
     landing_pad: Box | Prism | None = None,
+    wide: World | None = None,
 ) -> list[CornerCut]:
     """Check the flown corridor of `route_m` (N >= 2 points, first = where the vehicle is).
 
     Returns one CornerCut per interior point (the bends), raises NoRoom. `pad`: a box the
     vehicle stands on at route_m[0] (a roof); the first leg, the climb off it, is not checked
     against that box below the height where it leaves the pad's corridor; `landing_pad` the same for
-    the last leg, the descent onto a roof.
+    the last leg, the descent onto a roof. `wide`: `corridor_world(world, airframe)` when the caller
+    keeps one (its checkers are then not built again).
     """
     route = np.asarray(route_m, dtype=float).reshape(-1, 3)
     if len(route) < 2:
         raise ValueError(f"route_m: need at least 2 points, got {len(route)}")
     if not (math.isfinite(acceptance_radius_m) and acceptance_radius_m >= 0):
         raise ValueError(f"acceptance_radius_m: must be >= 0 m, got {acceptance_radius_m!r}")
-    wide = corridor_world(world, airframe)
+    wide = corridor_world(world, airframe) if wide is None else wide
     checker = NumpyChecker(wide)
     corridor = wide.clearance_m
     for i, (a, b) in enumerate(zip(route[:-1], route[1:])):

@@ -24,12 +24,13 @@ point under a ceiling) escapes the room and the margin the same way, at most the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from arrt_mav.collision import path_collision_free
 from arrt_mav.flight_defaults import PLANNING_MARGIN_M
+from arrt_mav.flown_route import BOUNDS_TOLERANCE_M
 from arrt_mav.planners.offsets import EPS_MARGIN_M
 from arrt_mav.world import Box, Prism, World
 
@@ -88,6 +89,11 @@ class PlanningWorlds:
         rooms = [budget.corner_room_m] + ([min_corner_room_m] if min_corner_room_m < budget.corner_room_m else [])
         self.corner_rooms = tuple(rooms)
         self._worlds: dict[float, World] = {}
+        # the items as written are checked with the map's edge widened by the 1e-7 degree rounding
+        edge = BOUNDS_TOLERANCE_M
+        self.as_written = replace(world, bounds_min_m=tuple(np.subtract(world.bounds_min_m, edge)),
+                                  bounds_max_m=tuple(np.add(world.bounds_max_m, edge)))
+        self.as_written_corridor = self.as_written.with_clearance(budget.checked_m)
 
     def world(self, clearance_m: float) -> World:
         """The map inflated to `clearance_m`, the same object every time."""

@@ -43,7 +43,6 @@ from arrt_mav.collision import path_collision_free, segments_hit_boxes
 from arrt_mav.compiler.budget import ClearanceBudget, PlanningWorlds
 from arrt_mav.compiler.request import ROVER_HEIGHT_M, FlightOptions, MissionRequest
 from arrt_mav.flown_route import (
-    BOUNDS_TOLERANCE_M,
     FlownRoute,
     LegPlanner,
     NoRoomError,
@@ -51,7 +50,6 @@ from arrt_mav.flown_route import (
     check_flown_points,
     format_point,
     mission_stations,
-    widened,
 )
 from arrt_mav.frames import enu_to_geodetic
 from arrt_mav.home_placement import pad_under
@@ -246,6 +244,13 @@ def _sloped_leg_problem(worlds: PlanningWorlds, a: np.ndarray, b: np.ndarray, pa
         "it is not collision-free"
 
 
+def _up_the_slope(ground_m: np.ndarray, heading: np.ndarray, height_m: float, angle_deg: float
+                  ) -> tuple[np.ndarray, float]:
+    """The point `height_m` above `ground_m` along `heading` on a slope of `angle_deg`, and its horizontal run."""
+    run_m = height_m / math.tan(math.radians(angle_deg))
+    return ground_m + heading * run_m + np.array([0.0, 0.0, height_m]), run_m
+
+
 def _fixed_wing_takeoff(worlds: PlanningWorlds, start: np.ndarray, toward: np.ndarray, flight: FlightOptions,
                         pad: Box | None) -> Takeoff:
     """The climb-out: straight toward `toward`, at most FIXED_WING_CLIMB_DEG, to the takeoff altitude."""
@@ -254,8 +259,7 @@ def _fixed_wing_takeoff(worlds: PlanningWorlds, start: np.ndarray, toward: np.nd
     if heading is None:
         raise NoRoomError(f"a fixed-wing cannot take off toward a goal straight above its start {format_point(start)}",
                           "takeoff")
-    run_m = climb_m / math.tan(math.radians(FIXED_WING_CLIMB_DEG))
-    top = start + heading * run_m + np.array([0.0, 0.0, climb_m])
+    top, run_m = _up_the_slope(start, heading, climb_m, FIXED_WING_CLIMB_DEG)
     problem = _sloped_leg_problem(worlds, start, top, pad)
     if problem:
         raise NoRoomError(f"no room for a fixed-wing's takeoff from {format_point(start)}: climbing {climb_m:g} m at "
@@ -272,8 +276,7 @@ def _fixed_wing_approach(worlds: PlanningWorlds, goal: np.ndarray, coming_from: 
     back = _horizontal_unit(landing, coming_from)
     if back is None:
         back = np.array([1.0, 0.0, 0.0])
-    run_m = height_m / math.tan(math.radians(FIXED_WING_GLIDE_DEG))
-    approach = landing + back * run_m + np.array([0.0, 0.0, height_m])
+    approach, run_m = _up_the_slope(landing, back, height_m, FIXED_WING_GLIDE_DEG)
     problem = _sloped_leg_problem(worlds, approach, landing, pad)
     if problem:
         raise NoRoomError(f"no room for a fixed-wing's landing at {format_point(landing)}: a {height_m:g} m descent at "
@@ -438,11 +441,11 @@ def compile_mission(request: MissionRequest, world: World | PlanningWorlds, plan
 
     # checked as written: the items read back into the map
     as_written = np.vstack([start[None, :], items_to_stations(items, request.origin) + up + ground])
-    _check_points(mapw, as_written, lift is not None, landing is not None, pad, landing_pad, BOUNDS_TOLERANCE_M)
+    _check_points(worlds.as_written, as_written, lift is not None, landing is not None, pad, landing_pad)
     try:
-        cuts = check_corridor(widened(mapw, BOUNDS_TOLERANCE_M), as_written, flight.airframe, flight.corner_radius_m,
+        cuts = check_corridor(worlds.as_written, as_written, flight.airframe, flight.corner_radius_m,
                               min_acceptance_radius_m=flight.min_acceptance_radius_m, pad=pad,
-                              landing_pad=landing_pad)
+                              landing_pad=landing_pad, wide=worlds.as_written_corridor)
     except NoRoom as exc:
         raise NoRoomError(f"no room for the airframe: {exc}", "corridor") from None
     items = _fit_corners(items, cuts, as_written, flight)
