@@ -30,7 +30,7 @@ SOURCE_FILES = ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md", "arrt_
 
 OWN_MISSION = """name: own
 bounds: {min: [0, 0, 0], max: [40, 30, 10]}
-obstacles: [{name: mezzanine, min: [0, 0, 3], max: [4, 4, 3.2]}]
+obstacles: [{name: mezzanine, min: [0, 0, 5.5], max: [4, 4, 5.7]}]
 vehicles: [{id: u, start: [2, 2, 0], goal: [30, 20, 6.5]}]
 planner: {population: 8, iterations: 5}
 """
@@ -101,7 +101,9 @@ def test_the_wheel_works_from_an_empty_folder(installed, tmp_path):
     (tmp_path / "own.yaml").write_text(OWN_MISSION)
     own = _run([tool, "plan", "own.yaml", "--plan-out", "own.plan", "--json"], cwd=tmp_path)
     assert own.returncode == 0, own.stderr
-    assert json.loads(own.stdout)["vehicles"][0]["takeoff_climb_m"] == 2.5 and (tmp_path / "own.plan").is_file()
+    # under the mezzanine: as high as keeps the airframe's 1.3 m corridor and the 0.1 m margin (5.5 - 1.4)
+    climb_m = json.loads(own.stdout)["vehicles"][0]["takeoff_climb_m"]
+    assert abs(climb_m - 4.1) < 1e-3 and (tmp_path / "own.plan").is_file()
 
     bench = _run([tool, "bench", "--maps", "paper", "--algorithms", "adapted-rrt-exgwo", "--configs", "4x1", "--runs", "1",
                   "--jobs", "1", "--no-figures", "--quiet", "--out", "bench"], cwd=tmp_path)

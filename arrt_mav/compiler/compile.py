@@ -164,11 +164,18 @@ def _prism_roofs(world: World, points_m: np.ndarray, heights: np.ndarray, pads: 
                  ) -> tuple[np.ndarray, list[Box | Prism | None]]:
     """`heights` and `pads` raised to the prisms' roofs under the points, where higher."""
     heights = np.array(heights, dtype=float)
-    for prism in world.prisms:
-        top = float(prism.z_max_m)
-        for i, p in enumerate(points_m):
-            if heights[i] < top <= p[2] + 1e-9 and prism.contains(np.array([p[0], p[1], top])):
-                heights[i], pads[i] = top, prism
+    if not world.prisms:
+        return heights, pads
+    tops = np.array([prism.z_max_m for prism in world.prisms], dtype=float)
+    low = np.array([prism.bbox_min_m[:2] for prism in world.prisms], dtype=float)
+    high = np.array([prism.bbox_max_m[:2] for prism in world.prisms], dtype=float)
+    for i, p in enumerate(points_m):
+        near = np.flatnonzero((low[:, 0] <= p[0]) & (p[0] <= high[:, 0]) & (low[:, 1] <= p[1]) & (p[1] <= high[:, 1])
+                              & (tops > heights[i]) & (tops <= p[2] + 1e-9))
+        for k in near[np.argsort(-tops[near], kind="stable")]:  # the highest roof whose outline holds the point
+            if world.prisms[k].contains(np.array([p[0], p[1], tops[k]])):
+                heights[i], pads[i] = tops[k], world.prisms[k]
+                break
     return heights, pads
 
 
