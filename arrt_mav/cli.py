@@ -171,7 +171,8 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
                                      f"corner gets down to {fd.MIN_ACCEPTANCE_RADIUS_M:g} m) (default "
                                      f"{fd.ACCEPTANCE_RADIUS_M:g}, as the daemon; ArduPilot cuts at least 2 m)")
     p.add_argument("--fence", action="store_true",
-                   help="add the map bounds as a QGC inclusion geofence to the .plan")
+                   help="add the map bounds as a QGC inclusion geofence to the .plan (the map's obstacles that "
+                        "span its whole height are always in its geoFence, as exclusion zones)")
     p.add_argument("--takeoff-alt", type=_bounded_float(0.0, LIMITS.takeoff_alt_m, low_open=True), default=None,
                    metavar="M", help="climb above a start on the ground when that is free, else the 2.5 m minimum; "
                    f"at most {LIMITS.takeoff_alt_m:g} and no more than the map's height (default 5, or the map's "
