@@ -1,5 +1,6 @@
-"""An imported map is served by the daemon: a request among OSM buildings (prisms) and a fence's no-fly
-zone is planned, uploaded and read back equal on both mock autopilots, every leg clear of every prism."""
+"""An imported map is served by the daemon: a request among OSM buildings (prisms: a rotated building, a
+courtyard block) and a QGC fence's no-fly circle is planned, uploaded and read back equal on both mock
+autopilots, every leg the vehicle stores clear of every prism."""
 
 from __future__ import annotations
 
@@ -35,11 +36,6 @@ def _imported_map(tmp_path):
     return tmp_path / "town.yaml"
 
 
-# Known defect, not the import's (tests/test_prism_global_stage_defects.py): with a deadline (the daemon
-# always plans with one, planner_budget_s) the global stage's timed branch returns the straight line through
-# these prisms as a certified path and finish_plan's final check refuses it: NO_PATH in 0.05 s, while
-# `arrt-mav plan` (no deadline) plans the same leg (98.7 m). strict: it fails once fixed; remove the mark then.
-@pytest.mark.xfail(strict=True, reason="the global stage's deadline branch returns a straight line through prisms")
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_the_daemon_plans_on_an_imported_map(tmp_path, autopilot, capsys):
     map_path = _imported_map(tmp_path)
@@ -64,6 +60,7 @@ def test_the_daemon_plans_on_an_imported_map(tmp_path, autopilot, capsys):
         if autopilot == "ardupilot":  # seq 0 is home (AMSL); the rest are relative to home
             lat, lon, alt = lat[1:], lon[1:], alt[1:]
         points = geodetic_to_enu(lat, lon, alt, mission.origin)
+        points[:, 2] = np.maximum(points[:, 2], 0.0)  # the touchdown read back a fraction of a mm below the ground
         route = np.vstack([[0.0, 0.0, 0.0], points])
         assert np.linalg.norm(route[-2 if stored[-1].command == 21 else -1][:2] - np.array(goal_m[:2])) < 0.5
         assert path_collision_free(mission.world, route[1:])  # the takeoff climb is over the start, in free air

@@ -1,11 +1,7 @@
-"""Two defects of the global stage on prisms, found planning imported maps (tests/test_import_daemon.py);
-each case is an xfail(strict=True) that fails, as it should once fixed, so its mark is removed then.
-
-- With a deadline (the daemon always plans with one) the timed branch returns the straight line through
-  the prisms as a certified path; finish_plan's final check then refuses it and the request ends NO_PATH.
-- Without one, beside a rotated building a courtyard block's certified path runs through the block's wall
-  (a hole's corner is a node the graph joins through the wall).
-"""
+"""The global stage's certified path on an imported map's shapes is free, with and without a deadline (the
+daemon always plans with one): a block, a rotated building beside a courtyard block (a hole's corners are
+graph nodes that must not be joined through its walls). These failed with a numba cache compiled before the
+prism kernels changed (the cache keys only the defining file), never from a fresh one."""
 
 from __future__ import annotations
 
@@ -36,12 +32,10 @@ def test_without_a_deadline_the_certified_path_is_free(prisms):
     assert _certified_and_free(prisms, Termination.never())
 
 
-@pytest.mark.xfail(strict=True, reason="a courtyard's hole corner joined through its wall")
 def test_without_a_deadline_beside_a_rotated_building_a_courtyard_is_gone_around():
     assert _certified_and_free((ROTATED, COURTYARD), Termination.never())
 
 
-@pytest.mark.xfail(strict=True, reason="the timed branch returns the straight line through prisms")
 @pytest.mark.parametrize("prisms", [(BLOCK,), (ROTATED, COURTYARD)], ids=["block", "rotated+courtyard"])
 def test_with_a_deadline_the_certified_path_is_free(prisms):
     assert _certified_and_free(prisms, Termination(60.0))
