@@ -21,6 +21,10 @@ only this file: after editing broad_phase.py delete this module's
 
 Paths are (K, 3) float arrays, `edge` (K,) int (-1: a free vertex), `t` (K,) float; edge e is
 start_m[e] + t vector_m[e]. The kernels that move bends write path, t (and edge) in place.
+
+The grid's items are convex pieces (a box, or a prism's piece with half-spaces (nx, ny, nz, c));
+numba keys this module's disk cache on this file only, so an edit of broad_phase.py must come with
+an edit here (or a deleted __pycache__), else a stale kernel reads the new arrays the old way.
 """
 
 from __future__ import annotations

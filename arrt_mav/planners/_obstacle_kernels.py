@@ -6,6 +6,10 @@ without ~50 us of call overhead per tiny array operation.
 
 Every box query goes through the broad phase (`arrt_mav.broad_phase`): g is the `BoxGrid` of
 the planning boxes (lo, hi, centres and bounding radii inside); blo, bhi (3,) the map bounds.
+
+The grid's items are convex pieces (a box, or a prism's piece with half-spaces (nx, ny, nz, c));
+numba keys this module's disk cache on this file only, so an edit of broad_phase.py must come with
+an edit here (or a deleted __pycache__), else a stale kernel reads the new arrays the old way.
 """
 
 from __future__ import annotations

@@ -8,6 +8,10 @@ the pairs kept, and each pair costs a few flops unless it passes the cheap scree
 
 broad_phase's kernels are inlined here, so numba's disk cache of this module must be deleted
 after editing broad_phase.py (its notes).
+
+The grid's items are convex pieces (a box, or a prism's piece with half-spaces (nx, ny, nz, c));
+numba keys this module's disk cache on this file only, so an edit of broad_phase.py must come with
+an edit here (or a deleted __pycache__), else a stale kernel reads the new arrays the old way.
 """
 
 from __future__ import annotations

@@ -8,6 +8,10 @@ near queries are brute force over the vertices, compiled: exact, and at these si
 (<= 10^4 vertices) cheaper than keeping a spatial index. Segments are checked with the
 compiled slab test through the broad phase (`arrt_mav.broad_phase`: g is the `BoxGrid` of the
 planning boxes; the arithmetic of `collision.segments_hit_boxes`).
+
+The grid's items are convex pieces (a box, or a prism's piece with half-spaces (nx, ny, nz, c));
+numba keys this module's disk cache on this file only, so an edit of broad_phase.py must come with
+an edit here (or a deleted __pycache__), else a stale kernel reads the new arrays the old way.
 """
 
 from __future__ import annotations
