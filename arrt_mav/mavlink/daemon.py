@@ -467,7 +467,10 @@ class Daemon:
         """Download the vehicle's fence (arrt_mav.mavlink.fence_watch) and plan in it; None without a MAVSDK system."""
         if not self.mavsdk.ready:
             return None
-        status = await self.fence.refresh(self.mavsdk, self.mission, why)
+        if self._link_lost.is_set():
+            status = self.fence.download_failed(why, "the autopilot's link is down")
+        else:
+            status = await self.fence.refresh(self.mavsdk, self.mission, why)
         if status.changed:
             self.state.set_mission(self.fence.apply(self.mission))  # its "map_reloaded" line is not logged: same map
         return status

@@ -15,6 +15,7 @@ autopilot runs one mission-protocol download at a time).
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -59,10 +60,7 @@ class FenceWatch:
                 raw = await asyncio.wait_for(transport.download_fence(), self.timeout_s)
             except (TransportError, asyncio.TimeoutError) as exc:
                 error = getattr(exc, "result", None) or f"no answer within {self.timeout_s:g} s"
-                self.status = FenceStatus(None, problem=f"the vehicle's fence could not be downloaded ({error})")
-                self._items = None
-                event("warning", "vehicle_fence_download_failed", why=why, error=error)
-                return self.status
+                return self.download_failed(why, error)
             download_s = time.monotonic() - t
             items = tuple((int(i.seq), int(i.command), float(i.param1), int(i.x), int(i.y)) for i in raw)
             changed = items != self._items
@@ -76,6 +74,17 @@ class FenceWatch:
             else:
                 event("info", "vehicle_fence_unchanged", why=why, items=len(items), download_s=round(download_s, 3))
             return self.status
+
+    def download_failed(self, why: str, error: str) -> FenceStatus:
+        """No fresh download: the fence read before is kept (a link that fails the download fails the upload
+        too, and the next request downloads it again); without one, requests are refused."""
+        held = self.status.fence is not None
+        if not held:
+            self.status = FenceStatus(None, problem=f"the vehicle's fence could not be downloaded ({error})")
+        self.status = dataclasses.replace(self.status, changed=False)
+        event("warning", "vehicle_fence_download_failed", why=why, error=error,
+              using="the fence downloaded before" if held else "none: requests are refused")
+        return self.status
 
     def remake(self, mission: Mission) -> None:
         """The held fence's prisms for a new map (its frame or bounds may differ)."""
