@@ -132,3 +132,37 @@ def test_no_fence_and_a_return_point_alone_are_no_zone():
     assert alone.ok and alone.zones == ()
     mission = _mission()
     assert fenced_mission(mission, ()) == mission
+
+
+class _Transport:
+    """A fence download that returns `items`, or raises TransportError when `items` is None."""
+
+    def __init__(self, items):
+        self.items = items
+
+    async def download_fence(self):
+        from arrt_mav.mavlink.uploader import TransportError
+
+        if self.items is None:
+            raise TransportError("TIMEOUT")
+        return self.items
+
+
+def test_the_daemon_fence_watch_keeps_a_read_fence_and_refuses_without_one():
+    import asyncio
+
+    from arrt_mav.mavlink.fence_watch import FenceWatch
+
+    mission = _mission()
+    watch = FenceWatch(timeout_s=5.0)
+    status = asyncio.run(watch.refresh(_Transport(None), mission, "test"))
+    assert status.fence is None and "could not be downloaded (TIMEOUT)" in status.problem
+    good = _polygon(POLYGON_EXCLUSION, rectangle(-10, -10, 10, 10))
+    status = asyncio.run(watch.refresh(_Transport(good), mission, "test"))
+    assert status.problem is None and status.changed and len(status.prisms) == 1
+    assert asyncio.run(watch.refresh(_Transport(good), mission, "test")).changed is False
+    status = asyncio.run(watch.refresh(_Transport(None), mission, "test"))  # the fence read before is kept
+    assert status.problem is None and len(status.prisms) == 1 and not status.changed
+    assert len(watch.apply(mission).world.prisms) == 1
+    status = asyncio.run(watch.refresh(_Transport(good[:3]), mission, "test"))  # 3 of a polygon's 4 vertices
+    assert status.changed and status.prisms == () and "fence items 0-2: a polygon of 4 vertices" in status.problem

@@ -72,6 +72,7 @@ class FenceWatch:
                       download_s=round(download_s, 3), fence=self.status.fence.describe(),
                       problem=self.status.problem)
             else:
+                self.status = dataclasses.replace(self.status, changed=False)
                 event("info", "vehicle_fence_unchanged", why=why, items=len(items), download_s=round(download_s, 3))
             return self.status
 
