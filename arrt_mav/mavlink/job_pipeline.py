@@ -3,7 +3,7 @@ planned legs -> mission items -> upload and verify -> a :class:`JobOutcome`.
 
 It knows nothing of links or loops: the daemon hands it a :class:`JobContext` (the map, the
 autopilot's kind, a mission transport, a "link lost" event and a progress callback), so tests
-drive it with a thread worker and the scripted transport of tests/test_uploader.py.
+drive it with a thread worker and the scripted transport of tests/mavlink/test_uploader.py.
 
 Planning runs in a worker (a process by default, one leg per call; ``worker: thread`` for
 debugging) so the caller's event loop never waits on it.

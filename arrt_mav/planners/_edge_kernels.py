@@ -1,7 +1,7 @@
 """Compiled (numba) kernels behind edge_geometry.py's bend optimisation: the inner loops of
 `optimise_on_edges` (and so of `refine`), one bend and one leg at a time.
 
-They compute exactly what the numpy code they replace computed (`tests/test_edge_kernels.py`
+They compute exactly what the numpy code they replace computed (`tests/planners/test_edge_kernels.py`
 keeps that code as the reference), in the same floating-point order, so the paths and every
 accept / reject decision stay the same:
 

@@ -12,7 +12,7 @@ from arrt_mav.planners.base import Planner, PlannerFactory
 _FACTORIES: dict[str, PlannerFactory] = {}
 
 # Modules that call register() when imported. Optional ones (OMPL) may fail to import; they are
-# imported only for the names they register (tests/test_ompl_peers.py checks the list).
+# imported only for the names they register (tests/planners/test_ompl_peers.py checks the list).
 _PLANNER_MODULES = (
     "arrt_mav.planners.adapted_rrt",
     "arrt_mav.planners.waypoint_meta",

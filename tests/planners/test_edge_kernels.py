@@ -20,7 +20,7 @@ from arrt_mav.planners.global_stage import global_shortest_path
 from arrt_mav.planners.obstacle_management import ObstacleManager
 from arrt_mav.world import World, load_mission
 
-MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 TOL = 1e-9
 
 

@@ -24,7 +24,7 @@ from arrt_mav.planners.visibility import (
 )
 from arrt_mav.world import Box, World, load_mission
 
-MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
 # DESIGN.md §5, uav1 / uav2 / uav3 of each paper map.
 REFERENCE_OPTIMA_M = {

@@ -224,4 +224,4 @@ def test_e2e_home_above_the_origin_ends_accepted_with_the_right_altitudes(tmp_pa
 
 
 ORIGIN_PAPER = Origin(47.3977419, 8.5455938, 488.0)  # missions/paper-small.yaml's origin
-MAP_PAPER = Path(__file__).resolve().parents[1] / "missions" / "paper-small.yaml"
+MAP_PAPER = Path(__file__).resolve().parents[2] / "missions" / "paper-small.yaml"

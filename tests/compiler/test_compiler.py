@@ -22,7 +22,7 @@ from arrt_mav.collision import segments_hit_boxes
 from arrt_mav.mission import CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, items_to_stations, read_plan
 from arrt_mav.world import PX4_SITL_HOME, World, load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SMALL = str(ROOT / "missions/paper-small.yaml")
 POINT = ["--vehicle-radius", "0", "--position-uncertainty", "0"]  # a point vehicle: the map's clearance alone
 

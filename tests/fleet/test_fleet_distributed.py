@@ -5,7 +5,7 @@ from pathlib import Path
 
 from arrt_mav.cli import main
 
-SMALL = str(Path(__file__).resolve().parent.parent / "missions" / "paper-small.yaml")
+SMALL = str(Path(__file__).resolve().parents[2] / "missions" / "paper-small.yaml")
 
 
 def _routes(capsys, *extra):

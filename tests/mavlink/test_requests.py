@@ -26,7 +26,7 @@ from arrt_mav.mavlink.requests import (
 )
 from arrt_mav.world import load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GCS = (255, 190)
 SYS, COMP = 1, 195
 

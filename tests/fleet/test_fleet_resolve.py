@@ -16,7 +16,7 @@ from arrt_mav.fleet.timing import SpeedModel, schedule
 from arrt_mav.planners.base import PlannerSettings
 from arrt_mav.world import World, load_mission
 
-MISSIONS = Path(__file__).resolve().parent.parent / "missions"
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 OPEN = World((0, 0, 0), (100, 100, 40))
 
 

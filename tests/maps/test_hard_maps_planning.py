@@ -18,7 +18,7 @@ from arrt_mav.planners.global_stage import global_shortest_path
 from arrt_mav.planners.visibility import shortest_path_m
 from arrt_mav.world import load_mission
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 MARGIN_M = 1e-6  # every leg keeps this outside every inflated box
 SMALL = [c.name for c in hard.hard_cases(small_only=True)]
 

@@ -11,7 +11,7 @@ from arrt_mav.bench.cli import resolve_maps
 from arrt_mav.maps import hard
 from arrt_mav.world import load_mission
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SMALL = [c.name for c in hard.hard_cases(small_only=True)]
 
 

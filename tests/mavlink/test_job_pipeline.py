@@ -28,7 +28,7 @@ from arrt_mav.mavlink.uploader import (
 from arrt_mav.mission import items_to_stations
 from arrt_mav.world import load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 MAP = ROOT / "missions" / "paper-small.yaml"
 
 

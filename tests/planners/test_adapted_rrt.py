@@ -9,7 +9,7 @@ from arrt_mav.planners.adapted_rrt import STEP_MAX_R, _pull_towards_r
 from arrt_mav.planners.base import PlannerSettings, Problem, path_length_m
 from arrt_mav.world import Box, World, load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 VARIANTS = ["adapted-rrt-gwo", "adapted-rrt-igwo", "adapted-rrt-exgwo"]
 PAPER_MAPS = ["small", "medium", "crowded", "large"]
 EXTRA_MAPS = ["window-wall", "pillars", "city"]

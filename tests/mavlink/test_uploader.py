@@ -29,7 +29,7 @@ from arrt_mav.mavlink.uploader import (
 from arrt_mav.mission import ItemOptions, stations_to_items
 from arrt_mav.world import load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

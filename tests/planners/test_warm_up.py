@@ -16,7 +16,7 @@ import pytest
 
 from arrt_mav.planners.warm_up import STEPS, steps_for
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 _SCRIPT = r"""
 import json, sys

@@ -11,7 +11,7 @@ from arrt_mav.fleet.intents import intersecting_volumes
 from arrt_mav.fleet.mission_items import CMD_DO_CHANGE_SPEED, CMD_NAV_DELAY
 from arrt_mav.mission import read_plan
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SMALL = str(ROOT / "missions/paper-small.yaml")
 
 

@@ -26,7 +26,7 @@ from arrt_mav.planners.base import PlannerSettings, PlanResult, Problem, path_le
 from arrt_mav.world import load_mission
 
 THIS_MODULE = __name__
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 class _JitterPlanner:

@@ -30,7 +30,7 @@ from arrt_mav.sim.faults import INCOMING, OUTGOING, FaultSettings, LinkFaults
 from arrt_mav.sim.run import run_mock_vehicle
 from arrt_mav.sim.vehicle import MockVehicle
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 # ----------------------------------------------------------------------------- config

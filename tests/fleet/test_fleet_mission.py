@@ -12,7 +12,7 @@ from arrt_mav.planners.base import PlannerSettings
 from arrt_mav.planning import FlightOptions, plan_mission
 from arrt_mav.world import World, load_mission
 
-MISSIONS = Path(__file__).resolve().parent.parent / "missions"
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
 
 def _fleet(name, independent=False, algorithm="adapted-rrt-exgwo"):

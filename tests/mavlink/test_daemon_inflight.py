@@ -13,7 +13,7 @@ from arrt_mav.mavlink.flight_mode import decode_heartbeat, px4_custom_mode
 from arrt_mav.mavlink.requests import Reason, RequestConfig, RequestServer, Send, StartJob, VehicleState
 from arrt_mav.world import load_mission
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GCS = (255, 190)
 MISSION = load_mission(ROOT / "missions" / "paper-small.yaml")
 ARMED_CUSTOM = mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

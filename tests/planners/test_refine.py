@@ -16,7 +16,7 @@ from arrt_mav.planners.refine import refine_path, shortcut_path
 from arrt_mav.planners.visibility import reference_optimum_m, shortest_path_m
 from arrt_mav.world import Box, World, load_mission
 
-MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
 
 def _detoured(path_m: np.ndarray, world: World, rng: np.random.Generator, scale_m: float, extra: int) -> np.ndarray | None:
