@@ -27,7 +27,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "arrt_mav"
 
 #: Lowest first. A key is a module ("arrt_mav.world") or a package prefix ("arrt_mav.planners.").
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("foundation", ("arrt_mav.safe_yaml", "arrt_mav.resources", "arrt_mav.output_paths", "arrt_mav",
+    ("foundation", ("arrt_mav.safe_yaml", "arrt_mav.resources", "arrt_mav.output_paths", "arrt_mav", "arrt_mav.kernel_cache",
                     "arrt_mav.autopilot_profile", "arrt_mav.flight_defaults")),
     ("optimisers", ("arrt_mav.metaheuristics.",)),
     ("geometry", ("arrt_mav.prism_geometry", "arrt_mav.broad_phase")),
