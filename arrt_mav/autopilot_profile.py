@@ -50,6 +50,17 @@ class VehicleKind(str, Enum):
         return {VehicleKind.MULTIROTOR: _mav.MAV_TYPE_QUADROTOR, VehicleKind.FIXED_WING: _mav.MAV_TYPE_FIXED_WING,
                 VehicleKind.VTOL: _mav.MAV_TYPE_VTOL_QUADROTOR, VehicleKind.ROVER: _mav.MAV_TYPE_GROUND_ROVER}[self]
 
+    @classmethod
+    def from_mav_type(cls, mav_type: int | None) -> "VehicleKind":
+        """The kind a HEARTBEAT.type flies as (a multirotor when unknown)."""
+        if mav_type == _mav.MAV_TYPE_FIXED_WING:
+            return cls.FIXED_WING
+        if mav_type in _ROVER_TYPES:
+            return cls.ROVER
+        if mav_type in _PLANE_TYPES:  # the VTOL types: they take off and land in hover
+            return cls.VTOL
+        return cls.MULTIROTOR
+
     @property
     def on_ground(self) -> bool:
         """Drives on the map's floor: planned in 2D, no takeoff or landing."""

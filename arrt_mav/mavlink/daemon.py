@@ -448,6 +448,7 @@ class Daemon:
         return JobContext(mission=self.state.mission, autopilot=self._autopilot, transport=self.mavsdk if self.mavsdk.ready else None,
                           link_lost=self._link_lost, link_timeout_s=self.config.link_timeout_s,
                           mission_writes=lambda: self.mission_writes,
+                          vehicle_type=getattr(self.vehicle_heartbeat, "type", None),
                           progress=lambda percent, note="": self._progress(job, percent, note))
 
     async def _run_job(self, job: PlanJob) -> None:

@@ -28,7 +28,7 @@ from typing import Any, Callable
 import numpy as np
 
 from arrt_mav.airframe import Airframe
-from arrt_mav.autopilot_profile import AutopilotProfile, profile_for
+from arrt_mav.autopilot_profile import AutopilotProfile, VehicleKind, profile_for
 from arrt_mav.compiler import CheckedMission, FlightOptions, MissionRequest
 from arrt_mav.mavlink.daemon_config import DaemonConfig
 from arrt_mav.mavlink.daemon_log import event, finite_or_none, json_default
@@ -211,6 +211,8 @@ class JobContext:
     #: autopilot's MISSION_ACK to someone else, a mission write routed from the GCS link); None:
     #: it cannot tell, so a backup taken while planning is always downloaded again.
     mission_writes: Callable[[], int] | None = None
+    #: The autopilot's HEARTBEAT.type (MAV_TYPE): a plane's or a rover's mission is compiled as one.
+    vehicle_type: int | None = None
 
 
 @dataclass
@@ -382,8 +384,8 @@ class JobPipeline:
     async def _execute(self, job: PlanJob, ctx: JobContext, backup: Backup | None) -> JobOutcome:
         mission = ctx.mission
         profile = profile_for(ctx.autopilot)
-        request = MissionRequest(job.start_m, job.goals_m, mission.origin, self.flight_options(job, mission, profile),
-                                 home_z_m=job.home_z_m)
+        flight = replace(self.flight_options(job, mission, profile), vehicle=VehicleKind.from_mav_type(ctx.vehicle_type))
+        request = MissionRequest(job.start_m, job.goals_m, mission.origin, flight, home_z_m=job.home_z_m)
         # compile in the worker (5-60 %): takeoff, every leg, the end, the items, every check as written
         ctx.progress(5, f"planning {len(job.goals_m)} leg{'s' if len(job.goals_m) != 1 else ''}")
         compiled = await self.compile(job, request, mission)

@@ -48,14 +48,16 @@ def job(goals=((46.0, 10.0, 10.0),), takeoff=True, job_id=1):
                    goals_m=tuple(goals), takeoff=takeoff, received_s=0.0)
 
 
-def run_job(mission, transport, cfg=None, kind="px4", plan_job=None, mission_writes=lambda: 0, progress=None):
+def run_job(mission, transport, cfg=None, kind="px4", plan_job=None, mission_writes=lambda: 0, progress=None,
+            vehicle_type=None):
     progress = [] if progress is None else progress
 
     async def go():
         cfg_ = cfg or config()
         pipeline = JobPipeline(cfg_, cfg_.planner)
         ctx = JobContext(mission=mission, autopilot=kind, transport=transport, link_lost=asyncio.Event(),
-                         progress=lambda percent, note="": progress.append(percent), mission_writes=mission_writes)
+                         progress=lambda percent, note="": progress.append(percent), mission_writes=mission_writes,
+                         vehicle_type=vehicle_type)
         try:
             return await pipeline.run(plan_job or job(), ctx)
         finally:
@@ -285,3 +287,14 @@ def test_the_worker_builds_the_inflated_worlds_once_per_map(mission):
     other = dataclasses.replace(mission, name="other")
     job_pipeline.compile_job(other, job_pipeline._map_key(other), request, "visibility", pipeline.settings(other), 0)
     assert list(job_pipeline._WORLDS.values()) != [worlds]
+
+
+def test_a_rover_heartbeat_gets_a_ground_mission(mission):
+    """The autopilot's HEARTBEAT.type decides how the mission is compiled: a rover drives (no takeoff, no
+    landing, items on the ground), as `plan --vehicle-type rover` writes it."""
+    transport = ScriptedTransport()
+    outcome, _ = run_job(mission, transport, vehicle_type=mavlink.MAV_TYPE_GROUND_ROVER,
+                         plan_job=job(goals=((46.0, 10.0, 0.0),)))
+    assert outcome.ok, outcome
+    stored = [from_wire(w) for w in transport.stored]
+    assert {i.command for i in stored} == {mavlink.MAV_CMD_NAV_WAYPOINT} and all(i.z == 0.0 for i in stored)
