@@ -369,7 +369,8 @@ class Daemon:
         elif name == "MISSION_ACK" and _target(msg) == self._ours:
             self._mission_acks.append(int(msg.type))
         elif name == "MISSION_ACK" and getattr(msg, "mission_type", 0) == mavlink.MAV_MISSION_TYPE_FENCE:
-            if int(msg.type) == mavlink.MAV_MISSION_ACCEPTED and self._job_task is None:  # a job downloads it first
+            # a job downloads it first; without a MAVSDK system there is nothing to download it with
+            if int(msg.type) == mavlink.MAV_MISSION_ACCEPTED and self._job_task is None and self.mavsdk.ready:
                 self._background(self._refresh_fence("a fence upload was acknowledged"))
         elif name == "MISSION_ACK" and getattr(msg, "mission_type", 0) == mavlink.MAV_MISSION_TYPE_MISSION:
             self.mission_writes += 1  # another system wrote (or cleared) the mission: a backup may be stale
