@@ -38,7 +38,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from arrt_mav.airframe import CornerCut, NoRoom, check_corridor
-from arrt_mav.autopilot_profile import FIXED_WING_CLIMB_DEG, FIXED_WING_GLIDE_DEG, VehicleKind
+from arrt_mav.autopilot_profile import FIXED_WING_CLIMB_DEG, FIXED_WING_GLIDE_DEG
 from arrt_mav.collision import path_collision_free, segments_hit_boxes
 from arrt_mav.compiler.budget import ClearanceBudget, PlanningWorlds
 from arrt_mav.compiler.request import ROVER_HEIGHT_M, FlightOptions, MissionRequest

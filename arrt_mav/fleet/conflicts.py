@@ -14,7 +14,7 @@ import numpy as np
 
 from arrt_mav.fleet.broad_phase import GridShape, SpaceTimeGrid
 from arrt_mav.fleet.closest_approach import closest_approach
-from arrt_mav.fleet.segments import LEG, Pieces, fleet_pieces, route_pieces
+from arrt_mav.fleet.segments import LEG, Pieces, fleet_pieces
 from arrt_mav.fleet.timing import TimedRoute
 
 DEFAULT_PIECE_M = 10.0

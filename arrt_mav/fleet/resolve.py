@@ -37,7 +37,7 @@ import numpy as np
 
 from arrt_mav.fleet.conflicts import DEFAULT_PIECE_M, Approach, FleetChecker, Hits, find_conflicts, min_separation
 from arrt_mav.fleet.closest_approach import clearing_shifts_s
-from arrt_mav.fleet.segments import HOLD, LEG, POST, PRE, Pieces, concat, route_pieces
+from arrt_mav.fleet.segments import HOLD, LEG, PRE, Pieces, concat, route_pieces
 from arrt_mav.fleet.timing import SpeedModel, TimedRoute, distinct_points, schedule
 from arrt_mav.world import Box, World
 

@@ -6,11 +6,14 @@ Each planner's `solve` builds one `termination.Termination` from the settings (t
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Literal, Protocol
+from typing import TYPE_CHECKING, Callable, Literal, Protocol
 
 import numpy as np
 
 from arrt_mav.world import World
+
+if TYPE_CHECKING:
+    from arrt_mav.planners.checker import ValidityChecker
 
 Status = Literal["ok", "no_path"]
 
@@ -19,13 +22,14 @@ Status = Literal["ok", "no_path"]
 class Problem:
     """Plan from `start_m` to `goal_m` (map frame) inside `world` (its clearance applies).
 
-    `checker`: the world's `planners.checker.WorldChecker`, to share one across problems of
-    the same world; None = the planner takes `world_checker(world)` (built once per world)."""
+    `checker`: the world's validity checker (`planners.checker.ValidityChecker`, e.g. its
+    `WorldChecker`), to share one across problems of the same world; None = the planner takes
+    `world_checker(world)` (built once per world)."""
 
     world: World
     start_m: np.ndarray
     goal_m: np.ndarray
-    checker: object | None = field(default=None, compare=False, repr=False)
+    checker: ValidityChecker | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start_m", np.asarray(self.start_m, dtype=float))

@@ -43,7 +43,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from arrt_mav.broad_phase import BoxGrid, build_grid
-from arrt_mav.collision import GridChecker, points_in_boxes
+from arrt_mav.collision import GridChecker
 from arrt_mav.planners._gap_kernels import gap_nodes as gap_nodes_kernel
 from arrt_mav.planners._visibility_kernels import astar_path as astar_path_kernel
 from arrt_mav.planners._visibility_kernels import visible_pairs as visible_pairs_kernel
