@@ -462,9 +462,7 @@ def test_autopilot_of_another_system_id_is_reported(tmp_path):
         mismatch = []
         while not mismatch and time.monotonic() < deadline and daemon.poll() is None:
             time.sleep(0.2)
-            for line in log_path.read_text().splitlines():
-                if '"system_id_mismatch"' in line:
-                    mismatch.append(json.loads(line))
+            mismatch = log_events(log_path, "system_id_mismatch")  # whole lines only: the daemon is writing
         assert mismatch and mismatch[0]["autopilot_sysid"] == 2 and mismatch[0]["system_id"] == 1, log_path.read_text()[-2000:]
     finally:
         daemon.send_signal(signal.SIGTERM)

@@ -5,11 +5,9 @@ through the daemon's GCS link, or where the daemon cannot see it) is the one the
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
-from daemon_rig import map_goal, spawn_loopback_daemon, stop_daemon
+from daemon_rig import log_events, map_goal, spawn_loopback_daemon, stop_daemon
 from pymavlink.dialects.v20 import common as mavlink
 from shapely.geometry import LineString, Point, Polygon
 
@@ -58,10 +56,6 @@ def _route(vehicle, autopilot: str, origin) -> np.ndarray:
     return np.vstack([[0.0, 0.0, 0.0], points])
 
 
-def _events(log_path) -> list[dict]:
-    return [json.loads(line) for line in log_path.read_text().splitlines() if line.startswith("{")]
-
-
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_the_daemon_plans_inside_the_vehicle_fence_and_refuses_a_goal_outside_it(tmp_path, autopilot):
     map_path = tmp_path / "map.yaml"
@@ -85,7 +79,7 @@ def test_the_daemon_plans_inside_the_vehicle_fence_and_refuses_a_goal_outside_it
         legs = LineString(route[:, :2])
         assert not legs.intersects(Polygon(EXCLUSION)), route  # around the exclusion zone, at any height
         assert Polygon(INCLUSION).contains(legs), route  # inside the inclusion zone
-        fences = [e for e in _events(log_path) if e.get("event") == "vehicle_fence"]
+        fences = [e for e in log_events(log_path) if e.get("event") == "vehicle_fence"]
         assert fences and fences[0]["zones"] == 2 and fences[0]["problem"] is None, fences
         assert "inclusion polygon of 4 vertices" in fences[0]["fence"]
 
@@ -105,14 +99,14 @@ def test_the_daemon_plans_inside_the_vehicle_fence_and_refuses_a_goal_outside_it
         assert reply.accepted, (reply, log_path.read_text()[-3000:])
         route = _route(vehicle, autopilot, mission.origin)
         assert LineString(route[:, :2]).distance(Point(40.0, 0.0)) >= 4.0, route
-        fences = [e for e in _events(log_path) if e.get("event") == "vehicle_fence"]
+        fences = [e for e in log_events(log_path) if e.get("event") == "vehicle_fence"]
         assert fences[-1]["zones"] == 1 and "exclusion circle, radius 4 m" in fences[-1]["fence"], fences
 
         # a fence changed where the daemon cannot see it (another radio): the download before the request finds it
         vehicle.set_stored_items(FENCE, _fence_items([(POLYGON_INCLUSION, rectangle(-25, -30, 30, 30))]))
         reply = gcs.request_plan(map_goal((40.0, 10.0, 10.0), mission.origin), timeout_s=TIMEOUT_S)
         assert reply.reason == Reason.GOAL_OUTSIDE_FENCE, reply
-        assert [e["why"] for e in _events(log_path) if e.get("event") == "vehicle_fence"][-1] == "request"
+        assert [e["why"] for e in log_events(log_path) if e.get("event") == "vehicle_fence"][-1] == "request"
     finally:
         stop_daemon(daemon)
         gcs.close()

@@ -4,11 +4,9 @@ autopilots, every leg the vehicle stores clear of every prism."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
-from daemon_rig import map_goal, spawn_loopback_daemon, stop_daemon
+from daemon_rig import log_events, map_goal, spawn_loopback_daemon, stop_daemon
 
 from arrt_mav.cli import main
 from arrt_mav.collision import path_collision_free
@@ -64,8 +62,7 @@ def test_the_daemon_plans_on_an_imported_map(tmp_path, autopilot, capsys):
         route = np.vstack([[0.0, 0.0, 0.0], points])
         assert np.linalg.norm(route[-2 if stored[-1].command == 21 else -1][:2] - np.array(goal_m[:2])) < 0.5
         assert path_collision_free(mission.world, route[1:])  # the takeoff climb is over the start, in free air
-        events = [json.loads(line) for line in log_path.read_text().splitlines() if line.startswith("{")]
-        assert any(e.get("event") == "mission_verified" for e in events)
+        assert log_events(log_path, "mission_verified")  # whole JSON lines: the running daemon's last may be half written
     finally:
         stop_daemon(daemon)
         gcs.close()
