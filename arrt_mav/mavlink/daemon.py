@@ -672,16 +672,10 @@ class Daemon:
         self._stop.set()
 
 
-def run_daemon(config: DaemonConfig, mission: Mission | None = None) -> int:
-    """Run until SIGTERM/SIGINT. 0 = clean stop; 1 = an internal task failed; 2 = bad map or connection URL.
-    `mission`: the map `check_before_start(config)` already read, else it is read (and checked) here."""
+def run_daemon(config: DaemonConfig, mission: Mission) -> int:
+    """Run until SIGTERM/SIGINT. 0 = clean stop; 1 = an internal task failed; 2 = an unknown planner.
+    `mission`: the map as `check_before_start(config)` read and checked it."""
     setup_logging(config.log_format, config.log_level)
-    if mission is None:
-        try:
-            mission = check_before_start(config)
-        except DaemonConfigError as exc:  # one line, as for every bad input
-            print(f"arrt-mav serve: {exc}", file=sys.stderr)
-            return 2
     from arrt_mav.planners import registry
 
     name = config.planner or mission.planner.algorithm
@@ -700,10 +694,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         config = config_from_args(args)
-    except DaemonConfigError as exc:
+        mission = check_before_start(config)
+    except DaemonConfigError as exc:  # one line, as for every bad input
         print(f"arrt-mav serve: {exc}", file=sys.stderr)
         return 2
-    return run_daemon(config)
+    return run_daemon(config, mission)
 
 
 if __name__ == "__main__":
